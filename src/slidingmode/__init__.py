@@ -1,0 +1,13 @@
+"""slidingmode: sliding-mode control and observation of electromechanical systems.
+
+The front door re-exports the pieces most users need; the layers are
+``algorithms`` (pure kernels) → ``blocks`` → ``diagram`` → ``engine``
+(fills ``SimResult``) → ``scenarios`` → ``analysis``/``plotting`` → ``cli``.
+"""
+
+from slidingmode._version import __version__
+from slidingmode.diagram import Diagram, DiagramParams, Event
+from slidingmode.engine import Grid, SimConfig, simulate
+from slidingmode.results import SimResult
+
+__all__ = ["__version__", "Diagram", "DiagramParams", "Event", "Grid", "SimConfig", "simulate", "SimResult"]

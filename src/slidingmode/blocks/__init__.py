@@ -1,0 +1,35 @@
+"""Blocks: a kernel plus a parameter dataclass, a state layout and named ports.
+
+See :mod:`slidingmode.blocks._base` for the kernel contract a new block must meet.
+"""
+
+from slidingmode.blocks._base import Block, ContinuousBlock, DiscreteBlock, NoParams, StaticBlock
+from slidingmode.blocks._delay import Delay, DelayParams
+from slidingmode.blocks._integrator import Integrator
+from slidingmode.blocks._noise import Noise, NoiseParams
+from slidingmode.blocks._sources import (
+    Constant,
+    ConstantParams,
+    FunctionSource,
+    Sine,
+    SineParams,
+    Square,
+    Step,
+    StepParams,
+)
+from slidingmode.blocks._static import (
+    Gain,
+    GainParams,
+    Quantizer,
+    QuantizerParams,
+    Saturation,
+    SaturationParams,
+    Sum,
+)
+
+__all__ = [
+    "Block", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams",
+    "Constant", "ConstantParams", "Step", "StepParams", "Sine", "Square", "SineParams", "FunctionSource",
+    "Gain", "GainParams", "Sum", "Saturation", "SaturationParams", "Quantizer", "QuantizerParams",
+    "Noise", "NoiseParams", "Delay", "DelayParams", "Integrator",
+]

@@ -1,0 +1,337 @@
+"""Diagrams: blocks wired by named signals, parameter events, addressable parameters.
+
+A :class:`Diagram` checks its wiring on construction: unknown blocks or ports,
+width mismatches, unconnected inputs, duplicate names and algebraic loops
+(cycles through blocks whose output depends on their input at the same
+instant) raise ``ValueError`` naming the signals involved.
+
+Signals are named ``"block.port"``; a source may select components with
+``"block.port[i]"`` or ``"block.port[a:b]"``.
+
+Examples
+--------
+>>> from slidingmode.blocks import Constant, ConstantParams, Gain, GainParams
+>>> d = Diagram([Constant("c", ConstantParams(value=[2.0])), Gain("g", GainParams(k=3.0))],
+...             connect={"g.u": "c.y"})
+>>> d.params["g.k"]
+3.0
+>>> Diagram([Gain("g")], connect={})
+Traceback (most recent call last):
+...
+ValueError: Diagram: input 'g.u' is not connected
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from slidingmode.blocks._base import Block
+from slidingmode.params import check_value, fields_of
+
+__all__ = ["Diagram", "Event", "DiagramParams", "SignalRef"]
+
+_REF = re.compile(r"^([A-Za-z_]\w*)\.([A-Za-z_]\w*)(?:\[(-?\d+)\]|\[(\d*):(\d*)\])?$")
+
+
+@dataclasses.dataclass(frozen=True)
+class SignalRef:
+    """A reference ``block.port`` with an optional component selection ``start:stop``."""
+
+    block: str
+    port: str
+    start: int
+    stop: int
+
+    @property
+    def width(self) -> int:
+        return self.stop - self.start
+
+    def __str__(self) -> str:
+        return f"{self.block}.{self.port}[{self.start}:{self.stop}]"
+
+
+def _parse_ref(text: str, blocks: Mapping[str, Block], *, what: str) -> SignalRef:
+    if not isinstance(text, str):
+        raise TypeError(f"Diagram: {what} must be a string 'block.port', got {text!r}")
+    m = _REF.match(text.strip())
+    if not m:
+        raise ValueError(f"Diagram: {what} {text!r} is not of the form 'block.port', "
+                         "'block.port[i]' or 'block.port[a:b]'")
+    bname, port, idx, a, b = m.groups()
+    if bname not in blocks:
+        raise ValueError(f"Diagram: {what} {text!r} names unknown block {bname!r}; "
+                         f"blocks are {sorted(blocks)}")
+    ports = blocks[bname].outputs if what.startswith("source") else blocks[bname].inputs
+    if port not in ports:
+        kind = "output" if what.startswith("source") else "input"
+        raise ValueError(f"Diagram: {what} {text!r}: block {bname!r} has no {kind} {port!r}; "
+                         f"its {kind}s are {list(ports)}")
+    w = ports[port]
+    if idx is not None:
+        i = int(idx)
+        if not -w <= i < w:
+            raise ValueError(f"Diagram: {what} {text!r}: index {i} out of range for width {w}")
+        i %= w
+        start, stop = i, i + 1
+    elif a is not None:
+        start = int(a) if a else 0
+        stop = int(b) if b else w
+        if not 0 <= start < stop <= w:
+            raise ValueError(f"Diagram: {what} {text!r}: slice {start}:{stop} out of range for width {w}")
+    else:
+        start, stop = 0, w
+    return SignalRef(bname, port, start, stop)
+
+
+@dataclasses.dataclass(frozen=True)
+class Event:
+    """Switch block parameters at time ``at`` (a fault, its clearing, a gain change).
+
+    Parameters
+    ----------
+    name : str
+        Event name; its time is addressable as ``"<name>.at"`` in
+        :meth:`DiagramParams.with_values` (e.g. a sweep over clearing times).
+    at : float or array_like
+        Event time in s (an integer multiple of the engine step); an array of
+        length B gives one time per batch run.
+    set : mapping
+        ``{"block.field": value}``: the values the fields take from ``at`` on.
+        A value may carry a leading batch axis.
+
+    Notes
+    -----
+    At the step whose time equals ``at`` the new parameters apply before any
+    block is evaluated, so algebraic quantities (currents) jump and states do
+    not. Events at the same time apply in declaration order.
+    """
+
+    name: str
+    at: Any
+    set: Mapping[str, Any]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not re.match(r"^[A-Za-z_]\w*$", self.name):
+            raise ValueError(f"Event: name={self.name!r} must be an identifier")
+        at = np.asarray(self.at, dtype=float)
+        if at.ndim > 1 or not np.all(np.isfinite(at)) or np.any(at < 0):
+            raise ValueError(f"Event '{self.name}': at={self.at!r} [s] must be a finite time >= 0 "
+                             "(or a 1-D array of them, one per batch run)")
+        if not self.set:
+            raise ValueError(f"Event '{self.name}': set must name at least one 'block.field'")
+        object.__setattr__(self, "set", dict(self.set))
+
+
+class DiagramParams:
+    """Parameters of every block of a diagram, addressable by ``"block.field"``.
+
+    Values may carry a leading batch axis of length B (one value per run); all
+    batched values of one simulation must share B. Instances are immutable:
+    :meth:`with_values` returns a new object.
+    """
+
+    def __init__(self, base: Mapping[str, Any], event_times: Mapping[str, Any],
+                 overrides: Mapping[str, Any] | None = None) -> None:
+        self._base = dict(base)
+        self._event_times = dict(event_times)
+        self._over: dict[str, Any] = dict(overrides or {})
+
+    # -- access ----------------------------------------------------------------
+    def _meta(self, key: str) -> tuple[str, str, dict]:
+        if not isinstance(key, str) or key.count(".") != 1:
+            raise KeyError(f"parameter name {key!r} must be 'block.field'")
+        bname, fname = key.split(".")
+        if bname in self._event_times and fname == "at":
+            return bname, fname, {"unit": "s", "ndim": 0, "finite": True, "bounds": {"ge": 0.0}}
+        if bname not in self._base:
+            raise KeyError(f"unknown block {bname!r} in parameter {key!r}; blocks are {sorted(self._base)}")
+        fmap = {f.name: f for f in fields_of(type(self._base[bname]))}
+        if fname not in fmap:
+            raise KeyError(f"block {bname!r} ({type(self._base[bname]).__name__}) has no parameter "
+                           f"{fname!r}; its parameters are {sorted(fmap)}")
+        return bname, fname, dict(fmap[fname].metadata)
+
+    def __getitem__(self, key: str) -> Any:
+        bname, fname, _ = self._meta(key)
+        if key in self._over:
+            return self._over[key]
+        if fname == "at" and bname in self._event_times:
+            return self._event_times[bname]
+        return getattr(self._base[bname], fname)
+
+    def block(self, name: str) -> Any:
+        """The (unbatched) parameter object of block ``name``."""
+        return self._base[name]
+
+    def keys(self) -> list[str]:
+        out = [f"{b}.{f.name}" for b, p in self._base.items() for f in fields_of(type(p))]
+        return out + [f"{e}.at" for e in self._event_times]
+
+    @property
+    def batch_size(self) -> int | None:
+        """Common leading-axis length of the batched values, or None."""
+        sizes = {k: self._batch_len(k) for k in list(self._over) + [f"{e}.at" for e in self._event_times]}
+        sizes = {k: n for k, n in sizes.items() if n is not None}
+        if not sizes:
+            return None
+        if len(set(sizes.values())) > 1:
+            raise ValueError("batched parameters have different lengths: " +
+                             ", ".join(f"{k} has {n}" for k, n in sizes.items()))
+        return next(iter(sizes.values()))
+
+    def _batch_len(self, key: str) -> int | None:
+        _, _, meta = self._meta(key)
+        v = np.asarray(self[key])
+        return len(v) if v.ndim == meta["ndim"] + 1 else None
+
+    # -- derivation -------------------------------------------------------------
+    def with_values(self, values: Mapping[str, Any]) -> DiagramParams:
+        """New parameters with ``{"block.field": value}`` replaced (value may be batched).
+
+        Examples
+        --------
+        >>> from slidingmode.blocks import Gain
+        >>> P = Diagram([Gain("g")], connect={"g.u": "g.y"}, check=False).params
+        >>> P.with_values({"g.k": [1.0, 2.0, 3.0]}).batch_size
+        3
+        """
+        over = dict(self._over)
+        for key, value in values.items():
+            bname, fname, meta = self._meta(key)
+            batched = np.ndim(value) == meta["ndim"] + 1
+            owner = type(self._base[bname]).__name__ if bname in self._base else f"Event {bname}"
+            over[key] = check_value(owner, fname, meta, value, batched=batched)
+            if not batched and bname in self._base:
+                # cross-field checks of the parameter class run on the unbatched value
+                dataclasses.replace(self._base[bname], **{fname: over[key]})
+        new = DiagramParams(self._base, self._event_times, over)
+        new.batch_size  # noqa: B018 - raises on inconsistent batch lengths
+        return new
+
+    def run(self, i: int | None) -> tuple[dict[str, Any], dict[str, float]]:
+        """Block parameter objects and event times of batch run ``i`` (None: unbatched)."""
+        per_block: dict[str, dict[str, Any]] = {}
+        times = {}
+        for e, t in self._event_times.items():
+            times[e] = float(np.asarray(t).ravel()[i] if np.ndim(t) == 1 else t)
+        for key, v in self._over.items():
+            bname, fname, meta = self._meta(key)
+            vi = v[i] if np.ndim(v) == meta["ndim"] + 1 else v
+            if bname in self._event_times and fname == "at":
+                times[bname] = float(vi)
+            else:
+                per_block.setdefault(bname, {})[fname] = vi
+        blocks = {b: (dataclasses.replace(p, **per_block[b]) if b in per_block else p)
+                  for b, p in self._base.items()}
+        return blocks, times
+
+    def __repr__(self) -> str:
+        return f"DiagramParams({len(self.keys())} parameters, batch_size={self.batch_size})"
+
+
+class Diagram:
+    """Blocks wired by named signals, with optional parameter events.
+
+    Parameters
+    ----------
+    blocks : iterable of Block
+        Blocks with unique names.
+    connect : mapping
+        ``{"dest_block.input_port": "src_block.output_port[sel]"}``; every input
+        of every block must appear exactly once.
+    events : iterable of Event
+        Parameter switches at given times.
+    check : bool
+        Validate the wiring (default). ``False`` is only for building parameter
+        sets of partial diagrams; such a diagram cannot be simulated.
+    """
+
+    def __init__(self, blocks: Iterable[Block], connect: Mapping[str, str], *,
+                 events: Iterable[Event] = (), check: bool = True) -> None:
+        blocks = list(blocks)
+        byname: dict[str, Block] = {}
+        for b in blocks:
+            if not isinstance(b, Block):
+                raise TypeError(f"Diagram: {b!r} is not a Block")
+            if b.name in byname:
+                raise ValueError(f"Diagram: duplicate block name {b.name!r}: its outputs "
+                                 f"{[f'{b.name}.{p}' for p in b.outputs]} would be produced twice")
+            byname[b.name] = b
+        self.blocks: dict[str, Block] = byname
+        self.events: tuple[Event, ...] = tuple(events)
+        self.connections: dict[tuple[str, str], SignalRef] = {}
+        self.checked = check
+        for dest, src in dict(connect).items():
+            d = _parse_ref(dest, byname, what="input")
+            if (d.start, d.stop) != (0, byname[d.block].inputs[d.port]):
+                raise ValueError(f"Diagram: input {dest!r} must name a whole port (no selection)")
+            s = _parse_ref(src, byname, what="source of " + dest)
+            if s.width != d.width:
+                raise ValueError(f"Diagram: width mismatch: input {dest!r} has width {d.width}, "
+                                 f"source {src!r} has width {s.width}")
+            self.connections[(d.block, d.port)] = s
+        names = set()
+        for ev in self.events:
+            if not isinstance(ev, Event):
+                raise TypeError(f"Diagram: events must be Event objects, got {ev!r}")
+            if ev.name in byname or ev.name in names:
+                raise ValueError(f"Diagram: event name {ev.name!r} collides with a block or event name")
+            names.add(ev.name)
+        self.params = DiagramParams({n: b.params for n, b in byname.items()},
+                                    {e.name: e.at for e in self.events})
+        for ev in self.events:
+            for key in ev.set:
+                try:
+                    self.params._meta(key)
+                except KeyError as err:
+                    raise ValueError(f"Diagram: event {ev.name!r} sets {key!r}: {err.args[0]}") from None
+                if key.endswith(".at"):
+                    raise ValueError(f"Diagram: event {ev.name!r} cannot set another event's time {key!r}")
+        if check:
+            self._check_connected()
+            self.order = self._topological_order()
+
+    def _check_connected(self) -> None:
+        for b in self.blocks.values():
+            for port in b.inputs:
+                if (b.name, port) not in self.connections:
+                    raise ValueError(f"Diagram: input '{b.name}.{port}' is not connected")
+
+    def _topological_order(self) -> list[str]:
+        """Evaluation order; a cycle through feedthrough blocks is an algebraic loop."""
+        deps: dict[str, list[tuple[str, str]]] = {n: [] for n in self.blocks}
+        for (dblock, dport), src in self.connections.items():
+            if self.blocks[dblock].feedthrough:
+                deps[dblock].append((src.block, f"{dblock}.{dport} <- {src.block}.{src.port}"))
+        order: list[str] = []
+        state: dict[str, int] = {}
+        stack_path: list[tuple[str, str]] = []
+
+        def visit(n: str) -> None:
+            if state.get(n) == 2:
+                return
+            if state.get(n) == 1:
+                i = next(i for i, (b, _) in enumerate(stack_path) if b == n)
+                loop = [lab for _, lab in stack_path[i + 1:]]
+                raise ValueError("Diagram: algebraic loop through feedthrough blocks: " + ", ".join(loop) +
+                                 " (break it with a Delay or a discrete block without feedthrough)")
+            state[n] = 1
+            for src, lab in deps[n]:
+                stack_path.append((src, lab))
+                visit(src)
+                stack_path.pop()
+            state[n] = 2
+            order.append(n)
+
+        for n in self.blocks:
+            stack_path = [(n, "")]
+            visit(n)
+        return order
+
+    def __repr__(self) -> str:
+        return f"Diagram({list(self.blocks)}, {len(self.connections)} connections, {len(self.events)} events)"

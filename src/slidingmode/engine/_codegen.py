@@ -1,0 +1,241 @@
+"""Compile a :class:`Plan` into one fused Numba loop (single runs and parallel batches).
+
+The generated Python source is specialised to the plan's structure: every
+offset and input index is a literal, every kernel a direct call, so Numba
+compiles the whole closed loop into one function. Values that vary between
+runs (parameters, initial states, seeds, event times, grid, sample periods,
+decimation) are arguments, so the compiled loop is reused across runs
+(in-process cache keyed by :meth:`Plan.structure_key`).
+
+Order of one engine step ``k`` (``t = k dt``), shared with the reference
+interpreter (:mod:`slidingmode.engine._reference`):
+
+1. apply the parameter events scheduled at step ``k``;
+2. evaluate the blocks in topological order: plant outputs from the state,
+   static blocks, and the discrete blocks whose sample instant is ``t``
+   (``k`` divisible by their period multiple); the others hold their outputs;
+   blocks without feedthrough (delays) emit first and store their input
+   after the pass;
+3. check every state and signal for non-finite values (the run stops as
+   ``diverged``, naming the block);
+4. record, if ``k`` is a multiple of the decimation;
+5. advance the continuous states over ``[t, t + dt]`` with the explicit
+   Runge–Kutta tableau; inside the stages only plant outputs and the static
+   blocks fed by plants or time ("live") are re-evaluated, discrete outputs
+   are held (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from slidingmode.engine._plan import Plan, Slot
+
+__all__ = ["compiled_runner", "generate_source"]
+
+_CACHE: dict[tuple, object] = {}
+
+
+@njit(cache=True, inline="always")
+def _finite(a, lo, hi):
+    for j in range(lo, hi):
+        if not math.isfinite(a[j]):
+            return False
+    return True
+
+
+def _gather(s: Slot, ind: str) -> list[str]:
+    return [f"{ind}u{s.index}[{j}] = sig[{q}]" for j, q in enumerate(s.u)]
+
+
+def _views(s: Slot, nstages: int) -> list[str]:
+    i = s.index
+    lines = [f"    p{i} = p[{s.p[0]}:{s.p[1]}]", f"    y{i} = sig[{s.y[0]}:{s.y[1]}]",
+             f"    u{i} = np.zeros({len(s.u)})"]
+    arr = "xc" if s.kind == "continuous" else "xd"
+    lines.append(f"    x{i} = {arr}[{s.x[0]}:{s.x[1]}]")
+    if s.kind == "continuous":
+        lines.append(f"    xs{i} = xs[{s.x[0]}:{s.x[1]}]")
+        lines += [f"    k{st}_{i} = k{st}[{s.x[0]}:{s.x[1]}]" for st in range(nstages)]
+    if s.kind == "discrete":
+        lines += [f"    m{i} = MS[{i}]", f"    tau{i} = TAU[{i}]"]
+    return lines
+
+
+def _sample_pass(plan: Plan) -> list[str]:
+    out: list[str] = []
+    ind = "        "
+    for s in plan.slots:
+        i = s.index
+        if s.kind == "continuous":
+            if s.feedthrough:
+                out += _gather(s, ind)
+            out.append(f"{ind}K{i}_0(t, x{i}, u{i}, p{i}, y{i})")
+        elif s.kind == "static":
+            out += _gather(s, ind)
+            out.append(f"{ind}K{i}_0(t, u{i}, p{i}, y{i})")
+        elif s.feedthrough:
+            out.append(f"{ind}if k % m{i} == 0:")
+            out += _gather(s, ind + "    ")
+            out.append(f"{ind}    K{i}_0(x{i}, u{i}, p{i}, tau{i}, y{i})")
+        else:
+            out.append(f"{ind}if k % m{i} == 0:")
+            out.append(f"{ind}    K{i}_0(x{i}, p{i}, y{i})")
+    for s in plan.slots:  # discrete blocks without feedthrough store their input last
+        if s.kind == "discrete" and not s.feedthrough:
+            i = s.index
+            out.append(f"{ind}if k % m{i} == 0:")
+            out += _gather(s, ind + "    ")
+            out.append(f"{ind}    K{i}_1(x{i}, u{i}, p{i}, tau{i})")
+    return out
+
+
+def _checks(plan: Plan) -> list[str]:
+    ind = "        "
+    out = [f"{ind}bad = -1"]
+    for s in plan.slots:
+        conds = []
+        if s.x[1] > s.x[0] and (s.kind == "continuous" or getattr(plan.blocks[s.index], "record_states", True)):
+            arr = "xc" if s.kind == "continuous" else "xd"
+            conds.append(f"not _finite({arr}, {s.x[0]}, {s.x[1]})")
+        if s.y[1] > s.y[0]:
+            conds.append(f"not _finite(sig, {s.y[0]}, {s.y[1]})")
+        if conds:
+            out.append(f"{ind}if bad < 0 and ({' or '.join(conds)}):")
+            out.append(f"{ind}    bad = {s.index}")
+    return out
+
+
+def _stage_pass(plan: Plan, st: int) -> list[str]:
+    """Stage ``st`` >= 1: outputs at the stage state, then derivatives into k<st>."""
+    tab = plan.tableau
+    ind = "        "
+    terms = " + ".join(f"{a!r} * k{j}[q]" for j, a in enumerate(tab.a[st]) if a != 0.0)
+    out = [f"{ind}ts = t + {tab.c[st]!r} * dt",
+           f"{ind}for q in range({plan.nxc}):",
+           f"{ind}    xs[q] = xc[q] + dt * ({terms})" if terms else f"{ind}    xs[q] = xc[q]"]
+    for s in plan.slots:
+        i = s.index
+        if s.kind == "continuous":
+            if s.feedthrough:
+                out += _gather(s, ind)
+            out.append(f"{ind}K{i}_0(ts, xs{i}, u{i}, p{i}, y{i})")
+        elif s.kind == "static" and s.live:
+            out += _gather(s, ind)
+            out.append(f"{ind}K{i}_0(ts, u{i}, p{i}, y{i})")
+    out += _derivs(plan, st, "ts", "xs")
+    return out
+
+
+def _derivs(plan: Plan, st: int, tname: str, xname: str) -> list[str]:
+    ind = "        "
+    out = []
+    for s in plan.slots:
+        if s.kind == "continuous":
+            i = s.index
+            out += _gather(s, ind)
+            out.append(f"{ind}K{i}_1({tname}, {xname}{i}, u{i}, p{i}, k{st}_{i})")
+    return out
+
+
+def generate_source(plan: Plan) -> str:
+    """Python source of ``run_one`` and ``run_batch`` for ``plan`` (readable, for inspection)."""
+    tab = plan.tableau
+    ns = tab.stages if plan.nxc else 0
+    L = ["def run_one(i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
+         "            RSIG, RXC, RXD, REC, STAT):",
+         "    p = P[i].copy()", "    xc = X0C[i].copy()", "    xd = X0D[i].copy()",
+         f"    sig = np.zeros({plan.nsig})", f"    xs = np.zeros({plan.nxc})"]
+    L += [f"    k{st} = np.zeros({plan.nxc})" for st in range(ns)]
+    for s in plan.slots:
+        L += _views(s, ns)
+    L += ["    nev = EVSTEP.shape[1]", "    nrs = RSIG.shape[0]", "    nrc = RXC.shape[0]",
+          "    nrd = RXD.shape[0]", "    nlog = REC.shape[1]",
+          "    for k in range(n + 1):",
+          "        t = k * dt",
+          "        for j in range(nev):",
+          "            if EVSTEP[i, j] == k:",
+          "                for q in range(EVLEN[j]):",
+          "                    p[EVOFF[j] + q] = EVV[i, EVVOFF[j] + q]"]
+    L += _sample_pass(plan)
+    L += _checks(plan)
+    L += ["        if k % dec == 0:",
+          "            r = k // dec",
+          "            for j in range(nrs):",
+          "                REC[i, r, j] = sig[RSIG[j]]",
+          "            for j in range(nrc):",
+          "                REC[i, r, nrs + j] = xc[RXC[j]]",
+          "            for j in range(nrd):",
+          "                REC[i, r, nrs + nrc + j] = xd[RXD[j]]",
+          "        if bad >= 0:",
+          "            STAT[i, 0] = 1.0",
+          "            STAT[i, 1] = k",
+          "            STAT[i, 2] = bad",
+          "            for r2 in range(k // dec + 1, nlog):",
+          "                for j in range(REC.shape[2]):",
+          "                    REC[i, r2, j] = np.nan",
+          "            return",
+          "        if k == n:",
+          "            break"]
+    if plan.nxc:
+        L += _derivs(plan, 0, "t", "x")
+        for st in range(1, ns):
+            L += _stage_pass(plan, st)
+        upd = " + ".join(f"{b!r} * k{j}[q]" for j, b in enumerate(tab.b) if b != 0.0)
+        L += [f"        for q in range({plan.nxc}):", f"            xc[q] += dt * ({upd})"]
+    L += ["    STAT[i, 0] = 0.0", "",
+          "def run_batch(P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
+          "              RSIG, RXC, RXD, REC, STAT):",
+          "    for i in prange(P.shape[0]):",
+          "        run_one(i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
+          "                RSIG, RXC, RXD, REC, STAT)", "",
+          "def run_serial(P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
+          "               RSIG, RXC, RXD, REC, STAT):",
+          "    for i in range(P.shape[0]):",
+          "        run_one(i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
+          "                RSIG, RXC, RXD, REC, STAT)", ""]
+    return "\n".join(L)
+
+
+class CompiledLoop:
+    """The compiled loop of one plan structure.
+
+    ``serial`` and ``parallel`` both call the same compiled ``run_one``, so a
+    run gives the same bits whichever path (and batch position) runs it.
+    """
+
+    def __init__(self, ns: dict, source: str) -> None:
+        self.source = source
+        self.run_one = ns["run_one"]
+        self._ns = ns
+        self._serial = self._parallel = None
+
+    def __call__(self, *args, parallel: bool) -> None:
+        if parallel:
+            if self._parallel is None:
+                self._parallel = njit(parallel=True, error_model="numpy")(self._ns["run_batch"])
+            self._parallel(*args)
+        else:
+            if self._serial is None:
+                self._serial = njit(error_model="numpy")(self._ns["run_serial"])
+            self._serial(*args)
+
+
+def compiled_runner(plan: Plan) -> CompiledLoop:
+    """The compiled loop for ``plan`` (compiled lazily, once per structure and process)."""
+    key = plan.structure_key()
+    fn = _CACHE.get(key)
+    if fn is None:
+        src = generate_source(plan)
+        ns: dict = {"np": np, "prange": prange, "_finite": _finite}
+        for s in plan.slots:
+            for j, kern in enumerate(s.kernels):
+                ns[f"K{s.index}_{j}"] = kern
+        exec(compile(src, f"<slidingmode fused loop {abs(hash(key)):x}>", "exec"), ns)
+        ns["run_one"] = njit(error_model="numpy")(ns["run_one"])
+        fn = _CACHE[key] = CompiledLoop(ns, src)
+    return fn
+

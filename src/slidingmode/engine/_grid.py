@@ -1,0 +1,109 @@
+"""The fixed time grid and the engine settings."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+from slidingmode.engine._integrators import TABLEAUX
+
+__all__ = ["Grid", "SimConfig", "multiple_of"]
+
+
+def multiple_of(value: float, dt: float, *, what: str) -> int:
+    """``round(value / dt)``, raising if ``value`` is not an integer multiple of ``dt``.
+
+    >>> multiple_of(0.3, 0.1, what="T")
+    3
+    >>> multiple_of(0.35, 0.1, what="T")
+    Traceback (most recent call last):
+    ...
+    ValueError: T=0.35 is not an integer multiple of dt=0.1
+    """
+    m = round(value / dt)
+    if m < 0 or abs(m * dt - value) > 1e-9 * max(abs(value), dt):
+        raise ValueError(f"{what}={value!r} is not an integer multiple of dt={dt!r}")
+    return int(m)
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """Fixed simulation grid ``t_k = k dt``, ``k = 0..n``, ``n = round(T / dt)``.
+
+    Parameters
+    ----------
+    dt : float
+        Engine (plant integration) step in s, > 0.
+    T : float
+        Duration in s; must be an integer multiple of ``dt``.
+
+    Examples
+    --------
+    >>> Grid(dt=1e-4, T=5.0).n
+    50000
+    >>> Grid(dt=0.1, T=0.35)
+    Traceback (most recent call last):
+    ...
+    ValueError: T=0.35 is not an integer multiple of dt=0.1
+    """
+
+    dt: float
+    T: float
+
+    def __post_init__(self) -> None:
+        for name in ("dt", "T"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"Grid: {name}={v!r} [s] must be a finite number > 0")
+        object.__setattr__(self, "dt", float(self.dt))
+        object.__setattr__(self, "T", float(self.T))
+        multiple_of(self.T, self.dt, what="T")
+
+    @property
+    def n(self) -> int:
+        """Number of steps."""
+        return round(self.T / self.dt)
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    """Engine settings.
+
+    Parameters
+    ----------
+    integrator : {"rk4", "heun", "euler"}
+        Fixed-step explicit Runge–Kutta method for the continuous states.
+    record : sequence of str, optional
+        Signals to record: ``"block.port"`` outputs, ``"block.x.state"`` states,
+        or a bare ``"block"`` for all its outputs and states. Default: every
+        output and every state (delay buffers excepted).
+    decimation : int
+        Record every ``decimation``-th step (``k = 0, d, 2d, ...``).
+    threads : int, optional
+        Threads for batches (default: all cores Numba sees).
+
+    Examples
+    --------
+    >>> SimConfig(integrator="rk5")
+    Traceback (most recent call last):
+    ...
+    ValueError: SimConfig: integrator='rk5'; expected one of ['euler', 'heun', 'rk4']
+    """
+
+    integrator: str = "rk4"
+    record: Sequence[str] | None = None
+    decimation: int = 1
+    threads: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.integrator not in TABLEAUX:
+            raise ValueError(f"SimConfig: integrator={self.integrator!r}; expected one of {sorted(TABLEAUX)}")
+        if not isinstance(self.decimation, int) or isinstance(self.decimation, bool) or self.decimation < 1:
+            raise ValueError(f"SimConfig: decimation={self.decimation!r} must be an integer >= 1")
+        if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
+            raise ValueError(f"SimConfig: threads={self.threads!r} must be an integer >= 1 or None")
+        if self.record is not None:
+            if isinstance(self.record, str):
+                raise TypeError("SimConfig: record must be a sequence of names, not a single string")
+            object.__setattr__(self, "record", tuple(self.record))

@@ -1,0 +1,127 @@
+"""The structural layout of a diagram: where each block's state, parameters and signals live.
+
+A :class:`Plan` is what both backends execute. It depends only on the
+diagram's structure (block kinds, sizes, wiring, kernels, integrator), never
+on parameter values, initial states, seeds or the grid, so one compiled loop
+serves every run of the same structure.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from numba import njit
+from numba.extending import is_jitted
+
+from slidingmode.blocks._base import Block
+from slidingmode.diagram import Diagram
+from slidingmode.engine._integrators import TABLEAUX, Tableau
+
+__all__ = ["Slot", "Plan", "make_plan"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Slot:
+    """One block's place in the flat engine arrays (half-open index ranges)."""
+
+    index: int
+    name: str
+    kind: str                 # "continuous" | "discrete" | "static"
+    feedthrough: bool
+    x: tuple[int, int]        # into xc (continuous) or xd (discrete)
+    p: tuple[int, int]        # into the packed parameter vector
+    y: tuple[int, int]        # into the signal vector
+    u: tuple[int, ...]        # signal indices gathered into the block's input vector
+    live: bool                # re-evaluated in Runge-Kutta stages
+    kernels: tuple[Callable, ...]  # (output, deriv) | (update,) | (output, update) | (output,)
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    slots: tuple[Slot, ...]
+    nxc: int
+    nxd: int
+    nsig: int
+    npar: int
+    tableau: Tableau
+    blocks: tuple[Block, ...]
+
+    def structure_key(self) -> tuple:
+        """Hashable key of everything the compiled loop depends on."""
+        return (self.tableau.name, self.nxc, self.nxd, self.nsig, self.npar,
+                tuple((s.kind, s.feedthrough, s.x, s.p, s.y, s.u, s.live, tuple(id(k) for k in s.kernels))
+                      for s in self.slots))
+
+
+_JITTED: dict[Callable, Callable] = {}
+
+
+def _jit(fn: Callable) -> Callable:
+    """A user kernel written in plain Python is compiled here (once per function)."""
+    if is_jitted(fn):
+        return fn
+    if fn not in _JITTED:
+        _JITTED[fn] = njit(error_model="numpy")(fn)
+    return _JITTED[fn]
+
+
+def _kernels(block: Block) -> tuple[Callable, ...]:
+    if block.kind == "continuous":
+        ks = (block.output, block.deriv)
+    elif block.kind == "static":
+        ks = (block.output,)
+    elif block.feedthrough:
+        ks = (block.update,)
+    else:
+        ks = (block.output_kernel, block.update)
+    for k in ks:
+        if not callable(k):
+            raise TypeError(f"block '{block.name}' ({type(block).__name__}): kernel {k!r} is not callable")
+    return tuple(_jit(k) for k in ks)
+
+
+def make_plan(diagram: Diagram, integrator: str) -> Plan:
+    """Lay out ``diagram`` in the engine's flat arrays, in evaluation order."""
+    if not diagram.checked:
+        raise ValueError("simulate: the diagram was built with check=False and cannot be simulated")
+    blocks = [diagram.blocks[n] for n in diagram.order]
+    # signal offsets, in evaluation order
+    sig_at: dict[str, int] = {}
+    nsig = 0
+    for b in blocks:
+        for port, w in b.outputs.items():
+            sig_at[f"{b.name}.{port}"] = nsig
+            nsig += w
+    # which static blocks depend (transitively) on continuous states or time
+    live: dict[str, bool] = {}
+    for b in blocks:  # evaluation order: sources before consumers
+        if b.kind == "continuous":
+            live[b.name] = True
+        elif b.kind == "static":
+            live[b.name] = b.time_dependent or any(
+                live[diagram.connections[(b.name, port)].block] for port in b.inputs)
+        else:
+            live[b.name] = False
+    slots = []
+    nxc = nxd = npar = 0
+    for i, b in enumerate(blocks):
+        nx = len(b.states)
+        if b.kind == "continuous":
+            xr = (nxc, nxc + nx)
+            nxc += nx
+        else:
+            xr = (nxd, nxd + nx)
+            nxd += nx
+        npk = b.packed_size()
+        u: list[int] = []
+        for port in b.inputs:
+            ref = diagram.connections[(b.name, port)]
+            base = sig_at[f"{ref.block}.{ref.port}"]
+            u.extend(range(base + ref.start, base + ref.stop))
+        yw = sum(b.outputs.values())
+        y0 = sig_at[f"{b.name}.{next(iter(b.outputs))}"] if b.outputs else nsig
+        slots.append(Slot(i, b.name, b.kind, b.feedthrough, xr, (npar, npar + npk), (y0, y0 + yw),
+                          tuple(u), live[b.name], _kernels(b)))
+        npar += npk
+    return Plan(tuple(slots), nxc, nxd, nsig, npar, TABLEAUX[integrator], tuple(blocks))

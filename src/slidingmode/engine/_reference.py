@@ -1,0 +1,101 @@
+"""Reference backend: a plain Python/NumPy interpreter of a :class:`Plan`.
+
+It runs the blocks' kernels as Python functions (``kernel.py_func`` for Numba
+kernels) in the same order as the compiled loop (see
+:mod:`slidingmode.engine._codegen`), written for reading rather than speed.
+The compiled backend is tested against it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from slidingmode.engine._plan import Plan
+
+__all__ = ["run_reference"]
+
+
+def _py(kernel):
+    return getattr(kernel, "py_func", kernel)
+
+
+def _finite(a: np.ndarray) -> bool:
+    return all(math.isfinite(v) for v in a)
+
+
+def run_reference(plan: Plan, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
+                  RSIG, RXC, RXD, REC, STAT) -> None:
+    """Same arguments and outputs as the compiled ``run_batch``; runs the batch sequentially."""
+    kern = {s.index: tuple(_py(k) for k in s.kernels) for s in plan.slots}
+    for i in range(P.shape[0]):
+        _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
+                 RSIG, RXC, RXD, REC, STAT)
+
+
+def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
+             RSIG, RXC, RXD, REC, STAT) -> None:
+    tab = plan.tableau
+    cont = [s for s in plan.slots if s.kind == "continuous"]
+    p, xc, xd = P[i].copy(), X0C[i].copy(), X0D[i].copy()
+    sig = np.zeros(plan.nsig)
+
+    def view(arr, rng):
+        return arr[rng[0]:rng[1]]
+
+    def inputs(s):
+        return sig[list(s.u)] if s.u else np.zeros(0)
+
+    def plant_outputs(t, x, only_live):
+        for s in plan.slots:
+            if s.kind == "continuous":
+                kern[s.index][0](t, view(x, s.x), inputs(s), view(p, s.p), view(sig, s.y))
+            elif s.kind == "static" and (s.live or not only_live):
+                kern[s.index][0](t, inputs(s), view(p, s.p), view(sig, s.y))
+
+    def derivatives(t, x, out):
+        for s in cont:
+            kern[s.index][1](t, view(x, s.x), inputs(s), view(p, s.p), view(out, s.x))
+
+    for k in range(n + 1):
+        t = k * dt
+        for j in range(EVSTEP.shape[1]):  # 1. events
+            if EVSTEP[i, j] == k:
+                p[EVOFF[j]:EVOFF[j] + EVLEN[j]] = EVV[i, EVVOFF[j]:EVVOFF[j] + EVLEN[j]]
+        for s in plan.slots:  # 2. evaluation pass
+            if s.kind in ("continuous", "static"):
+                args = (t, view(xc, s.x)) if s.kind == "continuous" else (t,)
+                kern[s.index][0](*args, inputs(s), view(p, s.p), view(sig, s.y))
+            elif k % MS[s.index] == 0:
+                if s.feedthrough:
+                    kern[s.index][0](view(xd, s.x), inputs(s), view(p, s.p), TAU[s.index], view(sig, s.y))
+                else:
+                    kern[s.index][0](view(xd, s.x), view(p, s.p), view(sig, s.y))
+        for s in plan.slots:
+            if s.kind == "discrete" and not s.feedthrough and k % MS[s.index] == 0:
+                kern[s.index][1](view(xd, s.x), inputs(s), view(p, s.p), TAU[s.index])
+        bad = -1  # 3. divergence check
+        for s in plan.slots:
+            arr = xc if s.kind == "continuous" else xd
+            check_x = s.kind == "continuous" or getattr(plan.blocks[s.index], "record_states", True)
+            if (check_x and not _finite(view(arr, s.x))) or not _finite(view(sig, s.y)):
+                bad = s.index
+                break
+        if k % dec == 0:  # 4. record
+            REC[i, k // dec] = np.concatenate([sig[RSIG], xc[RXC], xd[RXD]])
+        if bad >= 0:
+            STAT[i] = (1.0, k, bad)
+            REC[i, k // dec + 1:] = np.nan
+            return
+        if k == n:
+            STAT[i, 0] = 0.0
+            return
+        if plan.nxc:  # 5. Runge-Kutta step, discrete outputs held
+            ks = [np.zeros(plan.nxc) for _ in range(tab.stages)]
+            derivatives(t, xc, ks[0])
+            for st in range(1, tab.stages):
+                xs = xc + dt * sum(a * ks[j] for j, a in enumerate(tab.a[st]))
+                plant_outputs(t + tab.c[st] * dt, xs, only_live=True)
+                derivatives(t + tab.c[st] * dt, xs, ks[st])
+            xc = xc + dt * sum(b * ks[j] for j, b in enumerate(tab.b))

@@ -1,0 +1,174 @@
+"""Frozen, documented, validated parameter dataclasses.
+
+Every block carries one parameter dataclass built with :func:`paramclass` and
+:func:`param`. Each field has a unit, a one-line doc and optional bounds; the
+bounds are checked on construction and the error names the class, the field,
+its value, its unit and the allowed range.
+
+Scalars are stored as ``float``; array fields (``ndim >= 1``) as read-only
+float64 arrays. Structural integers (a differentiator's order, the number of
+machines) are not parameters: they are constructor arguments of the block,
+because they change the state layout.
+
+Examples
+--------
+>>> from slidingmode.params import paramclass, param
+>>> @paramclass
+... class MassParams:
+...     m: float = param(1.0, unit="kg", doc="mass", gt=0)
+>>> MassParams(m=2.0).m
+2.0
+>>> MassParams(m=-1.0)
+Traceback (most recent call last):
+...
+ValueError: MassParams.m=-1.0 [kg] must be > 0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["param", "paramclass", "fields_of", "field_info", "check_value", "pack_params"]
+
+_BOUND_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+
+
+def param(
+    default: Any,
+    *,
+    unit: str,
+    doc: str,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    ndim: int = 0,
+    finite: bool = True,
+) -> Any:
+    """Declare a parameter field with unit, doc and bounds.
+
+    Parameters
+    ----------
+    default : float or array_like
+        Default value. Array defaults are copied for every instance.
+    unit : str
+        Physical unit, shown in errors and docs ("s", "pu", "rad/s", "-").
+    doc : str
+        One-line description.
+    gt, ge, lt, le : float, optional
+        Strict (``gt``, ``lt``) and inclusive (``ge``, ``le``) bounds, checked
+        element-wise.
+    ndim : int
+        0 for a scalar, 1 for a vector, 2 for a matrix.
+    finite : bool
+        Reject NaN and infinities (default True).
+    """
+    meta = {"unit": unit, "doc": doc, "ndim": ndim, "finite": finite,
+            "bounds": {k: v for k, v in (("gt", gt), ("ge", ge), ("lt", lt), ("le", le))
+                       if v is not None}}
+    if ndim == 0:
+        return dataclasses.field(default=float(default), metadata=meta)
+    arr = np.array(default, dtype=float)
+    return dataclasses.field(default_factory=lambda: arr.copy(), metadata=meta)
+
+
+def _range_text(bounds: dict[str, float]) -> str:
+    return " and ".join(f"{_BOUND_OPS[k]} {v:g}" for k, v in bounds.items()) or "finite"
+
+
+def check_value(owner: str, name: str, meta: dict, value: Any, *, batched: bool = False) -> Any:
+    """Convert and check one field value; raise ``ValueError``/``TypeError`` naming it.
+
+    With ``batched=True`` the value may carry one extra leading (batch) axis.
+    Returns a float (scalar field, unbatched) or a read-only float64 array.
+    """
+    label = f"{owner}.{name}"
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{label}: expected a number or array of numbers [{meta['unit']}], "
+                        f"got {value!r}") from None
+    want = meta["ndim"] + (1 if batched else 0)
+    if arr.ndim != want:
+        kind = "a scalar" if meta["ndim"] == 0 else f"an array with ndim={meta['ndim']}"
+        extra = " plus one leading batch axis" if batched else ""
+        raise ValueError(f"{label}: expected {kind}{extra} [{meta['unit']}], got shape {arr.shape}")
+    if meta["finite"] and not np.all(np.isfinite(arr)):
+        raise ValueError(f"{label}={_show(value)} [{meta['unit']}] must be finite")
+    for op, bound in meta["bounds"].items():
+        ok = {"gt": arr > bound, "ge": arr >= bound, "lt": arr < bound, "le": arr <= bound}[op]
+        if not np.all(ok):
+            bad = arr[~ok].flat[0] if arr.ndim else float(arr)
+            raise ValueError(f"{label}={_show(bad)} [{meta['unit']}] must be "
+                             f"{_range_text(meta['bounds'])}")
+    if arr.ndim == 0:
+        return float(arr)
+    arr.setflags(write=False)
+    return arr
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = float(value)
+    if isinstance(value, (float, int, np.floating)) and math.isfinite(float(value)):
+        return repr(float(value))
+    return repr(value) if np.ndim(value) == 0 else np.array2string(np.asarray(value), threshold=6)
+
+
+def paramclass(cls: type) -> type:
+    """Make ``cls`` a frozen, slotted dataclass whose fields are validated.
+
+    A class may define ``_check(self)`` for cross-field conditions (called
+    after the per-field checks); it should raise ``ValueError`` naming the
+    fields involved.
+    """
+    user_post = cls.__dict__.get("_check")
+
+    def __post_init__(self: Any) -> None:
+        for f in dataclasses.fields(self):
+            value = check_value(type(self).__name__, f.name, f.metadata, getattr(self, f.name))
+            object.__setattr__(self, f.name, value)
+        if user_post is not None:
+            user_post(self)
+
+    def __eq__(self: Any, other: Any) -> bool:
+        if type(self) is not type(other):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name))
+                   for f in dataclasses.fields(self))
+
+    def __repr__(self: Any) -> str:
+        inner = ", ".join(f"{f.name}={_show(getattr(self, f.name))}" for f in dataclasses.fields(self))
+        return f"{type(self).__name__}({inner})"
+
+    cls.__post_init__ = __post_init__  # set before dataclass() so its __init__ calls it
+    cls = dataclasses.dataclass(frozen=True, eq=False)(cls)
+    cls.__eq__ = __eq__
+    cls.__hash__ = None
+    cls.__repr__ = __repr__
+    return cls
+
+
+def fields_of(params_cls: type) -> tuple[dataclasses.Field, ...]:
+    """The declared fields of a parameter class, in packing order."""
+    return dataclasses.fields(params_cls)
+
+
+def field_info(params_cls: type) -> list[dict[str, Any]]:
+    """Rows ``{name, unit, doc, range, default}`` for documentation tables."""
+    rows = []
+    for f in fields_of(params_cls):
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        rows.append({"name": f.name, "unit": f.metadata["unit"], "doc": f.metadata["doc"],
+                     "range": _range_text(f.metadata["bounds"]), "default": default})
+    return rows
+
+
+def pack_params(params: Any) -> np.ndarray:
+    """Concatenate every field of ``params`` (declaration order, C order) into one float64 vector."""
+    parts = [np.ravel(np.asarray(getattr(params, f.name), dtype=float)) for f in fields_of(type(params))]
+    return np.concatenate(parts) if parts else np.zeros(0)

@@ -1,0 +1,5 @@
+"""Plants: continuous blocks of the chapter's electromechanical systems."""
+
+from slidingmode.plants._smib3 import SMIB3, SMIB3Params, smib3_equilibrium
+
+__all__ = ["SMIB3", "SMIB3Params", "smib3_equilibrium"]

@@ -1,0 +1,369 @@
+"""Engine contracts: integrator orders, ZOH and update order, delays, events, batches, backends."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from slidingmode import Diagram, Event, Grid, SimConfig, simulate
+from slidingmode.blocks import (
+    Constant,
+    ConstantParams,
+    ContinuousBlock,
+    Delay,
+    DiscreteBlock,
+    FunctionSource,
+    Gain,
+    GainParams,
+    Integrator,
+    Noise,
+    NoiseParams,
+    Saturation,
+    SaturationParams,
+    Sine,
+    SineParams,
+    StaticBlock,
+    Sum,
+)
+from slidingmode.engine import generate_source, make_plan
+from slidingmode.params import param, paramclass
+from slidingmode.plants import SMIB3, smib3_equilibrium
+
+# --------------------------------------------------------------------------- user-defined blocks
+# Written in plain Python/NumPy syntax: the engine compiles them with Numba.
+
+
+@paramclass
+class ForcedParams:
+    a: float = param(1.0, unit="1/s", doc="decay rate", gt=0)
+
+
+def forced_deriv(t, x, u, p, dx):
+    dx[0] = -p[0] * x[0] + math.sin(t)
+
+
+def forced_output(t, x, u, p, y):
+    y[0] = x[0]
+
+
+class Forced(ContinuousBlock):
+    """dx/dt = -a x + sin t; exact solution known (user-defined plant)."""
+
+    Params = ForcedParams
+    deriv = staticmethod(forced_deriv)
+    output = staticmethod(forced_output)
+
+    def __init__(self, name, params=None):
+        self.inputs, self.outputs, self.states = {}, {"y": 1}, ("x",)
+        super().__init__(name, params)
+
+
+def forced_exact(t, a, x0):
+    c = x0 + 1.0 / (1.0 + a * a)
+    return c * np.exp(-a * t) + (a * np.sin(t) - np.cos(t)) / (1.0 + a * a)
+
+
+def sampler_update(x, u, p, tau, y):
+    """Holds its input and counts its own samples (state 0) and keeps the sample time (state 1)."""
+    y[0] = u[0]
+    x[0] = x[0] + 1.0
+    x[1] = x[1] + tau
+
+
+class Sampler(DiscreteBlock):
+    kernels = {"exact": sampler_update}
+
+    def __init__(self, name, *, sample_period):
+        self.inputs, self.outputs, self.states = {"u": 1}, {"y": 1}, ("count", "clock")
+        super().__init__(name, sample_period=sample_period)
+
+
+def plus_one_update(x, u, p, tau, y):
+    y[0] = u[0] + 1.0
+
+
+class PlusOne(DiscreteBlock):
+    kernels = {"exact": plus_one_update}
+
+    def __init__(self, name, *, sample_period):
+        self.inputs, self.outputs = {"u": 1}, {"y": 1}
+        super().__init__(name, sample_period=sample_period)
+
+
+@paramclass
+class BlowupParams:
+    c: float = param(1.0, unit="1/s", doc="growth coefficient", ge=0)
+
+
+def blowup_deriv(t, x, u, p, dx):
+    dx[0] = p[0] * x[0] * x[0]
+
+
+class Blowup(ContinuousBlock):
+    """dx/dt = c x^2: finite escape at t = 1/(c x0)."""
+
+    Params = BlowupParams
+    deriv = staticmethod(blowup_deriv)
+    output = staticmethod(forced_output)
+
+    def __init__(self, name, params=None):
+        self.inputs, self.outputs, self.states = {}, {"y": 1}, ("x",)
+        super().__init__(name, params)
+
+
+# --------------------------------------------------------------------------- integrators
+
+
+@pytest.mark.parametrize("method, order", [("euler", 1), ("heun", 2), ("rk4", 4)])
+def test_integrator_convergence_order(method, order):
+    loop = Diagram([Forced("f")], connect={})
+    dts = np.array([0.1, 0.05, 0.025, 0.0125])
+    errs = []
+    for dt in dts:
+        res = simulate(loop, {"f": [0.5]}, grid=Grid(dt=float(dt), T=2.0), config=SimConfig(integrator=method))
+        errs.append(np.max(np.abs(res["f.y"] - forced_exact(res.time, 1.0, 0.5))))
+    slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
+    assert abs(slope - order) < 0.15, (method, slope, errs)
+
+
+def test_user_defined_plant_runs_compiled_and_matches_exact():
+    loop = Diagram([Forced("f", ForcedParams(a=2.0))], connect={})
+    res = simulate(loop, {"f": [1.0]}, grid=Grid(dt=1e-3, T=3.0))
+    assert res.status == "ok"
+    np.testing.assert_allclose(res["f.y"], forced_exact(res.time, 2.0, 1.0), atol=1e-12)
+    assert "K0_1(" in generate_source(make_plan(loop, "rk4"))  # one fused loop calls the kernel
+
+
+# --------------------------------------------------------------------------- sampling
+
+
+def test_zoh_controller_at_1ms_sees_exactly_its_samples():
+    dt, Ts = 1e-4, 1e-3
+    clock = FunctionSource("clock", _identity)
+    loop = Diagram([clock, Sampler("s", sample_period=Ts)], connect={"s.u": "clock.y"})
+    res = simulate(loop, grid=Grid(dt=dt, T=0.05))
+    k = np.arange(res.time.size)
+    held = (k // 10) * 10 * dt  # the value at the last sample instant t_j = j Ts
+    np.testing.assert_allclose(res["s.y"], held, rtol=0, atol=1e-15)
+    # the block ran exactly once per sample instant, t = 0 included
+    np.testing.assert_array_equal(res["s.x.count"], k // 10 + 1)
+    np.testing.assert_allclose(res["s.x.clock"], (k // 10 + 1) * Ts, rtol=1e-12)
+
+
+def _identity(t):
+    return t
+
+
+def test_update_order_within_a_sample_instant():
+    """Feedthrough discrete blocks run source-first: B sees A's output of the same instant."""
+    clock = FunctionSource("clock", _identity)
+    a, b = PlusOne("a", sample_period=2e-3), PlusOne("b", sample_period=1e-3)
+    # declared in reverse order on purpose: the engine orders by data dependence
+    loop = Diagram([b, a, clock], connect={"b.u": "a.y", "a.u": "clock.y"})
+    res = simulate(loop, grid=Grid(dt=1e-3, T=0.01))
+    k = np.arange(res.time.size)
+    np.testing.assert_allclose(res["a.y"], (k // 2) * 2e-3 + 1.0, atol=1e-15)
+    np.testing.assert_allclose(res["b.y"], res["a.y"] + 1.0, atol=1e-15)
+    assert make_plan(loop, "rk4").slots[-1].name == "b"
+
+
+def test_sample_period_must_be_a_multiple_of_dt():
+    loop = Diagram([Constant("c"), PlusOne("a", sample_period=2.5e-4)], connect={"a.u": "c.y"})
+    with pytest.raises(ValueError, match="sample_period of block 'a'=0.00025 is not an integer multiple"):
+        simulate(loop, grid=Grid(dt=1e-4, T=0.01))
+
+
+# --------------------------------------------------------------------------- delay
+
+
+def mux_output(t, u, p, y):
+    y[0] = u[0]
+    y[1] = u[1]
+
+
+class Mux2(StaticBlock):
+    """A static block written by a user: stacks two scalars."""
+
+    output = staticmethod(mux_output)
+
+    def __init__(self, name):
+        self.inputs, self.outputs = {"a": 1, "b": 1}, {"y": 2}
+        super().__init__(name)
+
+
+def test_delay_output_is_input_shifted():
+    src = Sine("s", SineParams(amplitude=1.0, frequency=3.0, phase=0.3))
+    loop = Diagram([src, Gain("g", GainParams(k=2.0)), Mux2("m"), Delay("d", delay=0.05, sample_period=1e-3, width=2),
+                    Delay("d1", delay=0.002, sample_period=1e-3)],
+                   connect={"g.u": "s.y", "m.a": "s.y", "m.b": "g.y", "d.u": "m.y", "d1.u": "s.y"})
+    res = simulate(loop, grid=Grid(dt=1e-3, T=0.5))
+    u = np.stack([res["s.y"], res["g.y"]], axis=-1)
+    np.testing.assert_array_equal(res["d.y"][:50], 0.0)
+    np.testing.assert_array_equal(res["d.y"][50:], u[:-50])
+    np.testing.assert_array_equal(res["d1.y"][2:], res["s.y"][:-2])
+
+
+def test_delay_breaks_algebraic_loops_and_plain_loops_raise():
+    with pytest.raises(ValueError, match=r"algebraic loop.*g\.u <- s\.y.*s\.u0 <- g\.y|algebraic loop"):
+        Diagram([Sum("s", signs="+"), Gain("g")], connect={"s.u0": "g.y", "g.u": "s.y"})
+    loop = Diagram([Sum("s", signs="++"), Gain("g", GainParams(k=0.5)), Delay("d", delay=1e-3, sample_period=1e-3),
+                    Constant("one", ConstantParams(value=[1.0]))],
+                   connect={"s.u0": "one.y", "s.u1": "d.y", "g.u": "s.y", "d.u": "g.y"})
+    res = simulate(loop, grid=Grid(dt=1e-3, T=0.1))
+    # y_k = 0.5 (1 + y_(k-1)) -> 1
+    assert abs(res["g.y"][-1] - 1.0) < 1e-12
+
+
+# --------------------------------------------------------------------------- events
+
+
+def test_event_switches_parameters_at_its_step():
+    loop = Diagram([Constant("c", ConstantParams(value=[1.0])), Gain("g", GainParams(k=1.0)), Integrator("x")],
+                   connect={"g.u": "c.y", "x.u": "g.y"},
+                   events=[Event("up", at=0.3, set={"g.k": 3.0}), Event("down", at=0.7, set={"g.k": -1.0})])
+    res = simulate(loop, {"x": [0.0]}, grid=Grid(dt=0.01, T=1.0))
+    k = np.arange(res.time.size)
+    expect_k = np.where(k < 30, 1.0, np.where(k < 70, 3.0, -1.0))
+    np.testing.assert_array_equal(res["g.y"], expect_k)
+    # integral of the piecewise-constant input: 0.3 + 3*0.4 - 0.3 = 1.2 (exact for any RK method)
+    assert abs(res["x.y"][-1] - 1.2) < 1e-12
+
+
+def test_event_times_batch_and_order_independent_of_declaration():
+    loop = Diagram([Constant("c", ConstantParams(value=[1.0])), Gain("g"), Integrator("x")],
+                   connect={"g.u": "c.y", "x.u": "g.y"},
+                   events=[Event("off", at=[0.5, 0.2], set={"g.k": 0.0}),
+                           Event("on", at=0.4, set={"g.k": 2.0})])
+    res = simulate(loop, {"x": [0.0]}, grid=Grid(dt=0.01, T=1.0))
+    # run 0: k=1 until 0.4, 2 until 0.5, then 0 -> 0.4 + 0.2 = 0.6
+    # run 1: off at 0.2 then on at 0.4 -> 0.2 + 2*0.6 = 1.4
+    np.testing.assert_allclose(res["x.y"][:, -1], [0.6, 1.4], atol=1e-12)
+
+
+def test_event_validation():
+    with pytest.raises(ValueError, match="event 'e' sets 'g.kk'"):
+        Diagram([Gain("g"), Constant("c")], connect={"g.u": "c.y"}, events=[Event("e", at=0.1, set={"g.kk": 1})])
+    loop = Diagram([Gain("g"), Constant("c")], connect={"g.u": "c.y"}, events=[Event("e", at=0.105, set={"g.k": 1})])
+    with pytest.raises(ValueError, match="Event 'e' time at=0.105 is not an integer multiple of dt=0.01"):
+        simulate(loop, grid=Grid(dt=0.01, T=1.0))
+    sat = Diagram([Saturation("s"), Constant("c")], connect={"s.u": "c.y"},
+                  events=[Event("e", at=0.1, set={"s.limit": -1.0})])
+    with pytest.raises(ValueError, match=r"Event 'e': SaturationParams.limit=-1.0 \[input unit\] must be > 0"):
+        simulate(sat, grid=Grid(dt=0.01, T=1.0))
+
+
+def test_smib_fault_event_changes_network_and_keeps_state_continuous():
+    plant = SMIB3("plant")
+    efd = smib3_equilibrium(plant.params, delta=0.744)[1]
+    loop = Diagram([plant, Constant("efd", ConstantParams(value=[efd]))], connect={"plant.Efd": "efd.y"},
+                   events=[Event("fault", at=0.1, set={"plant.V_th": 0.0, "plant.X_th": 0.47}),
+                           Event("clear", at=0.2, set={"plant.V_th": 1.0, "plant.X_th": 0.92})])
+    res = simulate(loop, grid=Grid(dt=1e-3, T=0.3))
+    te = res["plant.Te"]
+    assert abs(te[99] - 0.6) < 1e-9 and abs(te[100]) < 1e-12  # bolted fault: no power transfer
+    assert np.max(np.abs(np.diff(res["plant.x.delta"]))) < 1e-2  # states do not jump
+
+
+# --------------------------------------------------------------------------- batches and backends
+
+
+def _smib_loop():
+    plant = SMIB3("plant")
+    x_eq, efd = smib3_equilibrium(plant.params, delta=0.744)
+    blocks = [plant, Constant("ref", ConstantParams(value=[0.744])), Sum("err", signs="+-"),
+              Gain("k", GainParams(k=-2.0)), Constant("ff", ConstantParams(value=[efd])), Sum("u", signs="++"),
+              Sampler("zoh", sample_period=1e-3), Saturation("amp", SaturationParams(limit=6.0))]
+    connect = {"err.u0": "plant.delta", "err.u1": "ref.y", "k.u": "err.y", "zoh.u": "k.y",
+               "u.u0": "zoh.y", "u.u1": "ff.y", "amp.u": "u.y", "plant.Efd": "amp.y"}
+    return Diagram(blocks, connect=connect), x_eq
+
+
+def test_equilibrium_stays_put():
+    loop, x_eq = _smib_loop()
+    res = simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-3, T=2.0))
+    assert np.max(np.abs(res["plant.x.delta"] - 0.744)) < 1e-12
+    assert np.max(np.abs(res["plant.x.omega"] - 377.0)) < 1e-10
+
+
+def test_batch_equals_single_bit_for_bit():
+    loop, x_eq = _smib_loop()
+    grid = Grid(dt=1e-3, T=1.0)
+    H = np.array([2.5, 3.542, 5.0])
+    deltas = np.array([0.9, 0.8, 0.6])
+    x0 = np.tile(x_eq, (3, 1))
+    x0[:, 0] = deltas
+    P = loop.params.with_values({"plant.H": H})
+    batch = simulate(loop, {"plant": x0}, grid=grid, params=P)
+    for i in range(3):
+        x0i = x_eq.copy()
+        x0i[0] = deltas[i]
+        one = simulate(loop, {"plant": x0i}, grid=grid, params=loop.params.with_values({"plant.H": H[i]}))
+        for key in ("plant.delta", "plant.x.Eq", "amp.y"):
+            np.testing.assert_array_equal(batch[key][i], one[key])
+        assert batch.params[i]["plant.H"] == H[i]
+
+
+def test_compiled_equals_reference_on_a_smooth_loop():
+    loop, x_eq = _smib_loop()
+    x0 = x_eq.copy()
+    x0[0] = 0.9
+    grid = Grid(dt=1e-3, T=0.5)
+    for method in ("euler", "heun", "rk4"):
+        cfg = SimConfig(integrator=method)
+        a = simulate(loop, {"plant": x0}, grid=grid, config=cfg)
+        b = simulate(loop, {"plant": x0}, grid=grid, config=cfg, backend="numpy")
+        for key in a.signals:
+            np.testing.assert_allclose(a[key], b[key], rtol=1e-10, atol=1e-12 * np.max(np.abs(b[key]) + 1))
+
+
+def test_diverging_run_reports_block_and_time_while_others_complete():
+    loop = Diagram([Blowup("b")], connect={})
+    res = simulate(loop, {"b": [[1.0], [-1.0]]}, grid=Grid(dt=1e-3, T=2.0), config=SimConfig(integrator="euler"))
+    assert list(res.status) == ["diverged", "ok"]
+    assert "block 'b'" in res.messages[0] and "t = " in res.messages[0]
+    t_fail = float(res.messages[0].split("t = ")[1].split(" s")[0])
+    assert 1.0 < t_fail < 2.0  # finite escape time 1/x0 = 1 s (Euler escapes a bit later)
+    assert np.isnan(res["b.y"][0, -1]) and np.isfinite(res["b.y"][1]).all()
+    assert abs(res["b.y"][1, -1] - (-1.0 / 3.0)) < 1e-3  # x(t) = -1/(1+t)
+
+
+def test_decimation_and_record_subset():
+    loop, x_eq = _smib_loop()
+    full = simulate(loop, {"plant": x_eq + [0.1, 0, 0]}, grid=Grid(dt=1e-3, T=1.0))
+    dec = simulate(loop, {"plant": x_eq + [0.1, 0, 0]}, grid=Grid(dt=1e-3, T=1.0),
+                   config=SimConfig(record=["plant.delta", "amp"], decimation=10))
+    assert set(dec.signals) == {"plant.delta", "amp.y"}
+    np.testing.assert_array_equal(dec.time, full.time[::10])
+    np.testing.assert_array_equal(dec["plant.delta"], full["plant.delta"][::10])
+    with pytest.raises(KeyError, match="unknown signal 'plant.nope'"):
+        simulate(loop, grid=Grid(dt=1e-3, T=1.0), config=SimConfig(record=["plant.nope"]))
+
+
+def test_noise_is_seeded_bounded_and_batch_consistent():
+    loop = Diagram([Constant("c"), Noise("n", NoiseParams(amplitude=0.5), sample_period=1e-3)], connect={"n.u": "c.y"})
+    grid = Grid(dt=1e-3, T=2.0)
+    a = simulate(loop, grid=grid, seed=7)["n.y"]
+    b = simulate(loop, grid=grid, seed=7)["n.y"]
+    c = simulate(loop, grid=grid, seed=8)["n.y"]
+    batch = simulate(loop, grid=grid, seed=[8, 7])["n.y"]
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(batch[1], a)
+    np.testing.assert_array_equal(batch[0], c)
+    assert not np.array_equal(a, c)
+    assert np.max(np.abs(a)) <= 0.5 and abs(np.mean(a)) < 0.03 and abs(np.std(a) - 0.5 / math.sqrt(3)) < 0.02
+    ref = simulate(loop, grid=Grid(dt=1e-3, T=0.1), seed=7, backend="numpy")["n.y"]
+    np.testing.assert_array_equal(ref, a[:101])
+
+
+def test_compiled_loop_is_reused_across_parameter_values():
+    from slidingmode.engine._codegen import _CACHE
+
+    loop, x_eq = _smib_loop()
+    simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-3, T=0.01))
+    n = len(_CACHE)
+    simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-4, T=0.02), params=loop.params.with_values({"plant.H": 4.0}))
+    loop2, _ = _smib_loop()  # a new but structurally identical diagram
+    simulate(loop2, {"plant": x_eq}, grid=Grid(dt=1e-3, T=0.01), seed=3)
+    assert len(_CACHE) == n

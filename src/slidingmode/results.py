@@ -138,10 +138,10 @@ class SimResult:
         return xr.Dataset(data, coords={"time": self.time}, attrs=attrs)
 
     def to_netcdf(self, path: str | Path) -> Path:
-        """Write a NetCDF file through :meth:`to_xarray` (needs the ``io`` extra)."""
+        """Write a NetCDF (version 3, SciPy backend) file through :meth:`to_xarray` (needs the ``io`` extra)."""
         path = Path(path)
         ds = self.to_xarray()
-        ds.to_netcdf(path, engine="h5netcdf", invalid_netcdf=True)
+        ds.to_netcdf(path, engine="scipy")
         return path
 
 

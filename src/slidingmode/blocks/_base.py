@@ -34,26 +34,22 @@ over the given arrays; no Python objects, no exceptions, no ``print``.
 
 from __future__ import annotations
 
-import dataclasses
 import re
 from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
 
-from slidingmode.params import pack_params
+from slidingmode.params import pack_params, paramclass
 
 __all__ = ["Block", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams"]
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
+@paramclass
 class NoParams:
     """Parameter class of blocks without parameters."""
-
-    def __post_init__(self) -> None:
-        pass
 
 
 class Block:

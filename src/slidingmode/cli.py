@@ -1,0 +1,58 @@
+"""Command-line interface: ``slidingmode list`` and ``slidingmode run <scenario>``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from slidingmode._version import __version__
+
+__all__ = ["main"]
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from slidingmode.scenarios import list_scenarios
+
+    for s in list_scenarios():
+        print(f"{s.id:24s} Fig. {s.figure:10s} {s.title}")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from slidingmode.plotting import plot_signals
+    from slidingmode.scenarios import get_scenario, run_scenario
+
+    spec = get_scenario(args.scenario)
+    res = run_scenario(spec, quick=args.quick)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = spec.id.replace("@", "_")
+    res.to_npz(out / f"{stem}.npz")
+    plot_signals(res, spec.plot, title=f"{spec.id}: {spec.title} (Fig. {spec.figure})", path=out / f"{stem}.png")
+    checks = spec.checks(res) if not args.quick else {}
+    summary = {"scenario": spec.id, "quick": args.quick, "status": str(res.status), "checks": checks,
+               "files": [str(out / f"{stem}.npz"), str(out / f"{stem}.png")]}
+    (out / f"{stem}.json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps(summary, indent=1))
+    return 0 if res.ok and all(checks.values()) else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``slidingmode`` console script."""
+    parser = argparse.ArgumentParser(prog="slidingmode", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"slidingmode {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list the registered scenarios").set_defaults(func=_cmd_list)
+    run = sub.add_parser("run", help="simulate a scenario, save its result (.npz), figure (.png) and checks")
+    run.add_argument("scenario", help="scenario id, e.g. smib3-hosm or smib3-hosm@v1")
+    run.add_argument("--quick", action="store_true", help="short grid (for CI); skips the scenario's checks")
+    run.add_argument("--out", default="out", help="output folder (default: out)")
+    run.set_defaults(func=_cmd_run)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

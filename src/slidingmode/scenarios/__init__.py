@@ -1,0 +1,5 @@
+"""Registered scenarios reproducing the chapter's figures (``slidingmode list``)."""
+
+from slidingmode.scenarios._registry import ScenarioSpec, get_scenario, list_scenarios, register, run_scenario
+
+__all__ = ["ScenarioSpec", "register", "get_scenario", "list_scenarios", "run_scenario"]

@@ -1,0 +1,92 @@
+"""Registered scenarios: versioned specs that reproduce the chapter's figures."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+from slidingmode.diagram import Diagram
+from slidingmode.engine import Grid, SimConfig, simulate
+from slidingmode.results import SimResult
+
+__all__ = ["ScenarioSpec", "register", "get_scenario", "list_scenarios", "run_scenario"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioSpec:
+    """A named, versioned simulation that reproduces a figure of the chapter.
+
+    Attributes
+    ----------
+    id : str
+        ``"name@vN"``; changed numerics get a new version beside the old one.
+    title, figure : str
+        What it shows and which figure (e.g. ``"18.2"``) it reproduces.
+    equations : tuple of str
+        The chapter's equations it exercises (``"18.15"``, ...).
+    build : callable
+        ``build() -> (Diagram, x0)``.
+    grid, quick_grid : Grid
+        Full and quick (CI) grids.
+    config : SimConfig
+        Integrator, recording and decimation.
+    plot : tuple of str
+        Signals drawn by ``slidingmode run``.
+    checks : callable
+        ``checks(result) -> dict[str, bool]``: the claims the scenario makes.
+    seed : int
+        Noise seed.
+    """
+
+    id: str
+    title: str
+    figure: str
+    equations: tuple[str, ...]
+    build: Callable[[], tuple[Diagram, dict[str, Any]]]
+    grid: Grid
+    quick_grid: Grid
+    plot: tuple[str, ...]
+    checks: Callable[[SimResult], dict[str, bool]]
+    config: SimConfig = SimConfig()
+    seed: int = 0
+
+    @property
+    def name(self) -> str:
+        return self.id.split("@")[0]
+
+
+_REGISTRY: dict[str, ScenarioSpec] = {}
+
+
+def register(spec: ScenarioSpec) -> ScenarioSpec:
+    """Add ``spec`` to the registry (ids are unique)."""
+    if "@v" not in spec.id:
+        raise ValueError(f"ScenarioSpec: id={spec.id!r} must look like 'name@v1'")
+    if spec.id in _REGISTRY:
+        raise ValueError(f"scenario {spec.id!r} is already registered")
+    _REGISTRY[spec.id] = spec
+    return spec
+
+
+def list_scenarios() -> list[ScenarioSpec]:
+    """Every registered scenario, sorted by id."""
+    return [_REGISTRY[k] for k in sorted(_REGISTRY)]
+
+
+def get_scenario(name: str) -> ScenarioSpec:
+    """Look up ``"name@vN"`` or ``"name"`` (the latest version)."""
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    versions = [s for s in _REGISTRY.values() if s.name == name]
+    if not versions:
+        raise KeyError(f"unknown scenario {name!r}; known: {sorted(_REGISTRY)}")
+    return max(versions, key=lambda s: int(s.id.split("@v")[1]))
+
+
+def run_scenario(spec: ScenarioSpec, *, quick: bool = False, backend: str = "numba") -> SimResult:
+    """Build and simulate ``spec`` on its full or quick grid."""
+    diagram, x0 = spec.build()
+    grid = spec.quick_grid if quick else spec.grid
+    res = simulate(diagram, x0, grid=grid, config=spec.config, seed=spec.seed, backend=backend)
+    res.meta["scenario"] = spec.id
+    return res

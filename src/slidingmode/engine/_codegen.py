@@ -61,13 +61,17 @@ def _views(s: Slot, nstages: int) -> list[str]:
         lines.append(f"    xs{i} = xs[{s.x[0]}:{s.x[1]}]")
         lines += [f"    k{st}_{i} = k{st}[{s.x[0]}:{s.x[1]}]" for st in range(nstages)]
     if s.kind == "discrete":
-        lines += [f"    m{i} = MS[{i}]", f"    tau{i} = TAU[{i}]"]
+        lines += [f"    m{i} = MS[{i}]", f"    tau{i} = TAU[{i}]", f"    c{i} = 0"]
     return lines
 
 
 def _sample_pass(plan: Plan) -> list[str]:
-    out: list[str] = []
     ind = "        "
+    out: list[str] = []
+    for s in plan.slots:  # sample-instant flags from countdown counters (no integer division)
+        if s.kind == "discrete":
+            i = s.index
+            out += [f"{ind}s{i} = c{i} == 0", f"{ind}c{i} += 1", f"{ind}if c{i} == m{i}:", f"{ind}    c{i} = 0"]
     for s in plan.slots:
         i = s.index
         if s.kind == "continuous":
@@ -78,16 +82,16 @@ def _sample_pass(plan: Plan) -> list[str]:
             out += _gather(s, ind)
             out.append(f"{ind}K{i}_0(t, u{i}, p{i}, y{i})")
         elif s.feedthrough:
-            out.append(f"{ind}if k % m{i} == 0:")
+            out.append(f"{ind}if s{i}:")
             out += _gather(s, ind + "    ")
             out.append(f"{ind}    K{i}_0(x{i}, u{i}, p{i}, tau{i}, y{i})")
         else:
-            out.append(f"{ind}if k % m{i} == 0:")
+            out.append(f"{ind}if s{i}:")
             out.append(f"{ind}    K{i}_0(x{i}, p{i}, y{i})")
     for s in plan.slots:  # discrete blocks without feedthrough store their input last
         if s.kind == "discrete" and not s.feedthrough:
             i = s.index
-            out.append(f"{ind}if k % m{i} == 0:")
+            out.append(f"{ind}if s{i}:")
             out += _gather(s, ind + "    ")
             out.append(f"{ind}    K{i}_1(x{i}, u{i}, p{i}, tau{i})")
     return out
@@ -153,7 +157,7 @@ def generate_source(plan: Plan) -> str:
     for s in plan.slots:
         L += _views(s, ns)
     L += ["    nev = EVSTEP.shape[1]", "    nrs = RSIG.shape[0]", "    nrc = RXC.shape[0]",
-          "    nrd = RXD.shape[0]", "    nlog = REC.shape[1]",
+          "    nrd = RXD.shape[0]", "    nlog = REC.shape[1]", "    rc = 0", "    r = -1",
           "    for k in range(n + 1):",
           "        t = k * dt",
           "        for j in range(nev):",
@@ -162,8 +166,12 @@ def generate_source(plan: Plan) -> str:
           "                    p[EVOFF[j] + q] = EVV[i, EVVOFF[j] + q]"]
     L += _sample_pass(plan)
     L += _checks(plan)
-    L += ["        if k % dec == 0:",
-          "            r = k // dec",
+    L += ["        rec = rc == 0",
+          "        rc += 1",
+          "        if rc == dec:",
+          "            rc = 0",
+          "        if rec:",
+          "            r += 1",
           "            for j in range(nrs):",
           "                REC[i, r, j] = sig[RSIG[j]]",
           "            for j in range(nrc):",
@@ -174,7 +182,7 @@ def generate_source(plan: Plan) -> str:
           "            STAT[i, 0] = 1.0",
           "            STAT[i, 1] = k",
           "            STAT[i, 2] = bad",
-          "            for r2 in range(k // dec + 1, nlog):",
+          "            for r2 in range(r + 1, nlog):",
           "                for j in range(REC.shape[2]):",
           "                    REC[i, r2, j] = np.nan",
           "            return",

@@ -5,9 +5,11 @@ The front door re-exports the pieces most users need; the layers are
 (fills ``SimResult``) → ``scenarios`` → ``analysis``/``plotting`` → ``cli``.
 """
 
+from slidingmode._differentiate import Derivatives, differentiate
 from slidingmode._version import __version__
 from slidingmode.diagram import Diagram, DiagramParams, Event
 from slidingmode.engine import Grid, SimConfig, simulate
 from slidingmode.results import SimResult
 
-__all__ = ["__version__", "Diagram", "DiagramParams", "Event", "Grid", "SimConfig", "simulate", "SimResult"]
+__all__ = ["__version__", "Diagram", "DiagramParams", "Event", "Grid", "SimConfig", "simulate", "SimResult",
+           "differentiate", "Derivatives"]

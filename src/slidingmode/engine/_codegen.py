@@ -97,20 +97,37 @@ def _sample_pass(plan: Plan) -> list[str]:
     return out
 
 
-def _checks(plan: Plan) -> list[str]:
-    ind = "        "
-    out = [f"{ind}bad = -1"]
+def _checked_ranges(plan: Plan) -> list[tuple[int, str, tuple[int, int]]]:
+    """(block index, array, range) of every value the divergence check watches (not delay buffers)."""
+    out = []
     for s in plan.slots:
-        conds = []
         if s.x[1] > s.x[0] and (s.kind == "continuous" or getattr(plan.blocks[s.index], "record_states", True)):
-            arr = "xc" if s.kind == "continuous" else "xd"
-            conds.append(f"not _finite({arr}, {s.x[0]}, {s.x[1]})")
+            out.append((s.index, "xc" if s.kind == "continuous" else "xd", s.x))
         if s.y[1] > s.y[0]:
-            conds.append(f"not _finite(sig, {s.y[0]}, {s.y[1]})")
-        if conds:
-            out.append(f"{ind}if bad < 0 and ({' or '.join(conds)}):")
-            out.append(f"{ind}    bad = {s.index}")
+            out.append((s.index, "sig", s.y))
     return out
+
+
+def _checks(plan: Plan) -> list[str]:
+    """One cheap test per step (a sum of x * 0.0 is NaN iff some x is not finite); then find the block."""
+    ind = "        "
+    out = [f"{ind}bad = -1", f"{ind}acc = 0.0"]
+    for arr, (lo, hi) in _merged([(a, r) for _, a, r in _checked_ranges(plan)]):
+        out += [f"{ind}for q in range({lo}, {hi}):", f"{ind}    acc += {arr}[q] * 0.0"]
+    out.append(f"{ind}if acc != 0.0:")
+    for i, arr, (lo, hi) in _checked_ranges(plan):
+        out += [f"{ind}    if bad < 0 and not _finite({arr}, {lo}, {hi}):", f"{ind}        bad = {i}"]
+    return out
+
+
+def _merged(ranges: list[tuple[str, tuple[int, int]]]) -> list[tuple[str, tuple[int, int]]]:
+    merged: list[tuple[str, tuple[int, int]]] = []
+    for arr, (lo, hi) in sorted(ranges):
+        if merged and merged[-1][0] == arr and merged[-1][1][1] >= lo:
+            merged[-1] = (arr, (merged[-1][1][0], max(hi, merged[-1][1][1])))
+        else:
+            merged.append((arr, (lo, hi)))
+    return merged
 
 
 def _stage_pass(plan: Plan, st: int) -> list[str]:

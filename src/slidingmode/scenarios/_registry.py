@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig, simulate

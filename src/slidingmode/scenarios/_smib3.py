@@ -4,15 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slidingmode.blocks import (
-    Constant,
-    ConstantParams,
-    Levant,
-    LevantParams,
-    QuasiContinuous,
-    QuasiContinuousParams,
-    Sum,
-)
+from slidingmode.blocks import Constant, ConstantParams, Sum, output_feedback
 from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig
 from slidingmode.plants import SMIB3, SMIB3Params, smib3_equilibrium
@@ -28,19 +20,14 @@ def build_smib3_cl(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0,
     """SMIB3 + RED n = 2 on σ = δ − δ* + QC r = 3 (eqs. 18.15, 18.16, 18.18), E_fd = E_fd* + α Ψ_2."""
     plant = SMIB3("plant", SMIB3Params())
     x_eq, efd = smib3_equilibrium(plant.params, delta=DELTA_STAR)
-    blocks = [
-        plant,
-        Constant("ref", ConstantParams(value=[DELTA_STAR])),
-        Sum("sigma", signs="+-"),
-        Levant("diff", 2, LevantParams(L=L, lam=(2.0, 1.5, 1.1)), sample_period=Ts, discretization=discretization),
-        QuasiContinuous("ctrl", 3, QuasiContinuousParams(alpha=alpha, direction=-1.0, u_ff=efd, beta=(1.0, 2.0)),
-                        sample_period=Ts),
-    ]
-    connect = {"sigma.u0": "plant.delta", "sigma.u1": "ref.y", "diff.f": "sigma.y", "ctrl.sigma": "diff.z",
-               "plant.Efd": "ctrl.u"}
+    exc = output_feedback("exc", 3, alpha=alpha, L=L, sample_period=Ts, direction=-1.0, u_ff=efd,
+                          lam=(2.0, 1.5, 1.1), beta=(1.0, 2.0), discretization=discretization)
+    blocks = [plant, Constant("ref", ConstantParams(value=[DELTA_STAR])), Sum("sigma", signs="+-"), *exc.blocks]
+    connect = {"sigma.u0": "plant.delta", "sigma.u1": "ref.y", exc.input: "sigma.y", "plant.Efd": exc.output,
+               **exc.connect}
     x0 = x_eq.copy()
     x0[0] += KICK
-    return Diagram(blocks, connect=connect), {"plant": x0, "diff": [KICK, 0.0, 0.0]}
+    return Diagram(blocks, connect=connect), {"plant": x0, **exc.x0(KICK)}
 
 
 def _checks(res: SimResult) -> dict[str, bool]:
@@ -48,7 +35,7 @@ def _checks(res: SimResult) -> dict[str, bool]:
     return {
         "settles within 0.01 rad by t = 1.5 s": bool(np.all(e[t >= 1.5] < 0.01)),
         "last 2 s within 1e-3 rad": bool(np.all(e[t >= t[-1] - 2.0] < 1e-3)),
-        "bang-bang field voltage within E_fd* +/- alpha": bool(np.ptp(res["ctrl.u"]) <= 40.0 + 1e-9),
+        "bang-bang field voltage within E_fd* +/- alpha": bool(np.ptp(res["exc_ctrl.u"]) <= 40.0 + 1e-9),
     }
 
 
@@ -60,7 +47,7 @@ SMIB3_CL = register(ScenarioSpec(
     build=build_smib3_cl,
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=2.0),
-    config=SimConfig(integrator="rk4", record=["plant", "ctrl.u", "diff.z"], decimation=10),
-    plot=("plant.delta", "plant.omega", "plant.x.Eq", "ctrl.u"),
+    config=SimConfig(integrator="rk4", record=["plant", "exc_ctrl.u", "exc_diff.z"], decimation=10),
+    plot=("plant.delta", "plant.omega", "plant.x.Eq", "exc_ctrl.u"),
     checks=_checks,
 ))

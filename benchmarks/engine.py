@@ -224,7 +224,8 @@ def main() -> None:
     for name, v in rows:
         print(f"{name:34s} {v:10.1f} {v / hf:20.2f}")
     print(f"engine / hand-fused          = {eng / hf:.2f}   (target <= 1.5)")
-    print(f"batch speed-up ({numba.config.NUMBA_NUM_THREADS} threads)   = {t_b1 / t_bn:.2f}   (target >= 1.7 on 2 cores)")
+    nt = numba.config.NUMBA_NUM_THREADS
+    print(f"batch speed-up ({nt} threads)   = {t_b1 / t_bn:.2f}   (target >= 1.7 on 2 cores)")
     print(f"cold compile (fresh process) = {t_cold:.2f} s (import {t_import:.2f} s)   (target <= 5 s)")
     print(f"first call in this process   = {t_first:.2f} s")
     print(f"warm start (same structure)  = {t_warm * 1e3:.1f} ms   (target <= 0.5 s)")

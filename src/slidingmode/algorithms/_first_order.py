@@ -1,0 +1,72 @@
+"""First-order sliding-mode control (baselines), MODELS.md §2.7.
+
+On ``σ̇ = f + g u`` (``g > 0`` after the control direction is taken out):
+
+``sign``
+    ``u = u_ff - direction·k·sign σ`` (explicit sampled law; chatters with
+    ``|σ| ≈ k g τ`` and ``TV(u) ≈ 2k/τ`` per second).
+``boundary_layer``
+    ``u = u_ff - direction·k·sat(σ/φ)``.
+``implicit`` [Acary & Brogliato, Syst. Control Lett. 59, 2010]
+    implicit Euler of ``σ_(k+1) = σ_k + τ(f̂_k + g u_k)`` with ``f̂ = 0``:
+    ``u = u_ff - direction·k·sat(σ_k/(τ g k))``. On the sliding set it reproduces
+    minus the disturbance, whatever k and τ (chattering-free, gain-independent).
+
+All three kernels are stateless and share ``p = (k, phi, g, direction, u_ff)``,
+``u = (σ,)``, ``y = (u,)``.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from slidingmode.algorithms._util import sat, sgn
+
+__all__ = ["smc_sign_update", "smc_boundary_layer_update", "smc_implicit_update"]
+
+
+@njit(cache=True)
+def smc_sign_update(x, u, p, tau, y):
+    """Engine kernel: ``u_ff - direction·k·sign σ``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.zeros(1)
+    >>> smc_sign_update(np.zeros(0), np.array([-0.1]), np.array([3.0, 0.1, 1.0, 1.0, 0.0]), 1e-2, y)
+    >>> float(y[0])
+    3.0
+    """
+    y[0] = p[4] - p[3] * p[0] * sgn(u[0])
+
+
+@njit(cache=True)
+def smc_boundary_layer_update(x, u, p, tau, y):
+    """Engine kernel: ``u_ff - direction·k·sat(σ/φ)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.zeros(1)
+    >>> p = np.array([3.0, 0.1, 1.0, 1.0, 0.0])
+    >>> smc_boundary_layer_update(np.zeros(0), np.array([-0.05]), p, 1e-2, y)
+    >>> float(y[0])
+    1.5
+    """
+    y[0] = p[4] - p[3] * p[0] * sat(u[0] / p[1])
+
+
+@njit(cache=True)
+def smc_implicit_update(x, u, p, tau, y):
+    """Engine kernel: implicit first-order SMC ``u_ff - direction·k·sat(σ_k/(τ g k))``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.zeros(1)
+    >>> p = np.array([1000.0, 0.1, 1.0, 1.0, 0.0])
+    >>> smc_implicit_update(np.zeros(0), np.array([1e-3]), p, 1e-2, y)
+    >>> round(float(y[0]), 6)
+    -0.1
+    """
+    y[0] = p[4] - p[3] * p[0] * sat(u[0] / (tau * p[2] * p[0]))

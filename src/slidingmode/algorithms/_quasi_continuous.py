@@ -1,0 +1,196 @@
+"""Quasi-continuous r-sliding controller, eqs. (18.12)-(18.15) [Levant, IEEE TAC 50(11), 2005].
+
+The law is evaluated by the recursion of MODELS.md §2.4 (the chapter's eq. (18.12)
+exponent corrected to (r-i)/(r-i+1)); the closed forms for r = 2 and r = 3
+(eq. (18.18)) are kept for tests and documentation only, because their negative
+powers blow up at the origin.
+
+Kernel contract (engine ABI, see :mod:`slidingmode.blocks._base`):
+``qc_update(x, u, p, tau, y)`` with ``x`` empty (stateless), ``u = (σ, σ̇, …, σ^(r-1))``
+(or the differentiator's ``z``), ``p = (alpha, direction, u_ff, beta_1, …, beta_(r-1))``
+and ``y = (u,)``; ``r = len(u)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from slidingmode.algorithms._util import sgn
+
+__all__ = [
+    "LEVANT_QC_BETA",
+    "qc_psi",
+    "qc_update",
+    "qc_closed_form_r2",
+    "qc_closed_form_r3",
+    "quasi_continuous_control",
+]
+
+#: Levant's standard quasi-continuous gains ``beta_1..beta_(r-1)`` per relative degree r.
+#: r = 1..4: Levant, "Quasi-continuous high-order sliding-mode controllers", IEEE TAC 50(11),
+#: 2005 (r = 2 is also eq. (18.24), r = 3 is eq. (18.18)); r = 5: public repository
+#: bucleator/Singular-LQ (stated tested to r = 6). MODELS.md §2.4.
+LEVANT_QC_BETA: dict[int, tuple[float, ...]] = {
+    1: (),
+    2: (1.0,),
+    3: (1.0, 2.0),
+    4: (0.5, 1.0, 3.0),
+    5: (0.4, 1.0, 1.8, 4.0),
+}
+
+
+@njit(cache=True)
+def qc_psi(sigma, beta):
+    """Quasi-continuous function ``Ψ_(r-1,r)(σ, …, σ^(r-1))``, eqs. (18.12)-(18.14).
+
+    Parameters
+    ----------
+    sigma : float64[:], shape (r,)
+        ``(σ, σ̇, …, σ^(r-1))``.
+    beta : float64[:], shape (r-1,)
+        Positive gains ``beta_1..beta_(r-1)``.
+
+    Returns
+    -------
+    float
+        ``Ψ_(r-1)`` in ``[-1, 1]``; ``Ψ_i := 0`` where ``N_i = 0`` (MODELS.md §2.4).
+
+    Notes
+    -----
+    .. math::
+
+        \\varphi_0 = \\sigma,\\; N_0 = |\\sigma|,\\; \\Psi_0 = \\operatorname{sign}\\sigma,\\quad
+        \\varphi_i = \\sigma^{(i)} + \\beta_i N_{i-1}^{(r-i)/(r-i+1)} \\Psi_{i-1},\\quad
+        N_i = |\\sigma^{(i)}| + \\beta_i N_{i-1}^{(r-i)/(r-i+1)},\\quad
+        \\Psi_i = \\varphi_i / N_i .
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> round(qc_psi(np.array([1.0, 0.0, 0.0]), np.array([1.0, 2.0])), 6)
+    1.0
+    >>> qc_psi(np.array([0.0, 0.0, -3.0]), np.array([1.0, 2.0]))
+    -1.0
+    """
+    r = sigma.shape[0]
+    n_prev = abs(sigma[0])
+    psi = sgn(sigma[0])
+    for i in range(1, r):
+        ex = (r - i) / (r - i + 1.0)
+        t = beta[i - 1] * math.pow(n_prev, ex)
+        phi = sigma[i] + t * psi
+        n_prev = abs(sigma[i]) + t
+        psi = phi / n_prev if n_prev > 0.0 else 0.0
+    return psi
+
+
+@njit(cache=True)
+def qc_update(x, u, p, tau, y):
+    """Engine kernel of the quasi-continuous controller (stateless), eq. (18.15).
+
+    ``y[0] = u_ff - direction * alpha * Ψ_(r-1)(u)`` with
+    ``p = (alpha, direction, u_ff, beta_1..beta_(r-1))`` and ``r = len(u)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.zeros(1)
+    >>> qc_update(np.zeros(0), np.array([0.5, 0.0]), np.array([2.0, 1.0, 0.0, 1.0]), 1e-3, y)
+    >>> float(y[0])
+    -2.0
+    """
+    y[0] = p[2] - p[1] * p[0] * qc_psi(u, p[3:])
+
+
+def qc_closed_form_r2(s: float, ds: float, alpha: float = 1.0) -> float:
+    """Closed form of the r = 2 law (beta_1 = 1), MODELS.md §2.4 / eq. (18.24) read as QC.
+
+    ``u = -alpha (σ̇ + ⌈σ⌋^(1/2)) / (|σ̇| + |σ|^(1/2))``; undefined at ``σ = σ̇ = 0``
+    (tests and documentation only; use :func:`qc_psi`).
+
+    Examples
+    --------
+    >>> round(qc_closed_form_r2(4.0, -1.0, alpha=3.0), 6)
+    -1.0
+    """
+    return -alpha * (ds + math.copysign(math.sqrt(abs(s)), s)) / (abs(ds) + math.sqrt(abs(s)))
+
+
+def qc_closed_form_r3(s: float, ds: float, dds: float, alpha: float = 1.0) -> float:
+    """Closed form of the r = 3 law (beta = (1, 2)), eq. (18.18).
+
+    ``u = -alpha [σ̈ + 2 (|σ̇| + |σ|^(2/3))^(-1/2) (σ̇ + ⌈σ⌋^(2/3))]
+    / [|σ̈| + 2 (|σ̇| + |σ|^(2/3))^(1/2)]``; undefined where ``σ = σ̇ = 0``.
+
+    Examples
+    --------
+    >>> round(qc_closed_form_r3(1.0, 0.0, 0.0, alpha=10.0), 6)
+    -10.0
+    """
+    a = abs(s) ** (2.0 / 3.0)
+    n1 = abs(ds) + a
+    num = dds + 2.0 * n1 ** -0.5 * (ds + math.copysign(a, s))
+    return -alpha * num / (abs(dds) + 2.0 * n1**0.5)
+
+
+@njit(cache=True)
+def _qc_many(sig, beta, out):
+    for k in range(sig.shape[0]):
+        out[k] = qc_psi(sig[k], beta)
+
+
+def quasi_continuous_control(
+    sigma: np.ndarray,
+    *,
+    alpha: float,
+    beta: np.ndarray | None = None,
+    direction: float = 1.0,
+    u_ff: float = 0.0,
+) -> np.ndarray:
+    """Offline, vectorized quasi-continuous control ``u = u_ff - direction·alpha·Ψ_(r-1)``.
+
+    Parameters
+    ----------
+    sigma : array_like, shape (..., r)
+        Points ``(σ, σ̇, …, σ^(r-1))``; the last axis fixes r.
+    alpha : float
+        Magnitude ``alpha > 0`` [control unit].
+    beta : array_like, shape (r-1,), optional
+        Gains; default :data:`LEVANT_QC_BETA` ``[r]`` (r <= 5).
+    direction : {1, -1}
+        ``sign(∂σ^(r)/∂u)`` (MODELS.md §1).
+    u_ff : float
+        Feed-forward (equilibrium) control.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        The control at every point.
+
+    Examples
+    --------
+    >>> quasi_continuous_control([[1.0, 0.0], [-1.0, 0.0], [0.0, 0.0]], alpha=2.0).tolist()
+    [-2.0, 2.0, 0.0]
+    """
+    sig = np.asarray(sigma, dtype=float)
+    if sig.ndim < 1 or sig.shape[-1] < 1:
+        raise ValueError(f"sigma: expected shape (..., r) with r >= 1, got {sig.shape}")
+    r = sig.shape[-1]
+    if beta is None:
+        if r not in LEVANT_QC_BETA:
+            raise ValueError(f"beta: no standard table for r={r}; pass beta of length {r - 1}")
+        beta = LEVANT_QC_BETA[r]
+    b = np.asarray(beta, dtype=float).reshape(-1)
+    if b.shape[0] != r - 1:
+        raise ValueError(f"beta: expected length r-1={r - 1}, got {b.shape[0]}")
+    if not alpha > 0:
+        raise ValueError(f"alpha={alpha!r} must be > 0")
+    if direction not in (1.0, -1.0):
+        raise ValueError(f"direction={direction!r} must be 1 or -1")
+    flat = np.ascontiguousarray(sig.reshape(-1, r))
+    psi = np.empty(flat.shape[0])
+    _qc_many(flat, b, psi)
+    return (u_ff - direction * alpha * psi).reshape(sig.shape[:-1])

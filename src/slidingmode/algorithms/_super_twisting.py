@@ -1,0 +1,87 @@
+"""Super-twisting controller, MODELS.md §2.5 [Levant, Automatica 34(3), 1998; IJC 76(9/10), 2003].
+
+On ``σ̇ = h + g u`` with ``|ḣ| <= C`` the law is
+
+    u = u_ff + direction·w,   w = -k1 ⌈σ⌋^(1/2) + v,   v̇ = -k2 sign σ,
+
+standard gains (g = 1) ``k1 = 1.5 √C``, ``k2 = 1.1 C``.
+
+Discretizations (the integrator state ``v`` advances at the sample instants with step τ):
+
+``euler``
+    ``w_k = -k1 ⌈σ_k⌋^(1/2) + v_k``, ``v_(k+1) = v_k - τ k2 sign σ_k``.
+``implicit`` [Acary & Brogliato, SCL 59, 2010]
+    the implicit-Euler super-twisting step solved in closed form by the implicit STD
+    solver of MODELS.md §2.3 (``algorithms._levant.std_implicit_solve``) with ``y_k = 0``,
+    ``z_0 = σ_k``, ``z_1 = v_k``:
+    ``w_k = (e⁺ - σ_k)/τ`` where ``e⁺`` is the predicted next σ, and ``v_(k+1) = z_1⁺``.
+    Chattering-free and gain-independent on the sliding set.
+
+Kernel layout: ``x = (v,)``, ``u = (σ,)``, ``p = (k1, k2, direction, u_ff)``, ``y = (u,)``.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from slidingmode.algorithms._levant import std_implicit_solve
+from slidingmode.algorithms._util import sgn, spow
+
+__all__ = ["sta_update_euler", "sta_update_implicit", "sta_implicit_step"]
+
+
+@njit(cache=True)
+def sta_implicit_step(sigma, v, k1, k2, h):
+    """One implicit super-twisting step: returns ``(w_k, v_(k+1))``.
+
+    Solves ``σ⁺ = σ + h(-k1 ⌈σ⁺⌋^(1/2) + v⁺)``, ``v⁺ = v - h k2 s``, ``s ∈ Sign(σ⁺)`` and
+    returns ``w_k = (σ⁺ - σ)/h`` (MODELS.md §2.5, §2.3).
+
+    Examples
+    --------
+    >>> w, v1 = sta_implicit_step(1e-6, 0.0, 1.0, 1.1, 1e-2)
+    >>> round(w, 6), round(v1, 6)
+    (-0.0001, -0.0001)
+    """
+    e_plus, _, v_next = std_implicit_solve(sigma, v, 0.0, h, k1, k2)
+    return (e_plus - sigma) / h, v_next
+
+
+@njit(cache=True)
+def sta_update_euler(x, u, p, tau, y):
+    """Engine kernel: explicit (Euler) super-twisting controller.
+
+    ``y[0] = u_ff + direction·(-k1 ⌈σ⌋^(1/2) + v)``, then ``v <- v - τ k2 sign σ``;
+    ``x = (v,)``, ``u = (σ,)``, ``p = (k1, k2, direction, u_ff)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x, y = np.array([0.5]), np.zeros(1)
+    >>> sta_update_euler(x, np.array([4.0]), np.array([1.0, 2.0, 1.0, 0.0]), 0.1, y)
+    >>> float(y[0]), float(x[0])
+    (-1.5, 0.3)
+    """
+    s = u[0]
+    v = x[0]
+    y[0] = p[3] + p[2] * (-p[0] * spow(s, 0.5) + v)
+    x[0] = v - tau * p[1] * sgn(s)
+
+
+@njit(cache=True)
+def sta_update_implicit(x, u, p, tau, y):
+    """Engine kernel: implicit super-twisting controller (Acary-Brogliato), MODELS.md §2.5.
+
+    Same layout as :func:`sta_update_euler`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x, y = np.array([0.0]), np.zeros(1)
+    >>> sta_update_implicit(x, np.array([1e-6]), np.array([1.0, 1.1, 1.0, 0.0]), 1e-2, y)
+    >>> round(float(y[0]), 6), round(float(x[0]), 6)
+    (-0.0001, -0.0001)
+    """
+    w, v_next = sta_implicit_step(u[0], x[0], p[0], p[1], tau)
+    y[0] = p[3] + p[2] * w
+    x[0] = v_next

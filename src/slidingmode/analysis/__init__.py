@@ -1,0 +1,22 @@
+"""Analysis: metrics on sampled signals and simulation results (plain arrays in, arrays out).
+
+Every metric accepts ``(t, x)`` arrays with time on the last axis, or ``(result, "block.port")``.
+"""
+
+from slidingmode.analysis._metrics import (
+    LogLogFit,
+    control_effort,
+    high_frequency_amplitude,
+    loglog_fit,
+    max_error,
+    reaching_time,
+    rms_error,
+    settling_time,
+    theory_ratio,
+    total_variation,
+)
+
+__all__ = [
+    "total_variation", "high_frequency_amplitude", "rms_error", "max_error", "settling_time",
+    "reaching_time", "control_effort", "theory_ratio", "loglog_fit", "LogLogFit",
+]

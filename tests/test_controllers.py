@@ -1,0 +1,427 @@
+"""Controllers: quasi-continuous (18.12-18.15, 18.18), super-twisting, twisting, nested, first order.
+
+Closed loops run in the engine on the chain of integrators σ^(r) = d(t) + u with
+d = 0.5 sin t (MODELS.md §2.4), exact derivatives fed to the controller, ZOH between samples.
+Assertions are orders, theory-scaled constants and ratios, never traces (STYLE P11).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numba import njit
+
+from slidingmode import Diagram, Grid, SimConfig, simulate
+from slidingmode.algorithms import (
+    LEVANT_QC_BETA,
+    QC_ALPHA_FACTOR,
+    check_twisting_gains,
+    qc_closed_form_r2,
+    qc_closed_form_r3,
+    qc_psi,
+    quasi_continuous_control,
+    sta_update_euler,
+    suggest_gains,
+    super_twisting_gains,
+)
+from slidingmode.analysis import loglog_fit, max_error, total_variation
+from slidingmode.blocks import ContinuousBlock
+from slidingmode.blocks._controllers import (
+    FirstOrderSMC,
+    FirstOrderSMCParams,
+    NestedTwoSliding,
+    NestedTwoSlidingParams,
+    QuasiContinuous,
+    QuasiContinuousParams,
+    SuperTwistingController,
+    SuperTwistingControllerParams,
+    Twisting,
+    TwistingParams,
+)
+from slidingmode.params import fields_of, param, paramclass
+
+AMP = 0.5  # disturbance d = AMP sin t, so |d| <= 0.5 and |d'| <= 0.5
+
+
+# ----------------------------------------------------------------------------- test plant
+@paramclass
+class ChainParams:
+    amp: float = param(AMP, unit="-", doc="amplitude of the disturbance d = amp sin t")
+
+
+@njit(cache=True)
+def _chain_deriv(t, x, u, p, dx):
+    r = x.shape[0]
+    for i in range(r - 1):
+        dx[i] = x[i + 1]
+    dx[r - 1] = p[0] * math.sin(t) + u[0]
+
+
+@njit(cache=True)
+def _chain_output(t, x, u, p, y):
+    for i in range(x.shape[0]):
+        y[i] = x[i]
+
+
+class Chain(ContinuousBlock):
+    """σ^(r) = amp sin t + u; output y = (σ, …, σ^(r-1))."""
+
+    Params = ChainParams
+    deriv = staticmethod(_chain_deriv)
+    output = staticmethod(_chain_output)
+
+    def __init__(self, name: str, r: int, params: ChainParams | None = None) -> None:
+        self.inputs, self.outputs = {"u": 1}, {"y": r}
+        self.states = tuple(f"s{i}" for i in range(r))
+        super().__init__(name, params)
+
+
+def run_loop(ctrl, r: int, *, T: float, sub: int = 4, x0=None):
+    """Chain plant + controller at sample period ctrl.sample_period; returns the result."""
+    plant = Chain("plant", r)
+    loop = Diagram([plant, ctrl], connect={"ctrl.sigma": "plant.y", "plant.u": "ctrl.u"})
+    if x0 is None:
+        x0 = np.zeros(r)
+        x0[0] = 1.0
+    dt = ctrl.sample_period / sub
+    return simulate(loop, {"plant": np.asarray(x0, float)}, grid=Grid(dt=dt, T=T),
+                    config=SimConfig(integrator="rk4"))
+
+
+def tail_sup(res, r: int, t0: float) -> np.ndarray:
+    y = res["plant.y"]
+    y = y[:, None] if r == 1 else y
+    return max_error(res.time, y, window=(t0, None))
+
+
+TAUS = 1e-2 / 2.0 ** np.arange(4)
+
+
+# ----------------------------------------------------------------------------- QC kernel
+finite = st.floats(-10.0, 10.0, allow_nan=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(s=finite, ds=finite, alpha=st.floats(0.1, 50.0))
+def test_qc_recursion_equals_closed_form_r2(s, ds, alpha):
+    if abs(s) + abs(ds) < 1e-3:
+        return
+    u = quasi_continuous_control([s, ds], alpha=alpha)
+    assert u == pytest.approx(qc_closed_form_r2(s, ds, alpha), rel=1e-12, abs=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(s=finite, ds=finite, dds=finite, alpha=st.floats(0.1, 50.0))
+def test_qc_recursion_equals_closed_form_r3(s, ds, dds, alpha):
+    """Eq. (18.18) is the recursion (18.12)-(18.15) with beta = (1, 2)."""
+    if abs(s) + abs(ds) < 1e-3:
+        return
+    u = quasi_continuous_control([s, ds, dds], alpha=alpha)
+    assert u == pytest.approx(qc_closed_form_r3(s, ds, dds, alpha), rel=1e-11, abs=1e-12)
+
+
+@pytest.mark.parametrize("r", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("top", [-2.5, 0.0, 3.0])
+def test_qc_guard_at_origin(r, top):
+    """Lower derivatives zero: Ψ_i := 0 guard gives u = -alpha sign σ^(r-1) (u = 0 at the origin)."""
+    sig = np.zeros(r)
+    sig[-1] = top
+    u = quasi_continuous_control(sig, alpha=7.0)
+    assert u == -7.0 * np.sign(top)
+    assert np.isfinite(u)
+
+
+def test_qc_r1_is_relay_and_direction_feedforward():
+    u = quasi_continuous_control([[0.3], [-0.2], [0.0]], alpha=2.0, direction=-1.0, u_ff=1.5)
+    np.testing.assert_array_equal(u, [3.5, -0.5, 1.5])
+
+
+@settings(max_examples=60, deadline=None)
+@given(r=st.integers(1, 5), kappa=st.floats(0.05, 20.0), sig=st.lists(
+    st.one_of(st.just(0.0), st.floats(1e-6, 5.0), st.floats(-5.0, -1e-6)), min_size=5, max_size=5))
+def test_qc_homogeneous_degree_zero(r, kappa, sig):
+    """Ψ(κ^r σ, κ^(r-1) σ̇, …, κ σ^(r-1)) = Ψ(σ, …, σ^(r-1)) (r-sliding homogeneity)."""
+    s = np.array(sig[:r])
+    beta = np.array(LEVANT_QC_BETA[r])
+    scaled = s * kappa ** (r - np.arange(r))
+    assert qc_psi(scaled, beta) == pytest.approx(qc_psi(s, beta), abs=1e-9)
+    assert abs(qc_psi(s, beta)) <= 1.0 + 1e-12
+
+
+def test_qc_beta_table_is_levant():
+    assert LEVANT_QC_BETA == {1: (), 2: (1.0,), 3: (1.0, 2.0), 4: (0.5, 1.0, 3.0),
+                              5: (0.4, 1.0, 1.8, 4.0)}
+
+
+def test_quasi_continuous_control_vectorized():
+    rng = np.random.default_rng(1)
+    pts = rng.normal(size=(4, 5, 3))
+    u = quasi_continuous_control(pts, alpha=3.0)
+    assert u.shape == (4, 5)
+    beta = np.array(LEVANT_QC_BETA[3])
+    for idx in np.ndindex(4, 5):
+        assert u[idx] == -3.0 * qc_psi(pts[idx], beta)
+    with pytest.raises(ValueError, match="beta"):
+        quasi_continuous_control(pts, alpha=3.0, beta=[1.0])
+
+
+# ----------------------------------------------------------------------------- QC closed loop
+@pytest.mark.parametrize("r, alpha, mu_ref", [(2, 2.0, (3.2, 2.5)), (3, 10.0, (14.0, 9.7, 10.0))])
+def test_qc_sampled_accuracy(r, alpha, mu_ref):
+    """sup|σ^(i)| <= μ_i tau^(r-i) on the tail (Levant 2005; MODELS.md §2.4 constants)."""
+    sups = []
+    for tau in TAUS:
+        ctrl = QuasiContinuous("ctrl", r, QuasiContinuousParams(alpha=alpha, beta=LEVANT_QC_BETA[r]),
+                               sample_period=tau)
+        res = run_loop(ctrl, r, T=20.0)
+        assert res.status == "ok"
+        sups.append(tail_sup(res, r, 10.0))
+    sups = np.array(sups).T  # (r, n_tau)
+    fit = loglog_fit(TAUS, sups)
+    np.testing.assert_allclose(fit.slope, r - np.arange(r), atol=0.3)
+    mu = sups / TAUS ** (r - np.arange(r))[:, None]
+    assert np.all(mu <= 1.5 * np.array(mu_ref)[:, None])
+    assert np.all(mu >= 0.3 * np.array(mu_ref)[:, None])
+
+
+def test_qc_block_layout_and_validation():
+    ctrl = QuasiContinuous("qc", 4, sample_period=1e-3)
+    assert ctrl.inputs == {"sigma": 4} and ctrl.outputs == {"u": 1} and ctrl.states == ()
+    np.testing.assert_array_equal(ctrl.params.beta, LEVANT_QC_BETA[4])
+    np.testing.assert_array_equal(ctrl.pack(ctrl.params), [1.0, 1.0, 0.0, 0.5, 1.0, 3.0])
+    with pytest.raises(ValueError, match="beta"):
+        QuasiContinuous("qc", 2, QuasiContinuousParams(beta=[1.0, 2.0]), sample_period=1e-3)
+    with pytest.raises(ValueError, match="r=0"):
+        QuasiContinuous("qc", 0, sample_period=1e-3)
+    with pytest.raises(ValueError, match="r=6"):
+        QuasiContinuous("qc", 6, sample_period=1e-3)
+    QuasiContinuous("qc", 6, QuasiContinuousParams(beta=[1, 1, 1, 1, 1]), sample_period=1e-3)
+    QuasiContinuous("qc", 1, QuasiContinuousParams(beta=[]), sample_period=1e-3)
+
+
+# ----------------------------------------------------------------------------- super-twisting
+@settings(max_examples=50, deadline=None)
+@given(s=st.floats(-10, 10), v=st.floats(-10, 10), c=st.floats(0.01, 100.0))
+def test_super_twisting_homogeneity(s, v, c):
+    """u(c² s, c v) = c u(s, v) for the super-twisting law (STYLE P11)."""
+    p = np.array([1.3, 2.0, 1.0, 0.0])
+    y1, y2 = np.zeros(1), np.zeros(1)
+    sta_update_euler(np.array([v]), np.array([s]), p, 1e-3, y1)
+    sta_update_euler(np.array([c * v]), np.array([c * c * s]), p, 1e-3, y2)
+    assert y2[0] == pytest.approx(c * y1[0], rel=1e-9, abs=1e-9)
+
+
+def test_super_twisting_sampled_accuracy():
+    """Explicit super-twisting with standard gains: sup|σ| = O(tau²) on σ̇ = d + u, |ḋ| <= 0.5."""
+    params = SuperTwistingControllerParams.standard(AMP)
+    sups = []
+    for tau in TAUS:
+        res = run_loop(SuperTwistingController("ctrl", params, sample_period=tau), 1, T=40.0)
+        sups.append(tail_sup(res, 1, 20.0)[0])
+    sups = np.array(sups)
+    assert abs(loglog_fit(TAUS, sups).slope - 2.0) <= 0.3
+    assert np.all(sups / TAUS**2 < 6.0)  # measured 2.3-3.0
+
+
+def _tv_d(res, t0):
+    return float(total_variation(res.time, AMP * np.sin(res.time), window=(t0, None), per_second=True))
+
+
+@pytest.mark.parametrize("factor", [1.0, 100.0])
+def test_super_twisting_implicit_chattering_free(factor):
+    """Implicit ST: TV(u) = TV(d) and |σ| <= 0.5 h for gains 1x and 100x the standard; explicit
+    with 100x gains chatters (TV ratio > 100)."""
+    h = 1e-2
+    params = SuperTwistingControllerParams.standard(AMP * factor)
+    res = run_loop(SuperTwistingController("ctrl", params, sample_period=h, discretization="implicit"),
+                   1, T=20.0)
+    tv_u = float(total_variation(res, "ctrl.u", window=(5.0, None), per_second=True))
+    tv_d = _tv_d(res, 5.0)
+    assert tv_u == pytest.approx(tv_d, rel=0.03)
+    assert float(tail_sup(res, 1, 5.0)[0]) <= 0.5 * h * 1.01
+    if factor == 100.0:
+        res_e = run_loop(SuperTwistingController("ctrl", params, sample_period=h), 1, T=20.0)
+        tv_e = float(total_variation(res_e, "ctrl.u", window=(5.0, None), per_second=True))
+        assert tv_e > 100.0 * tv_u
+
+
+# ----------------------------------------------------------------------------- first order
+@pytest.mark.parametrize("k", [10.0, 1000.0])
+def test_first_order_implicit_vs_sign(k):
+    """MODELS.md §2.3 table: implicit max|x| = 0.5h, TV(u) = TV(d) = 1/π per s, u = -d on the
+    sliding set whatever k; explicit sign max|x| ≈ k h, TV(u) ≈ 2k/h."""
+    h = 1e-2
+    p = FirstOrderSMCParams(k=k)
+    res_i = run_loop(FirstOrderSMC("ctrl", p, sample_period=h, discretization="implicit"), 1, T=20.0)
+    res_s = run_loop(FirstOrderSMC("ctrl", p, sample_period=h, discretization="sign"), 1, T=20.0)
+    t0 = 2.0
+    xmax_i = float(tail_sup(res_i, 1, t0)[0])
+    assert 0.45 * h <= xmax_i <= 0.5 * h * 1.01
+    tv_i = float(total_variation(res_i, "ctrl.u", window=(t0, None), per_second=True))
+    assert tv_i == pytest.approx(_tv_d(res_i, t0), rel=0.03)
+    assert 1 / np.pi * 0.97 <= _tv_d(res_i, t0) <= 1 / np.pi * 1.1
+    tv_s = float(total_variation(res_s, "ctrl.u", window=(t0, None), per_second=True))
+    assert tv_s >= 100.0 * tv_i
+    assert tv_s == pytest.approx(2 * k / h, rel=0.05)  # 1.94e3 /s for k = 10 (MODELS)
+    assert 0.5 * k * h <= float(tail_sup(res_s, 1, t0)[0]) <= 1.05 * k * h  # 0.105 for k = 10
+    # on the sliding set u_k = -d(t_k - h/2) + O(h²) at the sample instants, whatever k
+    tk, uk = res_i.time[::4], res_i["ctrl.u"][::4]
+    err = max_error(tk, uk, lambda t: -AMP * np.sin(t - h / 2), window=(t0, None))
+    assert float(err) <= 0.05 * h * AMP
+    assert float(max_error(tk, uk, lambda t: -AMP * np.sin(t), window=(t0, None))) <= 0.51 * h * AMP
+
+
+def test_first_order_boundary_layer_and_validation():
+    h = 1e-3
+    res = run_loop(FirstOrderSMC("ctrl", FirstOrderSMCParams(k=2.0, phi=0.05), sample_period=h,
+                                 discretization="boundary_layer"), 1, T=10.0)
+    # inside the layer u ≈ -d, so |σ| ≈ phi |d| / k
+    assert float(tail_sup(res, 1, 5.0)[0]) <= 0.05 * AMP / 2.0 * 1.1
+    with pytest.raises(ValueError, match="discretization"):
+        FirstOrderSMC("ctrl", sample_period=h, discretization="euler")
+
+
+# ----------------------------------------------------------------------------- twisting, nested
+def _second_order_sups(make, taus):
+    sups = []
+    for tau in taus:
+        res = run_loop(make(tau), 2, T=20.0)
+        sups.append(tail_sup(res, 2, 10.0))
+    return np.array(sups).T
+
+
+def test_twisting_converges_under_conditions():
+    ok = check_twisting_gains(2.0, 1.0, AMP, 1.0, 1.0)
+    assert ok.ok
+    taus = TAUS[1:]
+    sups = _second_order_sups(lambda tau: Twisting("ctrl", TwistingParams(r1=2.0, r2=1.0),
+                                                   sample_period=tau), taus)
+    np.testing.assert_allclose(loglog_fit(taus, sups).slope, [2.0, 1.0], atol=0.3)
+    mu = sups / taus ** np.array([2.0, 1.0])[:, None]
+    assert np.all(mu < 20.0)  # measured (11, 5.7)
+    bad = check_twisting_gains(1.0, 0.2, AMP, 1.0, 1.0)
+    assert not bad.ok and not bad.holds["majorant"]
+    assert "(r1 + r2)*K_m - C > (r1 - r2)*K_M + C" in bad.conditions["majorant"]
+    sup_bad = _second_order_sups(lambda tau: Twisting("ctrl", TwistingParams(r1=1.0, r2=0.2),
+                                                      sample_period=tau), taus[1:2])
+    assert sup_bad[0, 0] > 10.0 * sups[0, 1]  # no tau² accuracy with violating gains
+
+
+def test_twisting_condition_helper():
+    c = check_twisting_gains(2.0, 1.0, 0.5, 1.0, 1.5)
+    assert set(c.holds) == {"order", "majorant", "reaching"}
+    assert c.ok == all(c.holds.values())
+    assert not check_twisting_gains(1.0, 1.0, 0.1, 1.0, 1.0).holds["order"]
+    assert not check_twisting_gains(3.0, 2.0, 1.5, 1.0, 1.0).holds["reaching"]
+    with pytest.raises(ValueError, match="K_M"):
+        check_twisting_gains(2.0, 1.0, 0.5, 1.0, 0.5)
+    with pytest.raises(ValueError, match="r2"):
+        check_twisting_gains(2.0, -1.0, 0.5, 1.0, 1.0)
+
+
+def test_nested_two_sliding_converges():
+    taus = TAUS[1:]
+    sups = _second_order_sups(lambda tau: NestedTwoSliding("ctrl", NestedTwoSlidingParams(alpha=2.0),
+                                                           sample_period=tau), taus)
+    np.testing.assert_allclose(loglog_fit(taus, sups).slope, [2.0, 1.0], atol=0.3)
+    assert np.all(sups / taus ** np.array([2.0, 1.0])[:, None] < 10.0)  # measured (4.6, 3.6)
+
+
+# ----------------------------------------------------------------------------- gain helpers
+@settings(max_examples=40, deadline=None)
+@given(r=st.integers(1, 5), C=st.floats(1e-3, 1e3), K_m=st.floats(1e-2, 1e2), ratio=st.floats(1.0, 10.0))
+def test_suggest_gains_inequalities(r, C, K_m, ratio):
+    K_M = K_m * ratio
+    g = suggest_gains(r, C, K_m, K_M)
+    assert g.alpha * K_m > C
+    assert g.L >= C + g.alpha * K_M - 1e-9 * g.L
+    assert g.beta == LEVANT_QC_BETA[r]
+    assert g.alpha == pytest.approx(QC_ALPHA_FACTOR[r] * C / K_m)
+    assert "18.9" in g.conditions["alpha"] and "18.20" in g.conditions["L"]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        g.alpha = 1.0  # type: ignore[misc]
+
+
+def test_suggest_gains_errors_name_parameter():
+    for kwargs, name in [(dict(r=0, C=1, K_m=1, K_M=1), "r="), (dict(r=3, C=-1, K_m=1, K_M=1), "C="),
+                         (dict(r=3, C=1, K_m=0, K_M=1), "K_m="), (dict(r=3, C=1, K_m=2, K_M=1), "K_M="),
+                         (dict(r=3, C=1, K_m=1, K_M=1, alpha=0.5), "alpha="),
+                         (dict(r=3, C=1, K_m=1, K_M=1, beta=(1.0,)), "beta"),
+                         (dict(r=7, C=1, K_m=1, K_M=1), "r=7")]:
+        with pytest.raises(ValueError, match=name):
+            suggest_gains(**kwargs)
+    g = suggest_gains(3, 0.5, 1.0, 2.0, alpha=4.0)
+    assert g.L == 0.5 + 4.0 * 2.0
+
+
+def test_super_twisting_gains():
+    g = super_twisting_gains(2.0)
+    assert g.k1 == pytest.approx(1.5 * math.sqrt(2.0)) and g.k2 == pytest.approx(2.2)
+    assert "1.5*sqrt(C)" in g.conditions["k1"]
+    p = SuperTwistingControllerParams.standard(2.0, direction=-1.0)
+    assert (p.k1, p.k2, p.direction) == (g.k1, g.k2, -1.0)
+    with pytest.raises(ValueError, match="C="):
+        super_twisting_gains(0.0)
+
+
+# ----------------------------------------------------------------------------- parameter validation
+PARAM_CLASSES = [QuasiContinuousParams, SuperTwistingControllerParams, TwistingParams,
+                 NestedTwoSlidingParams, FirstOrderSMCParams]
+
+
+def _invalid_values(meta):
+    """Strategy of values that violate a field's bounds (or finiteness)."""
+    opts = [st.sampled_from([math.nan, math.inf, -math.inf])]
+    b = meta["bounds"]
+    if "gt" in b:
+        opts.append(st.floats(max_value=b["gt"], allow_nan=False, allow_infinity=False, min_value=-1e6))
+    if "ge" in b:
+        opts.append(st.floats(max_value=b["ge"], exclude_max=True, min_value=-1e6))
+    if "lt" in b:
+        opts.append(st.floats(min_value=b["lt"], max_value=1e6))
+    if "le" in b:
+        opts.append(st.floats(min_value=b["le"], exclude_min=True, max_value=1e6))
+    return st.one_of(*opts)
+
+
+@pytest.mark.parametrize("cls", PARAM_CLASSES, ids=lambda c: c.__name__)
+@settings(max_examples=30, deadline=None)
+@given(data=st.data())
+def test_params_reject_invalid_values(cls, data):
+    field = data.draw(st.sampled_from(fields_of(cls)))
+    bad = data.draw(_invalid_values(field.metadata))
+    value = [1.0, bad] if field.metadata["ndim"] == 1 else bad
+    with pytest.raises(ValueError, match=rf"{cls.__name__}\.{field.name}"):
+        cls(**{field.name: value})
+
+
+@pytest.mark.parametrize("cls", [c for c in PARAM_CLASSES if "direction" in {f.name for f in fields_of(c)}],
+                         ids=lambda c: c.__name__)
+@settings(max_examples=15, deadline=None)
+@given(d=st.floats(-0.999, 0.999))
+def test_params_direction_must_be_unit(cls, d):
+    with pytest.raises(ValueError, match=rf"{cls.__name__}\.direction"):
+        cls(direction=d)
+
+
+def test_twisting_params_order():
+    with pytest.raises(ValueError, match="TwistingParams.r2"):
+        TwistingParams(r1=1.0, r2=1.0)
+
+
+@pytest.mark.parametrize("block", [QuasiContinuous, SuperTwistingController, Twisting, NestedTwoSliding,
+                                   FirstOrderSMC])
+def test_examples_are_consistent(block):
+    b = block.example()
+    assert isinstance(b, block)
+    p = b.pack(b.params)
+    x, y = np.zeros(len(b.states)), np.zeros(b.outputs["u"])
+    for name, kernel in b.kernels.items():
+        u = np.linspace(0.3, -0.2, sum(b.inputs.values()))
+        kernel(x.copy(), u, p, b.sample_period, y)
+        assert np.isfinite(y).all(), name

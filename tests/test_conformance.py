@@ -106,6 +106,15 @@ def test_sizes_and_pure_kernels(cls):
 
 
 @pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)
+def test_library_kernels_never_raise_on_division(cls):
+    """Library kernels use NumPy's error model: x/0 gives inf/NaN (caught as divergence), never an exception."""
+    block = cls.example()
+    for kernel, _, _ in _kernel_calls(block):
+        if hasattr(kernel, "targetoptions") and kernel.py_func.__module__.startswith("slidingmode."):
+            assert kernel.targetoptions.get("error_model") == "numpy", kernel
+
+
+@pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)
 def test_params_pickle_and_document(cls):
     block = cls.example()
     P = block.params

@@ -25,7 +25,7 @@ from slidingmode.algorithms._util import sat, sgn
 __all__ = ["smc_sign_update", "smc_boundary_layer_update", "smc_implicit_update"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smc_sign_update(x, u, p, tau, y):
     """Engine kernel: ``u_ff - direction·k·sign σ``.
 
@@ -40,7 +40,7 @@ def smc_sign_update(x, u, p, tau, y):
     y[0] = p[4] - p[3] * p[0] * sgn(u[0])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smc_boundary_layer_update(x, u, p, tau, y):
     """Engine kernel: ``u_ff - direction·k·sat(σ/φ)``.
 
@@ -56,7 +56,7 @@ def smc_boundary_layer_update(x, u, p, tau, y):
     y[0] = p[4] - p[3] * p[0] * sat(u[0] / p[1])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smc_implicit_update(x, u, p, tau, y):
     """Engine kernel: implicit first-order SMC ``u_ff - direction·k·sat(σ_k/(τ g k))``.
 

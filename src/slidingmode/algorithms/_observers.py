@@ -41,7 +41,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sto_update_euler(x, u, p, tau, y):
     """Engine kernel: super-twisting observer, explicit Euler (post-update outputs).
 
@@ -62,7 +62,7 @@ def sto_update_euler(x, u, p, tau, y):
     y[1] = x[1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sto_update_implicit(x, u, p, tau, y):
     """Engine kernel: super-twisting observer, implicit Euler in closed form (MODELS.md §2.3).
 
@@ -82,7 +82,7 @@ def sto_update_implicit(x, u, p, tau, y):
     y[1] = x[1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sbs_update_euler(x, u, p, tau, y):
     """Engine kernel: step-by-step observer, eq. (18.38) corrected, explicit Euler.
 
@@ -118,7 +118,7 @@ def sbs_update_euler(x, u, p, tau, y):
     x[3] = th + tau * d4
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _run(kind, X, U, p, tau, Y):
     # X: (B, nx) initial states (overwritten), U: (B, n, nu), Y: (B, n, ny)
     for b in range(U.shape[0]):

@@ -42,7 +42,7 @@ LEVANT_QC_BETA: dict[int, tuple[float, ...]] = {
 }
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def qc_psi(sigma, beta):
     """Quasi-continuous function ``Ψ_(r-1,r)(σ, …, σ^(r-1))``, eqs. (18.12)-(18.14).
 
@@ -87,7 +87,7 @@ def qc_psi(sigma, beta):
     return psi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def qc_update(x, u, p, tau, y):
     """Engine kernel of the quasi-continuous controller (stateless), eq. (18.15).
 
@@ -136,7 +136,7 @@ def qc_closed_form_r3(s: float, ds: float, dds: float, alpha: float = 1.0) -> fl
     return -alpha * num / (abs(dds) + 2.0 * n1**0.5)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _qc_many(sig, beta, out):
     for k in range(sig.shape[0]):
         out[k] = qc_psi(sig[k], beta)

@@ -20,7 +20,7 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mix64(z):
     """SplitMix64 finaliser of a uint64 (wrapping arithmetic)."""
     z = np.uint64(z)
@@ -29,7 +29,7 @@ def mix64(z):
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def uniform01(hi, lo, counter):
     """Uniform number in [0, 1) for key ``(hi << 32) | lo`` and a sample counter.
 
@@ -44,7 +44,7 @@ def uniform01(hi, lo, counter):
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def standard_normal(hi, lo, counter):
     """Standard normal number (Box–Muller on two counter-based uniforms)."""
     u1 = uniform01(hi, lo, 2.0 * counter)

@@ -30,7 +30,7 @@ from slidingmode.algorithms._util import sgn, spow
 __all__ = ["sta_update_euler", "sta_update_implicit", "sta_implicit_step"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sta_implicit_step(sigma, v, k1, k2, h):
     """One implicit super-twisting step: returns ``(w_k, v_(k+1))``.
 
@@ -47,7 +47,7 @@ def sta_implicit_step(sigma, v, k1, k2, h):
     return (e_plus - sigma) / h, v_next
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sta_update_euler(x, u, p, tau, y):
     """Engine kernel: explicit (Euler) super-twisting controller.
 
@@ -68,7 +68,7 @@ def sta_update_euler(x, u, p, tau, y):
     x[0] = v - tau * p[1] * sgn(s)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sta_update_implicit(x, u, p, tau, y):
     """Engine kernel: implicit super-twisting controller (Acary-Brogliato), MODELS.md §2.5.
 

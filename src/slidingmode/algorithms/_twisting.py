@@ -24,7 +24,7 @@ from slidingmode.algorithms._util import sgn, spow
 __all__ = ["twisting_update", "nested_update"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def twisting_update(x, u, p, tau, y):
     """Engine kernel: twisting controller ``u_ff - direction·(r1 sign σ + r2 sign σ̇)``.
 
@@ -41,7 +41,7 @@ def twisting_update(x, u, p, tau, y):
     y[0] = p[3] - p[2] * (p[0] * sgn(u[0]) + p[1] * sgn(u[1]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nested_update(x, u, p, tau, y):
     """Engine kernel: nested 2-sliding ``u_ff - direction·alpha·sign(σ̇ + beta ⌈σ⌋^(1/2))``.
 

@@ -12,7 +12,7 @@ from numba import njit
 __all__ = ["sgn", "spow", "sat"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def sgn(x: float) -> float:
     """Sign with ``sgn(0) = 0`` (MODELS.md §1).
 
@@ -26,7 +26,7 @@ def sgn(x: float) -> float:
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def spow(x: float, p: float) -> float:
     """Signed power ``⌈x⌋^p = |x|^p sign(x)``; ``⌈x⌋^0 = sign(x)``.
 
@@ -40,7 +40,7 @@ def spow(x: float, p: float) -> float:
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def sat(x: float) -> float:
     """Unit saturation ``max(-1, min(1, x))``.
 

@@ -4,9 +4,34 @@ See :mod:`slidingmode.blocks._base` for the kernel contract a new block must mee
 """
 
 from slidingmode.blocks._base import Block, ContinuousBlock, DiscreteBlock, NoParams, StaticBlock
+from slidingmode.blocks._controllers import (
+    FirstOrderSMC,
+    FirstOrderSMCParams,
+    NestedTwoSliding,
+    NestedTwoSlidingParams,
+    QuasiContinuous,
+    QuasiContinuousParams,
+    SuperTwistingController,
+    SuperTwistingControllerParams,
+    Twisting,
+    TwistingParams,
+)
 from slidingmode.blocks._delay import Delay, DelayParams
+from slidingmode.blocks._differentiators import (
+    Levant,
+    LevantParams,
+    SuperTwistingDifferentiator,
+    SuperTwistingDifferentiatorParams,
+)
 from slidingmode.blocks._integrator import Integrator
 from slidingmode.blocks._noise import Noise, NoiseParams
+from slidingmode.blocks._observers import (
+    StepByStepObserver,
+    StepByStepObserverParams,
+    SuperTwistingObserver,
+    SuperTwistingObserverParams,
+)
+from slidingmode.blocks._output_feedback import OutputFeedback, output_feedback
 from slidingmode.blocks._sources import (
     Constant,
     ConstantParams,
@@ -32,4 +57,10 @@ __all__ = [
     "Constant", "ConstantParams", "Step", "StepParams", "Sine", "Square", "SineParams", "FunctionSource",
     "Gain", "GainParams", "Sum", "Saturation", "SaturationParams", "Quantizer", "QuantizerParams",
     "Noise", "NoiseParams", "Delay", "DelayParams", "Integrator",
+    "Levant", "LevantParams", "SuperTwistingDifferentiator", "SuperTwistingDifferentiatorParams",
+    "QuasiContinuous", "QuasiContinuousParams", "SuperTwistingController", "SuperTwistingControllerParams",
+    "Twisting", "TwistingParams", "NestedTwoSliding", "NestedTwoSlidingParams", "FirstOrderSMC",
+    "FirstOrderSMCParams",
+    "OutputFeedback", "output_feedback",
+    "SuperTwistingObserver", "SuperTwistingObserverParams", "StepByStepObserver", "StepByStepObserverParams",
 ]

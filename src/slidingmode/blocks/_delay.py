@@ -16,7 +16,7 @@ class DelayParams:
     initial: float = param(0.0, unit="signal unit", doc="output before the first sample arrives")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def delay_output(x, p, y):
     w = y.shape[0]
     i = int(x[x.shape[0] - 1])
@@ -24,7 +24,7 @@ def delay_output(x, p, y):
         y[j] = x[i * w + j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def delay_update(x, u, p, tau):
     w = u.shape[0]
     nbuf = (x.shape[0] - 1) // w

@@ -9,13 +9,13 @@ from slidingmode.blocks._base import ContinuousBlock
 __all__ = ["Integrator"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def integrator_deriv(t, x, u, p, dx):
     for j in range(x.shape[0]):
         dx[j] = u[j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def integrator_output(t, x, u, p, y):
     for j in range(x.shape[0]):
         y[j] = x[j]

@@ -20,7 +20,7 @@ class NoiseParams:
                              doc="bound of uniform noise (|n| <= a) or standard deviation (gaussian)", ge=0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def noise_uniform(x, u, p, tau, y):
     w = y.shape[0]
     for j in range(w):
@@ -28,7 +28,7 @@ def noise_uniform(x, u, p, tau, y):
     x[2] = x[2] + 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def noise_gaussian(x, u, p, tau, y):
     w = y.shape[0]
     for j in range(w):

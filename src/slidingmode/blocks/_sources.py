@@ -29,7 +29,7 @@ class ConstantParams:
                               ndim=1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def constant_output(t, u, p, y):
     for j in range(y.shape[0]):
         y[j] = p[j]
@@ -69,7 +69,7 @@ class StepParams:
     after: float = param(1.0, unit="signal unit", doc="value for t >= t0")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_output(t, u, p, y):
     y[0] = p[2] if t >= p[0] else p[1]
 
@@ -99,7 +99,7 @@ class SineParams:
     offset: float = param(0.0, unit="signal unit", doc="constant offset")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sine_output(t, u, p, y):
     y[0] = p[3] + p[0] * math.sin(2.0 * math.pi * p[1] * t + p[2])
 
@@ -121,7 +121,7 @@ class Sine(_Source):
         return cls("sine", SineParams(amplitude=2.0, frequency=3.0, phase=0.1))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def square_output(t, u, p, y):
     s = math.sin(2.0 * math.pi * p[1] * t + p[2])
     y[0] = p[3] + (p[0] if s >= 0.0 else -p[0])
@@ -153,9 +153,9 @@ _FN_KERNELS: dict[Callable, Callable] = {}
 
 def _function_kernel(fn: Callable) -> Callable:
     if fn not in _FN_KERNELS:
-        jfn = fn if is_jitted(fn) else njit(fn)
+        jfn = fn if is_jitted(fn) else njit(error_model="numpy")(fn)
 
-        @njit
+        @njit(error_model="numpy")
         def function_output(t, u, p, y):
             y[0] = jfn(t)
 

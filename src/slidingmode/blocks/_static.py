@@ -28,7 +28,7 @@ class GainParams:
     k: float = param(1.0, unit="-", doc="gain multiplying every component")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gain_output(t, u, p, y):
     for j in range(y.shape[0]):
         y[j] = p[0] * u[j]
@@ -56,7 +56,7 @@ class Gain(StaticBlock):
         return cls("gain", GainParams(k=-2.0), width=2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sum_output(t, u, p, y):
     w = y.shape[0]
     m = p.shape[0]
@@ -103,7 +103,7 @@ class SaturationParams:
     limit: float = param(1.0, unit="input unit", doc="symmetric limit |y| <= limit", gt=0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def saturation_output(t, u, p, y):
     lim = p[0]
     for j in range(y.shape[0]):
@@ -139,7 +139,7 @@ class QuantizerParams:
     resolution: float = param(1e-3, unit="input unit", doc="quantization step", gt=0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quantizer_output(t, u, p, y):
     q = p[0]
     for j in range(y.shape[0]):

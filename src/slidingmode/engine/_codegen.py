@@ -39,7 +39,7 @@ __all__ = ["compiled_runner", "generate_source"]
 _CACHE: dict[tuple, object] = {}
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _finite(a, lo, hi):
     for j in range(lo, hi):
         if not math.isfinite(a[j]):

@@ -42,7 +42,7 @@ class SMIB3Params:
             raise ValueError(f"SMIB3Params: X_dp={self.X_dp} [pu] must be < X_d={self.X_d} [pu]")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _currents(delta, eq, p):
     """Stator currents (I_d, I_q) from the 2x2 algebraic network equations."""
     xq, xdp, r, v, th, x = p[6], p[7], p[8] + p[11], p[9], p[10], p[12]
@@ -55,7 +55,7 @@ def _currents(delta, eq, p):
     return i_d, i_q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smib3_deriv(t, x, u, p, dx):
     ws, H, D, TM, Tdo, Xd, Xq, Xdp = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
     i_d, i_q = _currents(x[0], x[2], p)
@@ -65,7 +65,7 @@ def smib3_deriv(t, x, u, p, dx):
     dx[2] = (u[0] - x[2] - (Xd - Xdp) * i_d) / Tdo
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smib3_output(t, x, u, p, y):
     Xq, Xdp, v, th, rth, xth = p[6], p[7], p[9], p[10], p[11], p[12]
     i_d, i_q = _currents(x[0], x[2], p)

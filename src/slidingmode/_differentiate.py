@@ -1,0 +1,262 @@
+"""Offline differentiation of sampled signals with Levant's robust exact differentiator.
+
+:func:`differentiate` runs the same kernels as the :class:`~slidingmode.blocks.Levant`
+block (:mod:`slidingmode.algorithms._levant`) over stored samples, in one
+compiled loop, and returns a :class:`Derivatives` result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from slidingmode.algorithms._levant import (
+    default_lam,
+    nonrecursive_coefficients,
+    recursive_coefficients,
+    red_implicit,
+    red_nonrecursive_euler,
+    red_nonrecursive_taylor,
+    red_recursive_euler,
+    red_recursive_taylor,
+)
+
+__all__ = ["Derivatives", "differentiate", "METHODS", "FORMS"]
+
+METHODS: tuple[str, ...] = ("euler", "taylor", "implicit")
+"""Discretizations accepted by :func:`differentiate` (MODELS.md §2.3)."""
+
+FORMS: tuple[str, ...] = ("recursive", "nonrecursive")
+"""Forms of the RED (MODELS.md §2.1); identical right-hand sides up to round-off."""
+
+# scheme codes of the compiled loop; "implicit" is one scheme for both forms
+_SCHEME = {("recursive", "euler"): 0, ("recursive", "taylor"): 1, ("nonrecursive", "euler"): 2,
+           ("nonrecursive", "taylor"): 3, ("recursive", "implicit"): 4, ("nonrecursive", "implicit"): 4}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Derivatives:
+    """Estimates of an offline :func:`differentiate` call.
+
+    Attributes
+    ----------
+    z : numpy.ndarray, shape (*batch, N, order + 1)
+        ``z[..., k, i]`` estimates f^(i) at ``time[k]``; it is the state right
+        after reading sample k.
+    time : numpy.ndarray, shape (N,)
+        Label times [s] (MODELS.md §1): explicit schemes (``euler``,
+        ``taylor``) label the state produced by reading sample k (taken at
+        ``k dt``) with t_(k+1) = ``(k + 1) dt``, the implicit scheme with
+        t_k = ``k dt``.
+    order : int
+        Differentiator order n.
+    method : str
+        Discretization used.
+    form : str
+        ``"recursive"`` or ``"nonrecursive"``.
+    L : float
+        Bound on |f^(n+1)| used [signal units / s^(n+1)].
+    lam : numpy.ndarray, shape (order + 1,)
+        Recursive gains used (``lam[0]`` on the z_0 term, ``lam[n]`` on sign).
+    """
+
+    z: np.ndarray
+    time: np.ndarray
+    order: int
+    method: str
+    form: str
+    L: float
+    lam: np.ndarray
+
+    def derivative(self, i: int) -> np.ndarray:
+        """Estimate of f^(i), shape (*batch, N): ``z[..., i]``."""
+        return self.z[..., i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rows(scheme, samples, p, tau, x0, out):
+    """Drive one kernel over ``samples`` (B, N); ``out`` (B, N, n+1) receives every output."""
+    u = np.empty(1)
+    for b in range(samples.shape[0]):
+        x = x0[b].copy()  # one state per row: LLVM optimises this better than a refilled buffer
+        row = samples[b]
+        rows_out = out[b]
+        for k in range(row.shape[0]):
+            u[0] = row[k]
+            y = rows_out[k]
+            if scheme == 0:
+                red_recursive_euler(x, u, p, tau, y)
+            elif scheme == 1:
+                red_recursive_taylor(x, u, p, tau, y)
+            elif scheme == 2:
+                red_nonrecursive_euler(x, u, p, tau, y)
+            elif scheme == 3:
+                red_nonrecursive_taylor(x, u, p, tau, y)
+            else:
+                red_implicit(x, u, p, tau, y)
+
+
+@njit(cache=True, error_model="numpy")
+def _run(scheme, samples, p, tau, x0, out):
+    """:func:`_rows`; the cheap implicit scheme gets its own copy with a constant ``scheme``.
+
+    LLVM then drops the dispatch from that loop (n = 1: 9.5 instead of 15 ns per
+    sample); the explicit kernels are dominated by ``pow`` and share one copy
+    (one copy per scheme would triple the compile time for no measurable gain).
+    """
+    if scheme == 4:
+        _rows(4, samples, p, tau, x0, out)
+    else:
+        _rows(scheme, samples, p, tau, x0, out)
+
+
+def _positive_finite(name: str, value: Any, unit: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"differentiate: {name} must be a number [{unit}], got {value!r}") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise ValueError(f"differentiate: {name}={value!r} [{unit}] must be > 0 and finite")
+    return v
+
+
+def differentiate(
+    samples: Any,
+    dt: float,
+    *,
+    order: int,
+    L: float,
+    method: str = "taylor",
+    lam: Any = None,
+    form: str = "recursive",
+    z0: Any = None,
+) -> Derivatives:
+    """Estimate f, f', ..., f^(order) from uniform samples with Levant's RED.
+
+    Parameters
+    ----------
+    samples : array_like, shape (N,) or (B, N)
+        Samples f(k dt), k = 0..N-1; a leading axis is a batch of independent
+        signals (row b equals the single call on row b, bit for bit).
+    dt : float
+        Sample period [s], > 0.
+    order : int
+        Differentiator order n >= 1 (n = 1 is the super-twisting differentiator).
+    L : float
+        Bound on |f^(n+1)| [signal units / s^(n+1)], > 0. Choose with margin:
+        MODELS.md §5 item 7 recommends L >= 2 sup|f^(n+1)|.
+    method : {"taylor", "euler", "implicit"}
+        Discretization (MODELS.md §2.3). ``"taylor"`` (Livne & Levant 2014)
+        attains Levant's accuracy ``mu_i L dt^(n-i+1)``; ``"euler"`` (the
+        chapter's) lags intermediate derivatives by ≈ (dt/2)|f^(i+1)|;
+        ``"implicit"`` is chattering-free and insensitive to an overestimated
+        L but only O(dt) accurate for i >= 1.
+    lam : array_like, shape (order + 1,), optional
+        Recursive gains, all > 0; ``lam[0]`` multiplies the z_0 term and
+        ``lam[n]`` the sign term. Default :func:`~slidingmode.algorithms.default_lam`
+        (available for order <= 7).
+    form : {"recursive", "nonrecursive"}
+        Recursive (eq. (18.16)) or non-recursive form; the same right-hand
+        side up to round-off. ``"implicit"`` solves the same equation for both.
+    z0 : array_like, shape (order + 1,) or (B, order + 1), optional
+        Initial state; default ``(samples[..., 0], 0, ..., 0)``.
+
+    Returns
+    -------
+    Derivatives
+        ``z`` of shape (N, order + 1) or (B, N, order + 1) and label ``time``
+        of shape (N,): t_(k+1) for the explicit methods, t_k for ``implicit``
+        (MODELS.md §1). Compare ``z[..., k, i]`` with f^(i)(time[k]).
+
+    Raises
+    ------
+    ValueError, TypeError
+        Naming the parameter and its allowed range.
+
+    Notes
+    -----
+    The compiled loop calls the kernels of :mod:`slidingmode.algorithms._levant`
+    (``red_recursive_taylor`` etc.), the ones the engine block runs. After the
+    transient, without noise,
+    :math:`|z_i - f^{(i)}| \\le \\mu_i L\\,dt^{n-i+1}`; with noise
+    :math:`|\\eta| \\le \\varepsilon`,
+    :math:`|z_i - f^{(i)}| \\le \\mu_i L^{i/(n+1)} \\varepsilon^{(n-i+1)/(n+1)}`
+    (Levant 2003; MODELS.md §2.2).
+
+    Examples
+    --------
+    >>> t = np.arange(20001) * 1e-3
+    >>> d = differentiate(np.sin(t), 1e-3, order=2, L=1.0)
+    >>> d.z.shape, float(d.time[-1])
+    ((20001, 3), 20.001)
+    >>> err = np.abs(d.z[-5000:, 1] - np.cos(d.time[-5000:])).max()
+    >>> bool(err < 15 * 1e-3**2)
+    True
+    """
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)):
+        raise TypeError(f"differentiate: order must be an integer >= 1, got {order!r}")
+    if order < 1:
+        raise ValueError(f"differentiate: order={order!r} must be an integer >= 1")
+    n = int(order)
+    dt = _positive_finite("dt", dt, "s")
+    L = _positive_finite("L", L, f"signal/s^{n + 1}")
+    if method not in METHODS:
+        raise ValueError(f"differentiate: method={method!r}; expected one of {list(METHODS)}")
+    if form not in FORMS:
+        raise ValueError(f"differentiate: form={form!r}; expected one of {list(FORMS)}")
+
+    x = np.asarray(samples, dtype=float)
+    if x.ndim not in (1, 2) or x.shape[-1] < 1:
+        raise ValueError(f"differentiate: samples must have shape (N,) or (B, N) with N >= 1, "
+                         f"got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("differentiate: samples must be finite (found NaN or inf at flat index "
+                         f"{int(np.flatnonzero(~np.isfinite(x))[0])})")
+    batched = x.ndim == 2
+    x2 = np.ascontiguousarray(x.reshape(-1, x.shape[-1]))
+    nb, ns = x2.shape
+
+    if lam is None:
+        try:
+            lam_arr = default_lam(n)
+        except ValueError as err:
+            raise ValueError(f"differentiate: {err}") from None
+    else:
+        lam_arr = np.array(lam, dtype=float)
+        if lam_arr.shape != (n + 1,):
+            raise ValueError(f"differentiate: lam must have shape (order + 1,) = ({n + 1},) for "
+                             f"order={n}, got shape {lam_arr.shape}")
+        if not np.all(np.isfinite(lam_arr) & (lam_arr > 0)):
+            raise ValueError(f"differentiate: lam={lam_arr.tolist()} must be > 0 and finite")
+
+    if z0 is None:
+        x0 = np.zeros((nb, n + 1))
+        x0[:, 0] = x2[:, 0]
+    else:
+        x0 = np.array(z0, dtype=float)
+        if x0.shape == (n + 1,):
+            x0 = np.broadcast_to(x0, (nb, n + 1))
+        elif not (batched and x0.shape == (nb, n + 1)):
+            want = f"({n + 1},)" + (f" or ({nb}, {n + 1})" if batched else "")
+            raise ValueError(f"differentiate: z0 must have shape {want}, got shape {x0.shape}")
+        if not np.all(np.isfinite(x0)):
+            raise ValueError("differentiate: z0 must be finite")
+        x0 = np.ascontiguousarray(x0)
+
+    if form == "recursive" and method != "implicit":
+        p = recursive_coefficients(lam_arr, L)
+    else:
+        p = nonrecursive_coefficients(lam_arr, L)
+    out = np.empty((nb, ns, n + 1))
+    _run(_SCHEME[form, method], x2, np.ascontiguousarray(p), dt, x0, out)
+
+    shift = 0.0 if method == "implicit" else 1.0
+    time = np.arange(shift, ns + shift, dtype=float)
+    time *= dt
+    lam_arr.setflags(write=False)
+    return Derivatives(z=out if batched else out[0], time=time, order=n, method=method, form=form,
+                       L=L, lam=lam_arr)

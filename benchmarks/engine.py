@@ -7,7 +7,9 @@ L = 200, lam = (2, 1.5, 1.1)) and the quasi-continuous r = 3 controller
 
 Times, side by side in one process:
   (a) slidingmode's fused engine loop,
-  (b) a hand-fused Numba loop of the same arithmetic written here,
+  (b) a hand-fused Numba loop of the same arithmetic written here: the closed loop plus the
+      plant's declared outputs (T_e, V_t) that the engine evaluates at every step; (b') the same
+      without those outputs (only what the loop itself needs),
   (c) a plain-Python loop of (b) (fewer steps),
   (d) scipy solve_ivp (RK45, max_step = dt) on the continuous-time version of the loop (fewer steps),
   (e) a batch of 1,000 runs (0.1 s each) on 1 thread vs all threads,
@@ -83,11 +85,29 @@ def _rhs(x, efd, p):
     return x[1] - ws, ws / (2.0 * H) * (TM - D * (x[1] - ws) - te), (efd - x[2] - (Xd - Xdp) * i_d) / Tdo
 
 
-def hand_loop(x0, p, n, dt, c0, c1, c2, alpha, efd_star, b1, b2):
+@njit(inline="always")
+def _outputs(x, p):
+    """The plant's declared outputs T_e and V_t, which the engine evaluates every step."""
+    Xq, Xdp, v, th, rth, xth = p[6], p[7], p[9], p[10], p[11], p[12]
+    r = p[8] + rth
+    s, c = v * math.sin(x[0] - th), v * math.cos(x[0] - th)
+    det = r * r + (Xq + xth) * (Xdp + xth)
+    b2 = x[2] - c
+    i_d = (-r * s + (Xq + xth) * b2) / det
+    i_q = (r * b2 + (Xdp + xth) * s) / det
+    vd = s + rth * i_d - xth * i_q
+    vq = c + rth * i_q + xth * i_d
+    return x[2] * i_q + (Xq - Xdp) * i_d * i_q, math.sqrt(vd * vd + vq * vq)
+
+
+def hand_loop(x0, p, n, dt, c0, c1, c2, alpha, efd_star, b1, b2, with_outputs):
     x = x0.copy()
     z0, z1, z2 = x[0] - DELTA_STAR, 0.0, 0.0
     out = 0.0
     for _ in range(n):
+        if with_outputs:
+            te, vt = _outputs(x, p)
+            out += te + vt
         f = x[0] - DELTA_STAR
         v0 = -c0 * _spow(z0 - f, 2.0 / 3.0) + z1
         v1 = -c1 * _spow(z1 - v0, 0.5) + z2
@@ -183,9 +203,12 @@ def main() -> None:
     p = SMIB3("p").pack(SMIB3Params())
     xp = x0["plant"]
     c0, c1, c2 = coefficients()
-    fused_args = (xp, p, n, DT, c0, c1, c2, ALPHA, efd, BETA[0], BETA[1])
+    fused_args = (xp, p, n, DT, c0, c1, c2, ALPHA, efd, BETA[0], BETA[1], True)
+    minimal_args = fused_args[:-1] + (False,)
     hand_fused(*fused_args)
+    hand_fused(*minimal_args)
     res["hand-fused numba"] = best_of(lambda: hand_fused(*fused_args), reps)
+    res["hand-fused minimal"] = best_of(lambda: hand_fused(*minimal_args), reps)
     # agreement of (a) and (b): same arithmetic, same final state
     r = simulate(loop, x0, grid=grid, config=SimConfig(integrator="euler", record=["plant.delta"],
                                                                    decimation=n))
@@ -193,7 +216,7 @@ def main() -> None:
     agree = abs(r["plant.delta"][-1] - xf[0])
 
     n_py = 20_000
-    t_py = best_of(lambda: hand_loop(xp, p, n_py, DT, c0, c1, c2, ALPHA, efd, BETA[0], BETA[1]), 1)
+    t_py = best_of(lambda: hand_loop(xp, p, n_py, DT, c0, c1, c2, ALPHA, efd, BETA[0], BETA[1], True), 1)
     n_ivp_T = 0.02
     t0 = time.perf_counter()
     sol = solve_ivp(closed_loop_ode, (0.0, n_ivp_T), np.r_[xp, xp[0] - DELTA_STAR, 0.0, 0.0], method="RK45",
@@ -217,6 +240,7 @@ def main() -> None:
     print(f"{'case':34s} {'ns/step':>10s} {'ratio to hand-fused':>20s}")
     hf = res["hand-fused numba"] / n * 1e9
     rows = [("(a) engine (fused loop)", eng), ("(b) hand-fused numba", hf),
+            ("(b') hand-fused, no plant outputs", res["hand-fused minimal"] / n * 1e9),
             (f"(c) plain python ({n_py:,} steps)", t_py / n_py * 1e9),
             (f"(d) solve_ivp RK45 max_step=dt ({sol.t.size:,} pts)", t_ivp / (n_ivp_T / DT) * 1e9),
             (f"(e) batch {B} x {round(Tb / DT):,} steps, 1 thread", t_b1 / nb * 1e9),

@@ -425,3 +425,18 @@ def test_examples_are_consistent(block):
         u = np.linspace(0.3, -0.2, sum(b.inputs.values()))
         kernel(x.copy(), u, p, b.sample_period, y)
         assert np.isfinite(y).all(), name
+
+
+@pytest.mark.parametrize("r", [1, 2, 3, 4, 5])
+def test_order_specialised_qc_kernel_equals_generic(r):
+    """The block's kernel (r fixed at compile time) gives the generic qc_update's bits."""
+    from slidingmode.algorithms import qc_kernel, qc_update
+
+    rng = np.random.default_rng(r)
+    for _ in range(25):
+        u = rng.standard_normal(r) * rng.choice([1e-6, 1.0, 1e3])
+        p = np.concatenate([[3.0, -1.0, 0.5], rng.uniform(0.3, 4.0, r - 1)])
+        y1, y2 = np.zeros(1), np.zeros(1)
+        qc_kernel(r)(np.zeros(0), u, p, 1e-3, y1)
+        qc_update(np.zeros(0), u, p, 1e-3, y2)
+        assert y1[0] == y2[0]

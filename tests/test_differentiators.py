@@ -16,10 +16,13 @@ from numpy.testing import assert_allclose, assert_array_equal
 from slidingmode._differentiate import Derivatives, differentiate
 from slidingmode.algorithms._levant import (
     default_lam,
+    explicit_kernel,
     nonrecursive_coefficients,
     recursive_coefficients,
     red_implicit,
     red_nonrecursive_euler,
+    red_nonrecursive_taylor,
+    red_recursive_euler,
     red_recursive_taylor,
     std_implicit_solve,
 )
@@ -390,8 +393,8 @@ def test_levant_block_kernels_and_packing():
     rec = Levant("a", 2, sample_period=1e-3)
     non = Levant("b", 2, sample_period=1e-3, form="nonrecursive", discretization="euler")
     imp = Levant("c", 2, sample_period=1e-3, discretization="implicit")
-    assert rec.discretization == "taylor" and rec.update is red_recursive_taylor
-    assert non.update is red_nonrecursive_euler and imp.update is red_implicit
+    assert rec.discretization == "taylor" and rec.update is explicit_kernel(2, True, True)
+    assert non.update is explicit_kernel(2, False, False) and imp.update is red_implicit
     assert set(rec.kernels) == set(non.kernels) == {"euler", "taylor", "implicit"}
     assert_array_equal(rec.params.lam, default_lam(2))
     P = LevantParams(L=200.0)
@@ -399,6 +402,25 @@ def test_levant_block_kernels_and_packing():
     assert_allclose(imp.pack(P), [11.70, 72.55, 220.0], atol=0.005)
     assert rec.packed_size() == 3 and "recursive" in rec.label()
     assert isinstance(Levant.example(), Levant) and Levant.example().order == 2
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5])
+@pytest.mark.parametrize("recursive, taylor, generic", [
+    (True, False, red_recursive_euler), (True, True, red_recursive_taylor),
+    (False, False, red_nonrecursive_euler), (False, True, red_nonrecursive_taylor)])
+def test_order_specialised_kernels_equal_the_generic_ones(n, recursive, taylor, generic):
+    """The blocks' kernels (order fixed at compile time) give the generic kernels' bits."""
+    rng = np.random.default_rng(n)
+    special = explicit_kernel(n, recursive, taylor)
+    for _ in range(20):
+        x = rng.standard_normal(n + 1)
+        u = rng.standard_normal(1)
+        p = rng.uniform(0.5, 5.0, n + 1)
+        x1, x2, y1, y2 = x.copy(), x.copy(), np.zeros(n + 1), np.zeros(n + 1)
+        special(x1, u, p, 1e-2, y1)
+        generic(x2, u, p, 1e-2, y2)
+        assert_array_equal(x1, x2)
+        assert_array_equal(y1, y2)
 
 
 def test_levant_block_validation():

@@ -30,6 +30,7 @@ from slidingmode.algorithms._quasi_continuous import (  # noqa: E402
     LEVANT_QC_BETA,
     qc_closed_form_r2,
     qc_closed_form_r3,
+    qc_kernel,
     qc_psi,
     qc_update,
     quasi_continuous_control,
@@ -42,7 +43,7 @@ from slidingmode.algorithms._super_twisting import (  # noqa: E402
 from slidingmode.algorithms._twisting import nested_update, twisting_update  # noqa: E402
 
 __all__ += [
-    "LEVANT_QC_BETA", "qc_psi", "qc_update", "qc_closed_form_r2", "qc_closed_form_r3",
+    "LEVANT_QC_BETA", "qc_psi", "qc_update", "qc_kernel", "qc_closed_form_r2", "qc_closed_form_r3",
     "quasi_continuous_control",
     "sta_update_euler", "sta_update_implicit", "sta_implicit_step",
     "twisting_update", "nested_update",

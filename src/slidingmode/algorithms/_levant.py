@@ -33,12 +33,13 @@ shared with the implicit super-twisting controller.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 from numba import njit
 
-from slidingmode.algorithms._util import sgn, spow
+from slidingmode.algorithms._util import sgn, spow, upow
 
 __all__ = [
     "RECURSIVE_SEQUENCE",
@@ -203,15 +204,14 @@ def nonrecursive_coefficients(lam: np.ndarray, L: float) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _explicit_step(x, u, p, tau, y, recursive, taylor):
-    """Shared body of the four explicit kernels (``recursive``/``taylor`` are compile-time flags).
+def _explicit_step(x, u, p, tau, y, n, recursive, taylor):
+    """Shared body of the explicit kernels (``recursive``/``taylor`` are compile-time flags, ``n`` the order).
 
     The rates ``zdot_j`` are evaluated at the old state, in increasing j, and
     z_j is overwritten right after its rate: the rate of z_(j+1) needs the old
     z_(j+1), z_(j+2) and v_j only, and the Taylor terms of z_j need the old
     z_(j+2..n) only, so no scratch is needed.
     """
-    n = x.shape[0] - 1
     f = u[0]
     s = 0.0
     r = 0.0
@@ -220,7 +220,7 @@ def _explicit_step(x, u, p, tau, y, recursive, taylor):
         e = x[0] - f
         s = sgn(e)
         if s != 0.0:
-            r = math.pow(abs(e), 1.0 / (n + 1))
+            r = upow(abs(e), 1.0 / (n + 1))
     vprev = f
     for j in range(n + 1):
         zj = x[j]
@@ -283,7 +283,7 @@ def red_recursive_euler(x, u, p, tau, y):
     >>> np.round(y, 4).tolist()
     [0.15, 0.11]
     """
-    _explicit_step(x, u, p, tau, y, True, False)
+    _explicit_step(x, u, p, tau, y, x.shape[0] - 1, True, False)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -302,7 +302,7 @@ def red_recursive_taylor(x, u, p, tau, y):
     >>> np.round(y, 4).tolist()
     [0.2, 0.2121, 0.11]
     """
-    _explicit_step(x, u, p, tau, y, True, True)
+    _explicit_step(x, u, p, tau, y, x.shape[0] - 1, True, True)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -321,7 +321,7 @@ def red_nonrecursive_euler(x, u, p, tau, y):
     >>> np.round(y, 4).tolist()
     [0.15, 0.11]
     """
-    _explicit_step(x, u, p, tau, y, False, False)
+    _explicit_step(x, u, p, tau, y, x.shape[0] - 1, False, False)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -337,7 +337,32 @@ def red_nonrecursive_taylor(x, u, p, tau, y):
     >>> np.round(y, 4).tolist()
     [0.2, 0.212, 0.11]
     """
-    _explicit_step(x, u, p, tau, y, False, True)
+    _explicit_step(x, u, p, tau, y, x.shape[0] - 1, False, True)
+
+
+@functools.cache
+def explicit_kernel(n: int, recursive: bool, taylor: bool):
+    """The explicit kernel (recursive/non-recursive, euler/taylor) compiled for one order ``n``.
+
+    Same arithmetic as :func:`red_recursive_euler` and its siblings, with the
+    order a compile-time constant: the loop over the n + 1 equations unrolls
+    and the exponents ``(n-j)/(n+1-j)`` fold to constants. The blocks use
+    these; the generic kernels serve any order from the array sizes.
+
+    Examples
+    --------
+    >>> k = explicit_kernel(2, True, True)
+    >>> x, y = np.zeros(3), np.zeros(3)
+    >>> k(x, np.array([1.0]), np.array([2.0, 1.5, 1.1]), 0.1, y); np.round(y, 4).tolist()
+    [0.2, 0.2121, 0.11]
+    """
+    n, recursive, taylor = int(n), bool(recursive), bool(taylor)
+
+    @njit(error_model="numpy", inline="always")
+    def red_explicit_order_n(x, u, p, tau, y):
+        _explicit_step(x, u, p, tau, y, n, recursive, taylor)
+
+    return red_explicit_order_n
 
 
 # ---------------------------------------------------------------------------------------------

@@ -13,17 +13,19 @@ and ``y = (u,)``; ``r = len(u)``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 from numba import njit
 
-from slidingmode.algorithms._util import sgn
+from slidingmode.algorithms._util import sgn, upow
 
 __all__ = [
     "LEVANT_QC_BETA",
     "qc_psi",
     "qc_update",
+    "qc_kernel",
     "qc_closed_form_r2",
     "qc_closed_form_r3",
     "quasi_continuous_control",
@@ -75,12 +77,17 @@ def qc_psi(sigma, beta):
     >>> qc_psi(np.array([0.0, 0.0, -3.0]), np.array([1.0, 2.0]))
     -1.0
     """
-    r = sigma.shape[0]
+    return _psi(sigma, beta, 0, sigma.shape[0])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _psi(sigma, beta, off, r):
+    """Recursion of :func:`qc_psi` with ``beta_i = beta[off + i - 1]`` and order ``r``."""
     n_prev = abs(sigma[0])
     psi = sgn(sigma[0])
     for i in range(1, r):
         ex = (r - i) / (r - i + 1.0)
-        t = beta[i - 1] * math.pow(n_prev, ex)
+        t = beta[off + i - 1] * upow(n_prev, ex)
         phi = sigma[i] + t * psi
         n_prev = abs(sigma[i]) + t
         psi = phi / n_prev if n_prev > 0.0 else 0.0
@@ -102,7 +109,28 @@ def qc_update(x, u, p, tau, y):
     >>> float(y[0])
     -2.0
     """
-    y[0] = p[2] - p[1] * p[0] * qc_psi(u, p[3:])
+    y[0] = p[2] - p[1] * p[0] * _psi(u, p, 3, u.shape[0])
+
+
+@functools.cache
+def qc_kernel(r: int):
+    """:func:`qc_update` compiled for one relative degree ``r`` (unrolled recursion, constant exponents).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.zeros(1)
+    >>> qc_kernel(2)(np.zeros(0), np.array([0.5, 0.0]), np.array([2.0, 1.0, 0.0, 1.0]), 1e-3, y)
+    >>> float(y[0])
+    -2.0
+    """
+    r = int(r)
+
+    @njit(error_model="numpy", inline="always")
+    def qc_update_order_r(x, u, p, tau, y):
+        y[0] = p[2] - p[1] * p[0] * _psi(u, p, 3, r)
+
+    return qc_update_order_r
 
 
 def qc_closed_form_r2(s: float, ds: float, alpha: float = 1.0) -> float:

@@ -9,7 +9,7 @@ import math
 
 from numba import njit
 
-__all__ = ["sgn", "spow", "sat"]
+__all__ = ["sgn", "spow", "upow", "sat"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -34,10 +34,25 @@ def spow(x: float, p: float) -> float:
     (-2.0, 0.0, 1.0)
     """
     if x > 0.0:
-        return math.pow(x, p)
+        return upow(x, p)
     if x < 0.0:
-        return -math.pow(-x, p)
+        return -upow(-x, p)
     return 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def upow(x: float, p: float) -> float:
+    """``x**p`` for ``x >= 0``, with ``p = 1/2`` taken as ``sqrt(x)`` (exact, and several times faster).
+
+    The exponents of the homogeneous laws are run-time data (they depend on
+    the order), so the compiler cannot specialise ``pow(x, 0.5)`` by itself.
+
+    >>> upow(9.0, 0.5), upow(8.0, 1.0 / 3.0) == 8.0 ** (1.0 / 3.0)
+    (3.0, True)
+    """
+    if p == 0.5:
+        return math.sqrt(x)
+    return math.pow(x, p)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -17,7 +17,7 @@ from slidingmode.algorithms._first_order import (
     smc_sign_update,
 )
 from slidingmode.algorithms._gains import super_twisting_gains
-from slidingmode.algorithms._quasi_continuous import LEVANT_QC_BETA, qc_update
+from slidingmode.algorithms._quasi_continuous import LEVANT_QC_BETA, qc_kernel, qc_update
 from slidingmode.algorithms._super_twisting import sta_update_euler, sta_update_implicit
 from slidingmode.algorithms._twisting import nested_update, twisting_update
 from slidingmode.blocks._base import DiscreteBlock
@@ -128,6 +128,7 @@ class QuasiContinuous(DiscreteBlock):
         self.inputs = {"sigma": self.r}
         self.outputs = {"u": 1}
         self.states = ()
+        self.kernels = {"euler": qc_kernel(self.r)}  # qc_update compiled for this r
         super().__init__(name, params, sample_period=sample_period, discretization=discretization)
 
     def check_params(self, params: QuasiContinuousParams) -> None:

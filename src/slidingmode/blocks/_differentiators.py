@@ -15,6 +15,7 @@ import numpy as np
 
 from slidingmode.algorithms._levant import (
     default_lam,
+    explicit_kernel,
     nonrecursive_coefficients,
     recursive_coefficients,
     red_implicit,
@@ -124,7 +125,9 @@ class Levant(DiscreteBlock):
 
     The engine obtains the kernel from ``block.update`` (the base-class
     property reads ``block.kernels``, which the constructor sets to the table of
-    the chosen ``form``; the class attribute is the recursive table). The packed
+    the chosen ``form``, with the explicit kernels compiled for its order by
+    :func:`~slidingmode.algorithms._levant.explicit_kernel`; the class attribute
+    is the generic recursive table). The packed
     vector holds the absolute coefficients ``lam[j] L^(1/(n+1-j))`` (recursive
     explicit kernels) or ``k[j] L^((j+1)/(n+1))`` (non-recursive and implicit).
 
@@ -152,8 +155,11 @@ class Levant(DiscreteBlock):
             raise ValueError(f"Levant '{name}': form={form!r}; expected one of {sorted(_FORM_KERNELS)}")
         self.order = int(order)
         self.form = form
-        self.kernels = _FORM_KERNELS[form]  # instance table: DiscreteBlock.update reads it
         n = self.order
+        rec = form == "recursive"
+        # instance table (DiscreteBlock.update reads it): the explicit kernels compiled for this order
+        self.kernels = {"taylor": explicit_kernel(n, rec, True), "euler": explicit_kernel(n, rec, False),
+                        "implicit": red_implicit}
         self.inputs = {"f": 1}
         self.outputs = {"z": n + 1}
         self.states = tuple(f"z{i}" for i in range(n + 1))

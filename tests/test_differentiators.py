@@ -455,3 +455,18 @@ def test_std_block_equals_order1_levant(method):
         SuperTwistingDifferentiatorParams.from_lipschitz(-1.0)
     with pytest.raises(ValueError, match="discretization='taylor'"):
         SuperTwistingDifferentiator("s", sample_period=1e-3, discretization="taylor")
+
+
+@pytest.mark.parametrize("n", [4, 5, 6, 7])
+def test_taylor_accuracy_order_holds_up_to_order_7(n):
+    """f = sin t, L = 1: error_i / tau^(n-i+1) is constant in tau, for every i (slope within 0.25)."""
+    taus = np.array([2e-2, 1e-2, 5e-3])
+    errs = []
+    for tau in taus:
+        t = np.arange(0.0, 60.0, tau)
+        est = differentiate(np.sin(t), float(tau), order=n, L=1.0, method="taylor")
+        late = est.time > 40.0
+        errs.append([np.max(np.abs(est.z[late, i] - np.sin(est.time[late] + i * np.pi / 2)))
+                     for i in range(n + 1)])
+    slopes = np.polyfit(np.log(taus), np.log(np.array(errs)), 1)[0]
+    assert_allclose(slopes, n + 1 - np.arange(n + 1), atol=0.25)

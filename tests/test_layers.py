@@ -1,0 +1,60 @@
+"""The house's layers import only downward (STYLE §1): a test fails on any upward import."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import slidingmode
+
+ROOT = Path(slidingmode.__file__).parent
+
+# rank of each layer; a module may import modules of its own rank or lower
+RANKS = {
+    "slidingmode._version": 0, "slidingmode.params": 0, "slidingmode.algorithms": 0, "slidingmode.results": 0,
+    "slidingmode.blocks": 1, "slidingmode.plants": 1, "slidingmode._differentiate": 1,
+    "slidingmode.diagram": 2,
+    "slidingmode.engine": 3,
+    "slidingmode.scenarios": 4,
+    "slidingmode.analysis": 5, "slidingmode.plotting": 5,
+    "slidingmode.cli": 6,
+}
+FORBIDDEN = {"slidingmode.plotting": {"slidingmode.engine", "slidingmode.scenarios"},
+             "slidingmode.results": {"slidingmode.blocks", "slidingmode.diagram", "slidingmode.engine"}}
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    for k in (".".join(parts[:2]), module):
+        if k in RANKS:
+            return k
+    raise KeyError(f"{module} belongs to no layer: add it to RANKS")
+
+
+def _modules():
+    for path in ROOT.rglob("*.py"):
+        rel = path.relative_to(ROOT.parent).with_suffix("")
+        name = ".".join(rel.parts).removesuffix(".__init__")
+        if name != "slidingmode":
+            yield name, path
+
+
+def test_every_import_points_down():
+    bad = []
+    for name, path in _modules():
+        mine = _layer(name)
+        for node in ast.walk(ast.parse(path.read_text())):
+            targets = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                targets = [node.module]
+            for t in targets:
+                if t == "slidingmode":  # the front door pulls in every layer
+                    t = "slidingmode.cli"
+                if not t.startswith("slidingmode."):
+                    continue
+                theirs = _layer(t)
+                if RANKS[theirs] > RANKS[mine] or theirs in FORBIDDEN.get(mine, ()):
+                    bad.append(f"{name} imports {t} ({mine} rank {RANKS[mine]} -> {theirs} rank {RANKS[theirs]})")
+    assert not bad, "\n".join(bad)

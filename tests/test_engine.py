@@ -367,3 +367,64 @@ def test_compiled_loop_is_reused_across_parameter_values():
     loop2, _ = _smib_loop()  # a new but structurally identical diagram
     simulate(loop2, {"plant": x_eq}, grid=Grid(dt=1e-3, T=0.01), seed=3)
     assert len(_CACHE) == n
+
+
+# --------------------------------------------------------------------------- array parameters
+
+
+@paramclass
+class LinearParams:
+    A: np.ndarray = param([[0.0, 1.0], [-1.0, 0.0]], unit="1/s", doc="state matrix", ndim=2)
+
+
+def linear_deriv(t, x, u, p, dx):
+    n = x.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += p[i * n + j] * x[j]
+        dx[i] = acc
+
+
+def linear_output(t, x, u, p, y):
+    for i in range(x.shape[0]):
+        y[i] = x[i]
+
+
+class Linear(ContinuousBlock):
+    """dx/dt = A x; the state size follows from the matrix parameter (like an n-machine plant)."""
+
+    Params = LinearParams
+    deriv = staticmethod(linear_deriv)
+    output = staticmethod(linear_output)
+
+    def __init__(self, name, params=None):
+        params = params if params is not None else LinearParams()
+        n = params.A.shape[0]
+        self.inputs, self.outputs, self.states = {}, {"y": n}, tuple(f"x{i}" for i in range(n))
+        super().__init__(name, params)
+
+    def check_params(self, params):
+        if params.A.shape[-2:] != (len(self.states),) * 2:
+            raise ValueError(f"Linear '{self.name}': A has shape {params.A.shape}, expected {(len(self.states),) * 2}")
+
+
+def test_matrix_parameters_batch_and_switch_by_event():
+    from scipy.linalg import expm
+
+    A1 = np.array([[0.0, 1.0, 0.0], [-2.0, -0.3, 1.0], [0.0, 0.0, -1.0]])
+    A2 = 0.5 * A1.T
+    loop = Diagram([Linear("lin", LinearParams(A=A1))], connect={},
+                   events=[Event("switch", at=0.5, set={"lin.A": A2})])
+    x0 = np.array([1.0, 0.0, 0.5])
+    grid = Grid(dt=1e-3, T=1.0)
+    res = simulate(loop, {"lin": x0}, grid=grid)
+    exact = expm(0.5 * A2) @ expm(0.5 * A1) @ x0
+    np.testing.assert_allclose(res["lin.y"][-1], exact, rtol=1e-10)
+    # a batch of matrices: run i equals the single run with A_i
+    As = np.stack([A1, 2.0 * A1])
+    batch = simulate(loop, {"lin": x0}, grid=grid, params=loop.params.with_values({"lin.A": As}))
+    one = simulate(loop, {"lin": x0}, grid=grid, params=loop.params.with_values({"lin.A": 2.0 * A1}))
+    np.testing.assert_array_equal(batch["lin.y"][1], one["lin.y"])
+    with pytest.raises(ValueError, match=r"Linear 'lin': A has shape \(2, 2\), expected \(3, 3\)"):
+        simulate(loop, {"lin": x0}, grid=grid, params=loop.params.with_values({"lin.A": np.eye(2)}))

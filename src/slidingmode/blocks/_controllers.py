@@ -146,6 +146,20 @@ class QuasiContinuous(DiscreteBlock):
         return cls("qc", 3, QuasiContinuousParams(alpha=20.0, direction=-1.0), sample_period=1e-3)
 
 
+class _SlidingLaw(DiscreteBlock):
+    """A sampled law ``u = law(σ, …)`` with input ``sigma`` (width ``sigma_width``) and output ``u``."""
+
+    sigma_width: int = 1
+    law_states: tuple[str, ...] = ()
+    feedthrough = True
+
+    def __init__(self, name: str, params=None, *, sample_period: float, discretization: str | None = None) -> None:
+        self.inputs = {"sigma": self.sigma_width}
+        self.outputs = {"u": 1}
+        self.states = self.law_states
+        super().__init__(name, params, sample_period=sample_period, discretization=discretization)
+
+
 # --------------------------------------------------------------------------- super-twisting
 @paramclass
 class SuperTwistingControllerParams:
@@ -174,7 +188,7 @@ class SuperTwistingControllerParams:
         return cls(k1=g.k1, k2=g.k2, direction=direction, u_ff=u_ff)
 
 
-class SuperTwistingController(DiscreteBlock):
+class SuperTwistingController(_SlidingLaw):
     """Super-twisting controller [Levant 1998/2003; implicit: Acary & Brogliato 2010].
 
     Input ``sigma`` (width 1); output ``u`` (width 1); state ``v`` (the integral term).
@@ -209,12 +223,8 @@ class SuperTwistingController(DiscreteBlock):
     kernels = {"euler": sta_update_euler, "implicit": sta_update_implicit}
     feedthrough = True
 
-    def __init__(self, name: str, params: SuperTwistingControllerParams | None = None, *,
-                 sample_period: float, discretization: str | None = None) -> None:
-        self.inputs = {"sigma": 1}
-        self.outputs = {"u": 1}
-        self.states = ("v",)
-        super().__init__(name, params, sample_period=sample_period, discretization=discretization)
+    sigma_width = 1
+    law_states = ("v",)
 
     def label(self) -> str:
         return f"SuperTwistingController({self.discretization})"
@@ -250,7 +260,7 @@ class TwistingParams:
         _check_direction(self)
 
 
-class Twisting(DiscreteBlock):
+class Twisting(_SlidingLaw):
     """Twisting controller ``u = u_ff - direction·(r1 sign σ + r2 sign σ̇)`` [Levant 1993/2007].
 
     Input ``sigma`` (width 2) = (σ, σ̇); output ``u``; no state. Convergence conditions:
@@ -269,12 +279,8 @@ class Twisting(DiscreteBlock):
     kernels = {"euler": twisting_update}
     feedthrough = True
 
-    def __init__(self, name: str, params: TwistingParams | None = None, *,
-                 sample_period: float, discretization: str | None = None) -> None:
-        self.inputs = {"sigma": 2}
-        self.outputs = {"u": 1}
-        self.states = ()
-        super().__init__(name, params, sample_period=sample_period, discretization=discretization)
+    sigma_width = 2
+    law_states = ()
 
     @classmethod
     def example(cls) -> Twisting:
@@ -302,7 +308,7 @@ class NestedTwoSlidingParams:
         _check_direction(self)
 
 
-class NestedTwoSliding(DiscreteBlock):
+class NestedTwoSliding(_SlidingLaw):
     """Nested 2-sliding controller ``u = u_ff - direction·alpha·sign(σ̇ + beta ⌈σ⌋^(1/2))``.
 
     [Levant, IEEE TAC 50(11), 2005]; the chapter's eq. (18.24) read with ``sign`` (the
@@ -322,12 +328,8 @@ class NestedTwoSliding(DiscreteBlock):
     kernels = {"euler": nested_update}
     feedthrough = True
 
-    def __init__(self, name: str, params: NestedTwoSlidingParams | None = None, *,
-                 sample_period: float, discretization: str | None = None) -> None:
-        self.inputs = {"sigma": 2}
-        self.outputs = {"u": 1}
-        self.states = ()
-        super().__init__(name, params, sample_period=sample_period, discretization=discretization)
+    sigma_width = 2
+    law_states = ()
 
     @classmethod
     def example(cls) -> NestedTwoSliding:
@@ -356,7 +358,7 @@ class FirstOrderSMCParams:
         _check_direction(self)
 
 
-class FirstOrderSMC(DiscreteBlock):
+class FirstOrderSMC(_SlidingLaw):
     """First-order sliding-mode control: explicit sign, boundary layer, or implicit.
 
     Input ``sigma`` (width 1); output ``u``; no state. Selected by ``discretization``
@@ -387,12 +389,8 @@ class FirstOrderSMC(DiscreteBlock):
                "implicit": smc_implicit_update}
     feedthrough = True
 
-    def __init__(self, name: str, params: FirstOrderSMCParams | None = None, *,
-                 sample_period: float, discretization: str | None = None) -> None:
-        self.inputs = {"sigma": 1}
-        self.outputs = {"u": 1}
-        self.states = ()
-        super().__init__(name, params, sample_period=sample_period, discretization=discretization)
+    sigma_width = 1
+    law_states = ()
 
     def label(self) -> str:
         return f"FirstOrderSMC({self.discretization})"

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from numba import njit
 
 from slidingmode import Diagram, Grid, SimConfig, simulate
 from slidingmode.algorithms import (
@@ -30,61 +29,33 @@ from slidingmode.algorithms import (
     super_twisting_gains,
 )
 from slidingmode.analysis import loglog_fit, max_error, total_variation
-from slidingmode.blocks import ContinuousBlock
-from slidingmode.blocks._controllers import (
+from slidingmode.blocks import (
     FirstOrderSMC,
     FirstOrderSMCParams,
     NestedTwoSliding,
     NestedTwoSlidingParams,
     QuasiContinuous,
     QuasiContinuousParams,
+    Sine,
+    SineParams,
+    Sum,
     SuperTwistingController,
     SuperTwistingControllerParams,
     Twisting,
     TwistingParams,
 )
-from slidingmode.params import fields_of, param, paramclass
+from slidingmode.params import fields_of
+from slidingmode.plants import IntegratorChain
 
 AMP = 0.5  # disturbance d = AMP sin t, so |d| <= 0.5 and |d'| <= 0.5
 
 
 # ----------------------------------------------------------------------------- test plant
-@paramclass
-class ChainParams:
-    amp: float = param(AMP, unit="-", doc="amplitude of the disturbance d = amp sin t")
-
-
-@njit(cache=True)
-def _chain_deriv(t, x, u, p, dx):
-    r = x.shape[0]
-    for i in range(r - 1):
-        dx[i] = x[i + 1]
-    dx[r - 1] = p[0] * math.sin(t) + u[0]
-
-
-@njit(cache=True)
-def _chain_output(t, x, u, p, y):
-    for i in range(x.shape[0]):
-        y[i] = x[i]
-
-
-class Chain(ContinuousBlock):
-    """σ^(r) = amp sin t + u; output y = (σ, …, σ^(r-1))."""
-
-    Params = ChainParams
-    deriv = staticmethod(_chain_deriv)
-    output = staticmethod(_chain_output)
-
-    def __init__(self, name: str, r: int, params: ChainParams | None = None) -> None:
-        self.inputs, self.outputs = {"u": 1}, {"y": r}
-        self.states = tuple(f"s{i}" for i in range(r))
-        super().__init__(name, params)
-
-
 def run_loop(ctrl, r: int, *, T: float, sub: int = 4, x0=None):
-    """Chain plant + controller at sample period ctrl.sample_period; returns the result."""
-    plant = Chain("plant", r)
-    loop = Diagram([plant, ctrl], connect={"ctrl.sigma": "plant.y", "plant.u": "ctrl.u"})
+    """σ^(r) = AMP sin t + u (IntegratorChain plus a summed disturbance), controller at its sample period."""
+    blocks = [IntegratorChain("plant", r), Sine("d", SineParams(amplitude=AMP, frequency=1 / (2 * math.pi))),
+              Sum("rhs", signs="++"), ctrl]
+    loop = Diagram(blocks, connect={"ctrl.sigma": "plant.y", "rhs.u0": "d.y", "rhs.u1": "ctrl.u", "plant.u": "rhs.y"})
     if x0 is None:
         x0 = np.zeros(r)
         x0[0] = 1.0
@@ -370,34 +341,9 @@ def test_super_twisting_gains():
 
 
 # ----------------------------------------------------------------------------- parameter validation
+# (out-of-range values for every field are covered by tests/test_conformance.py over the registry)
 PARAM_CLASSES = [QuasiContinuousParams, SuperTwistingControllerParams, TwistingParams,
                  NestedTwoSlidingParams, FirstOrderSMCParams]
-
-
-def _invalid_values(meta):
-    """Strategy of values that violate a field's bounds (or finiteness)."""
-    opts = [st.sampled_from([math.nan, math.inf, -math.inf])]
-    b = meta["bounds"]
-    if "gt" in b:
-        opts.append(st.floats(max_value=b["gt"], allow_nan=False, allow_infinity=False, min_value=-1e6))
-    if "ge" in b:
-        opts.append(st.floats(max_value=b["ge"], exclude_max=True, min_value=-1e6))
-    if "lt" in b:
-        opts.append(st.floats(min_value=b["lt"], max_value=1e6))
-    if "le" in b:
-        opts.append(st.floats(min_value=b["le"], exclude_min=True, max_value=1e6))
-    return st.one_of(*opts)
-
-
-@pytest.mark.parametrize("cls", PARAM_CLASSES, ids=lambda c: c.__name__)
-@settings(max_examples=30, deadline=None)
-@given(data=st.data())
-def test_params_reject_invalid_values(cls, data):
-    field = data.draw(st.sampled_from(fields_of(cls)))
-    bad = data.draw(_invalid_values(field.metadata))
-    value = [1.0, bad] if field.metadata["ndim"] == 1 else bad
-    with pytest.raises(ValueError, match=rf"{cls.__name__}\.{field.name}"):
-        cls(**{field.name: value})
 
 
 @pytest.mark.parametrize("cls", [c for c in PARAM_CLASSES if "direction" in {f.name for f in fields_of(c)}],

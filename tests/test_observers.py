@@ -24,7 +24,7 @@ from slidingmode.blocks._observers import (
     SuperTwistingObserver,
     SuperTwistingObserverParams,
 )
-from slidingmode.params import fields_of, paramclass
+from slidingmode.params import paramclass
 
 TAUS = 1e-2 / 2.0 ** np.arange(4)
 
@@ -245,31 +245,7 @@ def test_observer_block_layouts():
             assert np.isfinite(y).all() and np.isfinite(x).all()
 
 
-OBS_PARAMS = [SuperTwistingObserverParams, StepByStepObserverParams]
-
-
-def _invalid_values(meta):
-    opts = [st.sampled_from([math.nan, math.inf, -math.inf])]
-    b = meta["bounds"]
-    if "gt" in b:
-        opts.append(st.floats(max_value=b["gt"], min_value=-1e6))
-    if "ge" in b:
-        opts.append(st.floats(max_value=b["ge"], exclude_max=True, min_value=-1e6))
-    if "le" in b:
-        opts.append(st.floats(min_value=b["le"], exclude_min=True, max_value=1e6))
-    return st.one_of(*opts)
-
-
-@pytest.mark.parametrize("cls", OBS_PARAMS, ids=lambda c: c.__name__)
-@settings(max_examples=30, deadline=None)
-@given(data=st.data())
-def test_observer_params_reject_invalid_values(cls, data):
-    field = data.draw(st.sampled_from(fields_of(cls)))
-    bad = data.draw(_invalid_values(field.metadata))
-    with pytest.raises(ValueError, match=rf"{cls.__name__}\.{field.name}"):
-        cls(**{field.name: bad})
-
-
+# (out-of-range values for every field are covered by tests/test_conformance.py over the registry)
 @settings(max_examples=20, deadline=None)
 @given(name=st.sampled_from(["E1", "E2"]), v=st.floats(1e-6, 1.0 - 1e-6))
 def test_step_by_step_flags_binary(name, v):

@@ -7,34 +7,17 @@ import pytest
 
 from slidingmode import Diagram, Grid, SimConfig, simulate
 from slidingmode.analysis import loglog_fit
-from slidingmode.blocks import Integrator, Sine, SineParams, StaticBlock, Sum, output_feedback
+from slidingmode.blocks import Sine, SineParams, Sum, output_feedback
+from slidingmode.plants import IntegratorChain
 
 
 def chain_loop(r, tau, *, alpha, L, discretization="taylor"):
-    """σ^(r) = 0.5 sin t + u, σ measured only; x = (σ, σ', ..., σ^(r-1)) in one Integrator of width r."""
+    """σ^(r) = 0.5 sin t + u with only σ measured, closed by the differentiator + QC pair."""
     of = output_feedback("of", r, alpha=alpha, L=L, sample_period=tau, discretization=discretization)
-    blocks = [Integrator("chain", width=r), Sine("d", SineParams(amplitude=0.5, frequency=1 / (2 * np.pi))),
-              Sum("rhs", signs="++"), _Shift(r)] + of.blocks
-    connect = {"rhs.u0": "d.y", "rhs.u1": of.output, "shift.x": "chain.y", "shift.top": "rhs.y",
-               "chain.u": "shift.y", of.input: "chain.y[0]", **of.connect}
+    blocks = [IntegratorChain("chain", r), Sine("d", SineParams(amplitude=0.5, frequency=1 / (2 * np.pi))),
+              Sum("rhs", signs="++")] + of.blocks
+    connect = {"rhs.u0": "d.y", "rhs.u1": of.output, "chain.u": "rhs.y", of.input: "chain.y[0]", **of.connect}
     return Diagram(blocks, connect=connect), of
-
-
-def shift_output(t, u, p, y):
-    r = y.shape[0]
-    for j in range(r - 1):
-        y[j] = u[j + 1]
-    y[r - 1] = u[r]
-
-
-class _Shift(StaticBlock):
-    """(x, top) -> (x_1, ..., x_(r-1), top): the chain of integrators' derivative."""
-
-    output = staticmethod(shift_output)
-
-    def __init__(self, r):
-        self.inputs, self.outputs = {"x": r, "top": 1}, {"y": r}
-        super().__init__("shift")
 
 
 @pytest.mark.parametrize("r, alpha, L", [(2, 4.0, 10.0), (3, 10.0, 30.0)])

@@ -51,7 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--out", default="out", help="output folder (default: out)")
     run.set_defaults(func=_cmd_run)
     args = parser.parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except (KeyError, ValueError) as err:  # bad scenario name or parameters: a message, not a traceback
+        msg = err.args[0] if err.args else str(err)
+        print(f"slidingmode: error: {msg}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -37,6 +37,11 @@ class ScenarioSpec:
         ``checks(result) -> dict[str, bool]``: the claims the scenario makes.
     seed : int
         Noise seed.
+    reference_atol : dict of str to float
+        For chattering loops, where one ulp at a sign switch moves the trace:
+        the signals compared between the compiled and the reference backend and
+        the absolute bound each must stay within (the documented bound). Empty:
+        every recorded signal must agree to 1e-10 relative.
     """
 
     id: str
@@ -50,6 +55,7 @@ class ScenarioSpec:
     checks: Callable[[SimResult], dict[str, bool]]
     config: SimConfig = SimConfig()
     seed: int = 0
+    reference_atol: dict = dataclasses.field(default_factory=dict)
 
     @property
     def name(self) -> str:

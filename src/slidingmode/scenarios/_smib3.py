@@ -50,4 +50,6 @@ SMIB3_CL = register(ScenarioSpec(
     config=SimConfig(integrator="rk4", record=["plant", "exc_ctrl.u", "exc_diff.z"], decimation=10),
     plot=("plant.delta", "plant.omega", "plant.x.Eq", "exc_ctrl.u"),
     checks=_checks,
+    # bang-bang E_fd: one ulp at a switch moves the control trace; the plant state stays within these bounds
+    reference_atol={"plant.x.delta": 1e-7, "plant.x.omega": 1e-5, "plant.x.Eq": 1e-5},
 ))

@@ -386,3 +386,39 @@ def test_order_specialised_qc_kernel_equals_generic(r):
         qc_kernel(r)(np.zeros(0), u, p, 1e-3, y1)
         qc_update(np.zeros(0), u, p, 1e-3, y2)
         assert y1[0] == y2[0]
+
+
+# ----------------------------------------------------------------------------- implicit twisting
+@settings(max_examples=300, deadline=None)
+@given(x1=st.floats(-10, 10), x2=st.floats(-10, 10), tau=st.sampled_from([1e-3, 1e-2, 1e-1]),
+       g=st.floats(0.5, 2.0), r2=st.floats(0.1, 5.0), ratio=st.floats(1.01, 5.0))
+def test_implicit_twisting_solves_the_inclusion(x1, x2, tau, g, r2, ratio):
+    """0 ∈ w + R1 Sign(x1 + τ x2 + τ w) + R2 Sign(x2 + w), R_i = τ g r_i (the unique root)."""
+    from slidingmode.algorithms import twisting_implicit_solve
+
+    r1 = ratio * r2
+    w = twisting_implicit_solve(x1, x2, tau, g, r1, r2)
+    R1, R2 = tau * g * r1, tau * g * r2
+    scale = 1.0 + abs(x1) / tau + abs(x2)
+    e1, e2 = x1 + tau * x2 + tau * w, x2 + w
+
+    def interval(e, R, tol):
+        return (-R, R) if abs(e) <= tol else (R * np.sign(e),) * 2
+
+    (l1, h1), (l2, h2) = interval(e1, R1, 1e-12 * scale * tau), interval(e2, R2, 1e-12 * scale)
+    assert w + l1 + l2 <= 1e-12 * scale and w + h1 + h2 >= -1e-12 * scale
+
+
+@pytest.mark.parametrize("factor", [1.0, 100.0])
+def test_twisting_implicit_chattering_free_and_gain_independent(factor):
+    """σ̈ = 0.5 sin t + u, h = 1e-2: implicit TV(u) = TV(d), |σ| ≈ h² max|d| for gains 1x and 100x;
+    the explicit law chatters (TV 168 /s, and 1.6e4 /s with the 100x gains)."""
+    h = 1e-2
+    p = TwistingParams(r1=2.0 * factor, r2=1.0 * factor)
+    res = run_loop(Twisting("ctrl", p, sample_period=h, discretization="implicit"), 2, T=20.0)
+    tv_i = float(total_variation(res, "ctrl.u", window=(5.0, None), per_second=True))
+    assert tv_i == pytest.approx(_tv_d(res, 5.0), rel=0.03)
+    assert float(tail_sup(res, 2, 5.0)[0]) <= 1.02 * h * h * AMP
+    res_e = run_loop(Twisting("ctrl", p, sample_period=h), 2, T=20.0)
+    tv_e = float(total_variation(res_e, "ctrl.u", window=(5.0, None), per_second=True))
+    assert tv_e > 100.0 * tv_i * factor ** 0.5

@@ -57,7 +57,12 @@ from slidingmode.algorithms._super_twisting import (
     sta_update_euler,
     sta_update_implicit,
 )
-from slidingmode.algorithms._twisting import nested_update, twisting_update
+from slidingmode.algorithms._twisting import (
+    nested_update,
+    twisting_implicit_solve,
+    twisting_implicit_update,
+    twisting_update,
+)
 from slidingmode.algorithms._util import sat, sgn, spow, upow
 
 __all__ = [
@@ -72,7 +77,7 @@ __all__ = [
     "LEVANT_QC_BETA", "qc_psi", "qc_update", "qc_kernel", "qc_closed_form_r2", "qc_closed_form_r3",
     "quasi_continuous_control",
     "sta_update_euler", "sta_update_implicit", "sta_implicit_step",
-    "twisting_update", "nested_update",
+    "twisting_update", "twisting_implicit_update", "twisting_implicit_solve", "nested_update",
     "smc_sign_update", "smc_boundary_layer_update", "smc_implicit_update",
     # observers
     "sto_update_euler", "sto_update_implicit", "sbs_update_euler", "sto_observe", "sbs_observe",

@@ -19,7 +19,7 @@ from slidingmode.algorithms._first_order import (
 from slidingmode.algorithms._gains import super_twisting_gains
 from slidingmode.algorithms._quasi_continuous import LEVANT_QC_BETA, qc_kernel, qc_update
 from slidingmode.algorithms._super_twisting import sta_update_euler, sta_update_implicit
-from slidingmode.algorithms._twisting import nested_update, twisting_update
+from slidingmode.algorithms._twisting import nested_update, twisting_implicit_update, twisting_update
 from slidingmode.blocks._base import DiscreteBlock
 from slidingmode.params import param, paramclass
 
@@ -252,6 +252,7 @@ class TwistingParams:
     r2: float = param(1.0, unit="[u]", doc="gain on sign dσ/dt, 0 < r2 < r1", gt=0)
     direction: float = param(1.0, unit="-", doc=_DIRECTION_DOC, ge=-1, le=1)
     u_ff: float = param(0.0, unit="[u]", doc="equilibrium feed-forward added to the law")
+    g: float = param(1.0, unit="[σ]/(s^2 [u])", doc="nominal |d²σ/dt² / du| used by the implicit law", gt=0)
 
     def _check(self) -> None:
         if not np.all(np.asarray(self.r2) < np.asarray(self.r1)):
@@ -264,7 +265,11 @@ class Twisting(_SlidingLaw):
     """Twisting controller ``u = u_ff - direction·(r1 sign σ + r2 sign σ̇)`` [Levant 1993/2007].
 
     Input ``sigma`` (width 2) = (σ, σ̇); output ``u``; no state. Convergence conditions:
-    :func:`~slidingmode.algorithms.check_twisting_gains`. Packed ``p = (r1, r2, direction, u_ff)``.
+    :func:`~slidingmode.algorithms.check_twisting_gains`. Packed ``p = (r1, r2, direction, u_ff, g)``.
+    Discretizations: ``euler`` (the sampled law) and ``implicit`` (the set-valued law solved
+    against the nominal one-step prediction with gain ``g``, after Huber, Acary, Brogliato &
+    Plestan 2016: chattering-free, gain-independent on the sliding set; see
+    :mod:`slidingmode.algorithms._twisting`).
 
     Examples
     --------
@@ -276,7 +281,7 @@ class Twisting(_SlidingLaw):
     """
 
     Params = TwistingParams
-    kernels = {"euler": twisting_update}
+    kernels = {"euler": twisting_update, "implicit": twisting_implicit_update}
     feedthrough = True
 
     sigma_width = 2

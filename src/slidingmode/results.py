@@ -63,6 +63,13 @@ class SimResult:
         except KeyError:
             raise KeyError(f"no recorded signal {key!r}; recorded: {sorted(self.signals)}") from None
 
+    def __repr__(self) -> str:
+        runs = f"{self.batch_shape[0]} runs" if self.batch_shape else "1 run"
+        ok = int(np.sum(self.status == "ok"))
+        names = ", ".join(list(self.signals)[:6]) + (", ..." if len(self.signals) > 6 else "")
+        return (f"SimResult({runs}, {ok} ok, {self.time.size} samples over {self.time[-1]:g} s, "
+                f"signals: {names})")
+
     def __contains__(self, key: str) -> bool:
         return key in self.signals
 

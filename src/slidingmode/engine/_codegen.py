@@ -65,6 +65,15 @@ def _views(s: Slot, nstages: int) -> list[str]:
     return lines
 
 
+def _algebraic(s: Slot, tname: str, xname: str, ind: str) -> list[str]:
+    """Output call of a plant (at state ``xname``) or a static block, with its input gather."""
+    i = s.index
+    out = _gather(s, ind) if (s.kind == "static" or s.feedthrough) else []
+    if s.kind == "continuous":
+        return out + [f"{ind}K{i}_0({tname}, {xname}{i}, u{i}, p{i}, y{i})"]
+    return out + [f"{ind}K{i}_0({tname}, u{i}, p{i}, y{i})"]
+
+
 def _sample_pass(plan: Plan) -> list[str]:
     ind = "        "
     out: list[str] = []
@@ -74,13 +83,8 @@ def _sample_pass(plan: Plan) -> list[str]:
             out += [f"{ind}s{i} = c{i} == 0", f"{ind}c{i} += 1", f"{ind}if c{i} == m{i}:", f"{ind}    c{i} = 0"]
     for s in plan.slots:
         i = s.index
-        if s.kind == "continuous":
-            if s.feedthrough:
-                out += _gather(s, ind)
-            out.append(f"{ind}K{i}_0(t, x{i}, u{i}, p{i}, y{i})")
-        elif s.kind == "static":
-            out += _gather(s, ind)
-            out.append(f"{ind}K{i}_0(t, u{i}, p{i}, y{i})")
+        if s.kind != "discrete":
+            out += _algebraic(s, "t", "x", ind)
         elif s.feedthrough:
             out.append(f"{ind}if s{i}:")
             out += _gather(s, ind + "    ")
@@ -139,14 +143,8 @@ def _stage_pass(plan: Plan, st: int) -> list[str]:
            f"{ind}for q in range({plan.nxc}):",
            f"{ind}    xs[q] = xc[q] + dt * ({terms})" if terms else f"{ind}    xs[q] = xc[q]"]
     for s in plan.slots:
-        i = s.index
-        if s.kind == "continuous":
-            if s.feedthrough:
-                out += _gather(s, ind)
-            out.append(f"{ind}K{i}_0(ts, xs{i}, u{i}, p{i}, y{i})")
-        elif s.kind == "static" and s.live:
-            out += _gather(s, ind)
-            out.append(f"{ind}K{i}_0(ts, u{i}, p{i}, y{i})")
+        if s.kind == "continuous" or (s.kind == "static" and s.live):
+            out += _algebraic(s, "ts", "xs", ind)
     out += _derivs(plan, st, "ts", "xs")
     return out
 

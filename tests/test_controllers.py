@@ -32,6 +32,8 @@ from slidingmode.analysis import loglog_fit, max_error, total_variation
 from slidingmode.blocks import (
     FirstOrderSMC,
     FirstOrderSMCParams,
+    Gain,
+    GainParams,
     NestedTwoSliding,
     NestedTwoSlidingParams,
     QuasiContinuous,
@@ -422,3 +424,19 @@ def test_twisting_implicit_chattering_free_and_gain_independent(factor):
     res_e = run_loop(Twisting("ctrl", p, sample_period=h), 2, T=20.0)
     tv_e = float(total_variation(res_e, "ctrl.u", window=(5.0, None), per_second=True))
     assert tv_e > 100.0 * tv_i * factor ** 0.5
+
+
+@pytest.mark.parametrize("g", [1.0, 5.0])
+def test_super_twisting_implicit_with_input_gain(g):
+    """σ̇ = 0.5 sin t + g u: with the nominal gain g in the implicit law, TV(u) = TV(d)/g (chattering-free)."""
+    h = 1e-2
+    params = dataclasses.replace(SuperTwistingControllerParams.standard(2 * AMP), g=g)
+    ctrl = SuperTwistingController("ctrl", params, sample_period=h, discretization="implicit")
+    blocks = [IntegratorChain("plant", 1), Sine("d", SineParams(amplitude=AMP, frequency=1 / (2 * math.pi))),
+              Sum("rhs", signs="++"), Gain("g", GainParams(k=g)), ctrl]
+    loop = Diagram(blocks, connect={"ctrl.sigma": "plant.y", "g.u": "ctrl.u", "rhs.u0": "d.y", "rhs.u1": "g.y",
+                                    "plant.u": "rhs.y"})
+    res = simulate(loop, {"plant": [1.0]}, grid=Grid(dt=h / 4, T=20.0))
+    tv_u = float(total_variation(res, "ctrl.u", window=(5.0, None), per_second=True))
+    assert tv_u == pytest.approx(_tv_d(res, 5.0) / g, rel=0.03)
+    assert float(tail_sup(res, 1, 5.0)[0]) <= 0.5 * h * AMP * 2.02

@@ -15,9 +15,12 @@ Discretizations (the integrator state ``v`` advances at the sample instants with
     solver of MODELS.md §2.3 (``algorithms._levant.std_implicit_solve``) with ``y_k = 0``,
     ``z_0 = σ_k``, ``z_1 = v_k``:
     ``w_k = (e⁺ - σ_k)/τ`` where ``e⁺`` is the predicted next σ, and ``v_(k+1) = z_1⁺``.
-    Chattering-free and gain-independent on the sliding set.
+    Chattering-free and gain-independent on the sliding set. With a nominal input gain
+    ``g`` (``σ̇ = h + g u``; MODELS.md fixes g = 1, this is the library's extension) the
+    same solver runs on ``z_1 = g v`` with gains ``g k1``, ``g k2``, and
+    ``w_k = (e⁺ - σ_k)/(τ g)``, ``v_(k+1) = z_1⁺/g``.
 
-Kernel layout: ``x = (v,)``, ``u = (σ,)``, ``p = (k1, k2, direction, u_ff)``, ``y = (u,)``.
+Kernel layout: ``x = (v,)``, ``u = (σ,)``, ``p = (k1, k2, direction, u_ff, g)``, ``y = (u,)``.
 """
 
 from __future__ import annotations
@@ -31,11 +34,11 @@ __all__ = ["sta_update_euler", "sta_update_implicit", "sta_implicit_step"]
 
 
 @njit(cache=True, error_model="numpy")
-def sta_implicit_step(sigma, v, k1, k2, h):
+def sta_implicit_step(sigma, v, k1, k2, h, g=1.0):
     """One implicit super-twisting step: returns ``(w_k, v_(k+1))``.
 
-    Solves ``σ⁺ = σ + h(-k1 ⌈σ⁺⌋^(1/2) + v⁺)``, ``v⁺ = v - h k2 s``, ``s ∈ Sign(σ⁺)`` and
-    returns ``w_k = (σ⁺ - σ)/h`` (MODELS.md §2.5, §2.3).
+    Solves ``σ⁺ = σ + h g(-k1 ⌈σ⁺⌋^(1/2) + v⁺)``, ``v⁺ = v - h k2 s``, ``s ∈ Sign(σ⁺)`` and
+    returns ``w_k = (σ⁺ - σ)/(h g)`` (MODELS.md §2.5, §2.3; ``g`` is the nominal input gain).
 
     Examples
     --------
@@ -43,8 +46,8 @@ def sta_implicit_step(sigma, v, k1, k2, h):
     >>> round(w, 6), round(v1, 6)
     (-0.0001, -0.0001)
     """
-    e_plus, _, v_next = std_implicit_solve(sigma, v, 0.0, h, k1, k2)
-    return (e_plus - sigma) / h, v_next
+    e_plus, _, z1_next = std_implicit_solve(sigma, g * v, 0.0, h, g * k1, g * k2)
+    return (e_plus - sigma) / (h * g), z1_next / g
 
 
 @njit(cache=True, error_model="numpy")
@@ -52,7 +55,7 @@ def sta_update_euler(x, u, p, tau, y):
     """Engine kernel: explicit (Euler) super-twisting controller.
 
     ``y[0] = u_ff + direction·(-k1 ⌈σ⌋^(1/2) + v)``, then ``v <- v - τ k2 sign σ``;
-    ``x = (v,)``, ``u = (σ,)``, ``p = (k1, k2, direction, u_ff)``.
+    ``x = (v,)``, ``u = (σ,)``, ``p = (k1, k2, direction, u_ff, g)`` (``g`` unused here).
 
     Examples
     --------
@@ -78,10 +81,10 @@ def sta_update_implicit(x, u, p, tau, y):
     --------
     >>> import numpy as np
     >>> x, y = np.array([0.0]), np.zeros(1)
-    >>> sta_update_implicit(x, np.array([1e-6]), np.array([1.0, 1.1, 1.0, 0.0]), 1e-2, y)
+    >>> sta_update_implicit(x, np.array([1e-6]), np.array([1.0, 1.1, 1.0, 0.0, 1.0]), 1e-2, y)
     >>> round(float(y[0]), 6), round(float(x[0]), 6)
     (-0.0001, -0.0001)
     """
-    w, v_next = sta_implicit_step(u[0], x[0], p[0], p[1], tau)
+    w, v_next = sta_implicit_step(u[0], x[0], p[0], p[1], tau, p[4])
     y[0] = p[3] + p[2] * w
     x[0] = v_next

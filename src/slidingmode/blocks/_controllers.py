@@ -176,6 +176,7 @@ class SuperTwistingControllerParams:
     k2: float = param(1.1, unit="[u]/s", doc="gain on sign σ in dv/dt (standard 1.1 C)", gt=0)
     direction: float = param(1.0, unit="-", doc=_DIRECTION_DOC, ge=-1, le=1)
     u_ff: float = param(0.0, unit="[u]", doc="equilibrium feed-forward added to the law")
+    g: float = param(1.0, unit="[σ]/(s [u])", doc="nominal |dσ̇/du| used by the implicit law", gt=0)
 
     def _check(self) -> None:
         _check_direction(self)
@@ -208,8 +209,8 @@ class SuperTwistingController(_SlidingLaw):
 
     Notes
     -----
-    Packed ``p = (k1, k2, direction, u_ff)``; state ``x = (v,)`` in the law's frame
-    (``u - u_ff = direction·(…)``).
+    Packed ``p = (k1, k2, direction, u_ff, g)`` (``g``: nominal input gain of the implicit
+    law); state ``x = (v,)`` in the law's frame (``u - u_ff = direction·(…)``).
 
     Examples
     --------

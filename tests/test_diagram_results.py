@@ -74,7 +74,7 @@ def test_grid_config_and_simulate_argument_errors():
 
 def test_state_by_name_and_metadata():
     loop = _loop()
-    res = simulate(loop, {"x.x1": 5.0}, grid=Grid(dt=0.1, T=1.0))
+    res = simulate(loop, {"x.x.x1": 5.0}, grid=Grid(dt=0.1, T=1.0))
     assert res["x.x.x1"][0] == 5.0 and res["x.x.x0"][0] == 0.0
     assert res.meta["integrator"] == "rk4" and res.meta["dt"] == 0.1 and res.meta["n"] == 10
     assert res["x.y"].shape == (11, 2)

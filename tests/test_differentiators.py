@@ -470,3 +470,23 @@ def test_taylor_accuracy_order_holds_up_to_order_7(n):
                      for i in range(n + 1)])
     slopes = np.polyfit(np.log(taus), np.log(np.array(errs)), 1)[0]
     assert_allclose(slopes, n + 1 - np.arange(n + 1), atol=0.25)
+
+
+@pytest.mark.parametrize("method, offset", [("taylor", 1e-3), ("euler", 1e-3), ("implicit", 0.0)])
+def test_engine_result_labels_estimates_at_their_times(method, offset):
+    """In a simulation, an explicit RED's output read at t_k estimates f at t_(k+1) (MODELS.md §1)."""
+    from slidingmode import Diagram, Grid, simulate
+    from slidingmode.blocks import Sine, SineParams
+
+    src = Sine("f", SineParams(amplitude=1.0, frequency=1 / (2 * np.pi)))
+    diff = Levant("diff", 2, LevantParams(L=2.0), sample_period=1e-3, discretization=method)
+    res = simulate(Diagram([src, diff], connect={"diff.f": "f.y"}), {"diff": [0.0, 1.0, 0.0]},
+                   grid=Grid(dt=1e-3, T=20.0))
+    assert res.meta["label_offsets"].get("diff", 0.0) == offset
+    t = res.label_time("diff.z")
+    assert_allclose(t - res.time, offset)
+    late = res.time > 10.0
+    err_label = np.max(np.abs(res["diff.z"][late, 0] - np.sin(t[late])))
+    err_naive = np.max(np.abs(res["diff.z"][late, 0] - np.sin(res.time[late])))
+    if method == "taylor":
+        assert err_label < 1e-5 < 0.9e-3 < err_naive  # the naive comparison shows a one-step lag

@@ -248,10 +248,9 @@ def test_event_validation():
     loop = Diagram([Gain("g"), Constant("c")], connect={"g.u": "c.y"}, events=[Event("e", at=0.105, set={"g.k": 1})])
     with pytest.raises(ValueError, match="Event 'e' time at=0.105 is not an integer multiple of dt=0.01"):
         simulate(loop, grid=Grid(dt=0.01, T=1.0))
-    sat = Diagram([Saturation("s"), Constant("c")], connect={"s.u": "c.y"},
-                  events=[Event("e", at=0.1, set={"s.limit": -1.0})])
     with pytest.raises(ValueError, match=r"Event 'e': SaturationParams.limit=-1.0 \[input unit\] must be > 0"):
-        simulate(sat, grid=Grid(dt=0.01, T=1.0))
+        Diagram([Saturation("s"), Constant("c")], connect={"s.u": "c.y"},
+                events=[Event("e", at=0.1, set={"s.limit": -1.0})])
 
 
 def test_smib_fault_event_changes_network_and_keeps_state_continuous():
@@ -428,3 +427,20 @@ def test_matrix_parameters_batch_and_switch_by_event():
     np.testing.assert_array_equal(batch["lin.y"][1], one["lin.y"])
     with pytest.raises(ValueError, match=r"Linear 'lin': A has shape \(2, 2\), expected \(3, 3\)"):
         simulate(loop, {"lin": x0}, grid=grid, params=loop.params.with_values({"lin.A": np.eye(2)}))
+
+
+def test_batched_event_values_count_in_the_batch_and_are_recorded():
+    loop = Diagram([Constant("c", ConstantParams(value=[1.0])), Gain("g"), Integrator("x")],
+                   connect={"g.u": "c.y", "x.u": "g.y"},
+                   events=[Event("kick", at=0.5, set={"g.k": [2.0, 3.0, 4.0]})])
+    res = simulate(loop, {"x": [0.0]}, grid=Grid(dt=0.01, T=1.0))
+    np.testing.assert_allclose(res["x.y"][:, -1], [1.5, 2.0, 2.5], atol=1e-12)
+    assert [p["kick.set.g.k"] for p in res.params] == [2.0, 3.0, 4.0]
+    with pytest.raises(ValueError, match=r"batch lengths differ|different lengths"):
+        simulate(loop, {"x": [[0.0]] * 2}, grid=Grid(dt=0.01, T=1.0))
+    with pytest.raises(ValueError, match=r"different lengths: .*Event 'bad'\.set\['g\.k'\] has 3"):
+        Diagram([Constant("c"), Gain("g")], connect={"g.u": "c.y"},
+                events=[Event("bad", at=[0.1, 0.2], set={"g.k": [1.0, 2.0, 3.0]})])
+    with pytest.raises(ValueError, match=r"Event 'e': SaturationParams\.limit=-1\.0"):
+        Diagram([Saturation("s"), Constant("c")], connect={"s.u": "c.y"},
+                events=[Event("e", at=0.1, set={"s.limit": -1.0})])

@@ -136,10 +136,12 @@ class DiagramParams:
     """
 
     def __init__(self, base: Mapping[str, Any], event_times: Mapping[str, Any],
-                 overrides: Mapping[str, Any] | None = None) -> None:
+                 overrides: Mapping[str, Any] | None = None,
+                 event_sets: Mapping[str, Mapping[str, Any]] | None = None) -> None:
         self._base = dict(base)
         self._event_times = dict(event_times)
         self._over: dict[str, Any] = dict(overrides or {})
+        self._sets = {e: dict(v) for e, v in (event_sets or {}).items()}  # checked values, maybe batched
 
     # -- access ----------------------------------------------------------------
     def _meta(self, key: str) -> tuple[str, str, dict]:
@@ -176,6 +178,10 @@ class DiagramParams:
     def batch_size(self) -> int | None:
         """Common leading-axis length of the batched values, or None."""
         sizes = {k: self._batch_len(k) for k in list(self._over) + [f"{e}.at" for e in self._event_times]}
+        for e, values in self._sets.items():
+            for key, v in values.items():
+                batched = np.ndim(v) == self._meta(key)[2]["ndim"] + 1
+                sizes[f"Event '{e}'.set[{key!r}]"] = len(v) if batched else None
         sizes = {k: n for k, n in sizes.items() if n is not None}
         if not sizes:
             return None
@@ -209,12 +215,12 @@ class DiagramParams:
             if not batched and bname in self._base:
                 # cross-field checks of the parameter class run on the unbatched value
                 dataclasses.replace(self._base[bname], **{fname: over[key]})
-        new = DiagramParams(self._base, self._event_times, over)
+        new = DiagramParams(self._base, self._event_times, over, self._sets)
         new.batch_size  # noqa: B018 - raises on inconsistent batch lengths
         return new
 
-    def run(self, i: int | None) -> tuple[dict[str, Any], dict[str, float]]:
-        """Block parameter objects and event times of batch run ``i`` (None: unbatched)."""
+    def run(self, i: int | None) -> tuple[dict[str, Any], dict[str, float], dict[str, dict[str, Any]]]:
+        """Block parameter objects, event times and event values of batch run ``i`` (None: unbatched)."""
         per_block: dict[str, dict[str, Any]] = {}
         times = {}
         for e, t in self._event_times.items():
@@ -228,7 +234,9 @@ class DiagramParams:
                 per_block.setdefault(bname, {})[fname] = vi
         blocks = {b: (dataclasses.replace(p, **per_block[b]) if b in per_block else p)
                   for b, p in self._base.items()}
-        return blocks, times
+        sets = {e: {k: (v[i] if np.ndim(v) == self._meta(k)[2]["ndim"] + 1 else v) for k, v in values.items()}
+                for e, values in self._sets.items()}
+        return blocks, times, sets
 
     def __repr__(self) -> str:
         return f"DiagramParams({len(self.keys())} parameters, batch_size={self.batch_size})"
@@ -282,16 +290,21 @@ class Diagram:
             if ev.name in byname or ev.name in names:
                 raise ValueError(f"Diagram: event name {ev.name!r} collides with a block or event name")
             names.add(ev.name)
-        self.params = DiagramParams({n: b.params for n, b in byname.items()},
-                                    {e.name: e.at for e in self.events})
+        params = DiagramParams({n: b.params for n, b in byname.items()}, {e.name: e.at for e in self.events})
+        sets: dict[str, dict[str, Any]] = {}
         for ev in self.events:
-            for key in ev.set:
+            for key, value in ev.set.items():
                 try:
-                    self.params._meta(key)
+                    bname, fname, meta = params._meta(key)
                 except KeyError as err:
                     raise ValueError(f"Diagram: event {ev.name!r} sets {key!r}: {err.args[0]}") from None
-                if key.endswith(".at"):
+                if bname in params._event_times:
                     raise ValueError(f"Diagram: event {ev.name!r} cannot set another event's time {key!r}")
+                owner = f"Event '{ev.name}': {type(byname[bname].params).__name__}"
+                sets.setdefault(ev.name, {})[key] = check_value(owner, fname, meta, value,
+                                                                batched=np.ndim(value) == meta["ndim"] + 1)
+        self.params = DiagramParams(params._base, params._event_times, None, sets)
+        self.params.batch_size  # noqa: B018 - raises on inconsistent batch lengths
         if check:
             self._check_connected()
             self.order = self._topological_order()

@@ -63,6 +63,17 @@ class SimResult:
         except KeyError:
             raise KeyError(f"no recorded signal {key!r}; recorded: {sorted(self.signals)}") from None
 
+    def label_time(self, key: str) -> np.ndarray:
+        """The times the values of signal ``key`` estimate (MODELS.md §1).
+
+        ``time`` plus the owning block's label offset: an explicit
+        differentiator or observer output read at t_k is its prediction for
+        t_(k+1) = t_k + τ; everything else is labelled t_k. Compare estimates
+        with true derivatives at these times.
+        """
+        self[key]  # noqa: B018 - raises KeyError naming the recorded signals
+        return self.time + self.meta.get("label_offsets", {}).get(key.split(".")[0], 0.0)
+
     def __repr__(self) -> str:
         runs = f"{self.batch_shape[0]} runs" if self.batch_shape else "1 run"
         ok = int(np.sum(self.status == "ok"))

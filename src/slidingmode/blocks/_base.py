@@ -129,6 +129,8 @@ class DiscreteBlock(Block):
     kind = "discrete"
     kernels: ClassVar[dict[str, Callable]] = {}
     output_kernel: ClassVar[Callable | None] = None  # only for feedthrough = False
+    #: discretizations whose outputs at t_k are predictions for t_(k+1) (MODELS.md §1)
+    predicting: ClassVar[frozenset[str]] = frozenset()
 
     def __init__(self, name: str, params: Any = None, *, sample_period: float,
                  discretization: str | None = None) -> None:
@@ -152,6 +154,11 @@ class DiscreteBlock(Block):
     @property
     def update(self) -> Callable:
         return self.kernels[self.discretization]
+
+    @property
+    def label_offset(self) -> float:
+        """Seconds to add to t_k to get the time the outputs estimate: τ for explicit estimators, else 0."""
+        return self.sample_period if self.discretization in self.predicting else 0.0
 
 
 class StaticBlock(Block):

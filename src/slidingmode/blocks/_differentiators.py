@@ -144,6 +144,7 @@ class Levant(DiscreteBlock):
 
     Params = LevantParams
     kernels = _FORM_KERNELS["recursive"]
+    predicting = frozenset({"euler", "taylor"})
     feedthrough = True
 
     def __init__(self, name: str, order: int, params: LevantParams | None = None, *,
@@ -212,6 +213,7 @@ class SuperTwistingDifferentiator(DiscreteBlock):
 
     Params = SuperTwistingDifferentiatorParams
     kernels = {"euler": red_nonrecursive_euler, "implicit": red_implicit}
+    predicting = frozenset({"euler"})
     feedthrough = True
 
     def __init__(self, name: str, params: SuperTwistingDifferentiatorParams | None = None, *,

@@ -73,6 +73,7 @@ class SuperTwistingObserver(DiscreteBlock):
 
     Params = SuperTwistingObserverParams
     kernels = {"euler": sto_update_euler, "implicit": sto_update_implicit}
+    predicting = frozenset({"euler"})
     feedthrough = True
 
     def __init__(self, name: str, params: SuperTwistingObserverParams | None = None, *,

@@ -34,7 +34,7 @@ def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Gri
         The closed loop.
     x0 : mapping, optional
         Initial states: ``{"block": vector}`` (the block's whole state) or
-        ``{"block.state": value}``; a leading axis of length B makes a batch.
+        ``{"block.x.state": value}`` (the name the state is recorded under); a leading axis of length B makes a batch.
         Blocks not named start from their ``initial_state``.
     grid : Grid
         Engine step and duration.
@@ -90,7 +90,7 @@ def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Gri
     TAU = np.zeros(len(plan.slots))
     for s, b in zip(plan.slots, plan.blocks):
         if s.kind == "discrete":
-            MS[s.index] = max(1, multiple_of(b.sample_period, dt, what=f"sample_period of block '{b.name}'"))
+            MS[s.index] = multiple_of(b.sample_period, dt, what=f"sample_period of block '{b.name}'")
             TAU[s.index] = b.sample_period
 
     run_seeds = np.broadcast_to(seeds, (B,)).astype(np.int64)
@@ -106,15 +106,15 @@ def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Gri
     EVV = np.zeros((B, int(EVLEN.sum())))
     used: list[dict] = []
     for i in range(B):
-        blocks_i, times_i = params.run(i if batched else None)
+        blocks_i, times_i, sets_i = params.run(i if batched else None)
         for s, b in zip(plan.slots, plan.blocks):
             P[i, s.p[0]:s.p[1]] = _packed(b, blocks_i[b.name], s.p[1] - s.p[0])
             x = _initial_state(b, blocks_i[b.name], x0, i if batched else None, int(run_seeds[i]))
             (X0C if s.kind == "continuous" else X0D)[i, s.x[0]:s.x[1]] = x
-        _event_data(diagram, plan, blocks_i, times_i, apps, i, batched, grid, EVSTEP, EVV, EVVOFF)
-        used.append(_params_record(blocks_i, times_i))
+        _event_data(diagram, plan, blocks_i, times_i, sets_i, apps, i, grid, EVSTEP, EVV, EVVOFF)
+        used.append(_params_record(blocks_i, times_i, sets_i))
     unknown = set(x0) - {b.name for b in plan.blocks} - {
-        f"{b.name}.{st}" for b in plan.blocks for st in b.states}
+        f"{b.name}.x.{st}" for b in plan.blocks for st in b.states}
     if unknown:
         raise KeyError(f"simulate: x0 names unknown blocks or states {sorted(unknown)}")
 
@@ -187,7 +187,7 @@ def _initial_state(block, params, x0: Mapping[str, Any], i: int | None, seed: in
                              f"block '{block.name}' has {nx} states {block.states[:8]}")
         x = v.copy()
     for j, st in enumerate(block.states):
-        key = f"{block.name}.{st}"
+        key = f"{block.name}.x.{st}"
         if key in x0:
             v = np.asarray(x0[key], dtype=float)
             x[j] = v[i] if (i is not None and v.ndim == 1) else v
@@ -198,7 +198,7 @@ def _initial_state(block, params, x0: Mapping[str, Any], i: int | None, seed: in
     return x
 
 
-def _event_data(diagram, plan, blocks_i, times_i, apps, i, batched, grid, EVSTEP, EVV, EVVOFF) -> None:
+def _event_data(diagram, plan, blocks_i, times_i, sets_i, apps, i, grid, EVSTEP, EVV, EVVOFF) -> None:
     """Per run: step of every event and the packed parameters each event leaves behind."""
     current = dict(blocks_i)
     order = sorted(range(len(diagram.events)), key=lambda e: (times_i[diagram.events[e].name], e))
@@ -211,11 +211,9 @@ def _event_data(diagram, plan, blocks_i, times_i, apps, i, batched, grid, EVSTEP
             raise ValueError(f"Event '{ev.name}': at={t!r} s is after the end of the grid T={grid.T!r} s")
         steps[ev.name] = multiple_of(t, grid.dt, what=f"Event '{ev.name}' time at")
         per_block: dict[str, dict[str, Any]] = {}
-        for key, v in ev.set.items():
+        for key, v in sets_i.get(ev.name, {}).items():
             bname, fname = key.split(".")
-            meta = next(f.metadata for f in fields_of(type(current[bname])) if f.name == fname)
-            vi = v[i] if (batched and np.ndim(v) == meta["ndim"] + 1) else v
-            per_block.setdefault(bname, {})[fname] = vi
+            per_block.setdefault(bname, {})[fname] = v
         for bname, fields in per_block.items():
             try:
                 current[bname] = dataclasses.replace(current[bname], **fields)
@@ -229,9 +227,11 @@ def _event_data(diagram, plan, blocks_i, times_i, apps, i, batched, grid, EVSTEP
         EVV[i, EVVOFF[j]:EVVOFF[j] + v.size] = v
 
 
-def _params_record(blocks_i, times_i) -> dict:
+def _params_record(blocks_i, times_i, sets_i) -> dict:
+    """Field values of run i: ``block.field`` at t = 0, ``event.at`` and ``event.set.block.field``."""
     rec = {f"{b}.{f.name}": _plain(getattr(p, f.name)) for b, p in blocks_i.items() for f in fields_of(type(p))}
     rec.update({f"{e}.at": t for e, t in times_i.items()})
+    rec.update({f"{e}.set.{k}": _plain(v) for e, values in sets_i.items() for k, v in values.items()})
     return rec
 
 
@@ -293,7 +293,7 @@ def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, S
         v = REC[:, :, col:col + w]
         signals[name] = v[..., 0] if w == 1 else v
         col += w
-    status = np.array([STATUS_MESSAGES.get(int(c), "ok") for c in STAT[:, 0]])
+    status = np.array([STATUS_MESSAGES[int(c)] for c in STAT[:, 0]])
     messages = []
     for c, k, b in STAT:
         if int(c) == 1:
@@ -310,6 +310,7 @@ def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, S
         "integrator": config.integrator, "backend": backend,
         "sample_periods": {b.name: b.sample_period for b in plan.blocks if b.kind == "discrete"},
         "discretizations": {b.name: b.discretization for b in plan.blocks if b.kind == "discrete"},
+        "label_offsets": {b.name: b.label_offset for b in plan.blocks if b.kind == "discrete" and b.label_offset},
         "blocks": {b.name: b.label() for b in plan.blocks},
         "connections": {f"{d}.{p}": str(s) for (d, p), s in diagram.connections.items()},
         "seeds": seeds.tolist(),

@@ -345,7 +345,7 @@ def test_differentiate_validation_types_and_samples():
     with pytest.raises(ValueError, match="samples must be finite"):
         differentiate(np.array([0.0, np.nan]), 1e-3, order=2, L=1.0)
     with pytest.raises(ValueError, match="samples must have shape"):
-        differentiate(np.zeros((2, 2, 2)), 1e-3, order=2, L=1.0)
+        differentiate(np.zeros(()), 1e-3, order=2, L=1.0)
     with pytest.raises(TypeError, match="sed"):
         differentiate(np.zeros(10), 1e-3, order=2, L=1.0, sed=1)
     d = differentiate(np.zeros(10), 1e-3, order=9, L=1.0, lam=np.ones(10))  # explicit lam: any order
@@ -490,3 +490,11 @@ def test_engine_result_labels_estimates_at_their_times(method, offset):
     err_naive = np.max(np.abs(res["diff.z"][late, 0] - np.sin(res.time[late])))
     if method == "taylor":
         assert err_label < 1e-5 < 0.9e-3 < err_naive  # the naive comparison shows a one-step lag
+
+
+def test_differentiate_accepts_any_leading_batch_axes():
+    t = 1e-2 * np.arange(300)
+    f = np.stack([np.stack([np.sin(t), np.cos(t), t * t]), np.stack([t, -t, np.sin(2 * t)])])  # (2, 3, N)
+    est = differentiate(f, 1e-2, order=2, L=5.0)
+    assert est.z.shape == (2, 3, 300, 3)
+    assert_array_equal(est.z[1, 2], differentiate(f[1, 2], 1e-2, order=2, L=5.0).z)

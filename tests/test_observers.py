@@ -258,3 +258,18 @@ def test_sto_from_bound():
     assert p.alpha == pytest.approx(2.2) and p.lam == pytest.approx(1.5 * math.sqrt(2.0))
     with pytest.raises(ValueError, match="f_plus"):
         SuperTwistingObserverParams.from_bound(-1.0)
+
+
+def test_offline_observers_validate_inputs_by_name():
+    t = 1e-3 * np.arange(100)
+    y = np.sin(t)
+    with pytest.raises(ValueError, match=r"eps=\(0\.001,\): expected 2 finite numbers"):
+        sbs_observe(y, 1e-3, alpha1=1.0, lam1=1.0, alpha2=1.0, lam2=1.0, E="auto", eps=(1e-3,))
+    with pytest.raises(ValueError, match="x0=.*expected 2 finite numbers"):
+        sto_observe(y, 1e-3, alpha=1.0, lam=1.0, x0=(0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="F_hat: shape \\(3,\\) does not broadcast"):
+        sto_observe(y, 1e-3, alpha=1.0, lam=1.0, F_hat=[1.0, 2.0, 3.0])
+    y_bad = y.copy()
+    y_bad[40] = np.nan
+    with pytest.raises(ValueError, match="first non-finite sample at index 40"):
+        sbs_observe(y_bad, 1e-3, alpha1=1.0, lam1=1.0, alpha2=1.0, lam2=1.0)

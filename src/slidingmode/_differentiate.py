@@ -8,7 +8,6 @@ compiled loop, and returns a :class:`Derivatives` result.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
@@ -24,6 +23,7 @@ from slidingmode.algorithms._levant import (
     red_recursive_euler,
     red_recursive_taylor,
 )
+from slidingmode.params import positive
 
 __all__ = ["Derivatives", "differentiate", "METHODS", "FORMS"]
 
@@ -114,16 +114,6 @@ def _run(scheme, samples, p, tau, x0, out):
         _rows(scheme, samples, p, tau, x0, out)
 
 
-def _positive_finite(name: str, value: Any, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"differentiate: {name} must be a number [{unit}], got {value!r}") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"differentiate: {name}={value!r} [{unit}] must be > 0 and finite")
-    return v
-
-
 def differentiate(
     samples: Any,
     dt: float,
@@ -139,9 +129,9 @@ def differentiate(
 
     Parameters
     ----------
-    samples : array_like, shape (N,) or (B, N)
-        Samples f(k dt), k = 0..N-1; a leading axis is a batch of independent
-        signals (row b equals the single call on row b, bit for bit).
+    samples : array_like, shape (*batch, N)
+        Samples f(k dt), k = 0..N-1; leading axes are a batch of independent
+        signals (each row equals the single call on that row, bit for bit).
     dt : float
         Sample period [s], > 0.
     order : int
@@ -162,13 +152,13 @@ def differentiate(
     form : {"recursive", "nonrecursive"}
         Recursive (eq. (18.16)) or non-recursive form; the same right-hand
         side up to round-off. ``"implicit"`` solves the same equation for both.
-    z0 : array_like, shape (order + 1,) or (B, order + 1), optional
+    z0 : array_like, shape (order + 1,) or (*batch, order + 1), optional
         Initial state; default ``(samples[..., 0], 0, ..., 0)``.
 
     Returns
     -------
     Derivatives
-        ``z`` of shape (N, order + 1) or (B, N, order + 1) and label ``time``
+        ``z`` of shape (*batch, N, order + 1) and label ``time``
         of shape (N,): t_(k+1) for the explicit methods, t_k for ``implicit``
         (MODELS.md §1). Compare ``z[..., k, i]`` with f^(i)(time[k]).
 
@@ -202,21 +192,22 @@ def differentiate(
     if order < 1:
         raise ValueError(f"differentiate: order={order!r} must be an integer >= 1")
     n = int(order)
-    dt = _positive_finite("dt", dt, "s")
-    L = _positive_finite("L", L, f"signal/s^{n + 1}")
+    dt = positive("dt", dt, "s", owner="differentiate")
+    L = positive("L", L, f"signal/s^{n + 1}", owner="differentiate")
     if method not in METHODS:
         raise ValueError(f"differentiate: method={method!r}; expected one of {list(METHODS)}")
     if form not in FORMS:
         raise ValueError(f"differentiate: form={form!r}; expected one of {list(FORMS)}")
 
     x = np.asarray(samples, dtype=float)
-    if x.ndim not in (1, 2) or x.shape[-1] < 1:
-        raise ValueError(f"differentiate: samples must have shape (N,) or (B, N) with N >= 1, "
+    if x.ndim < 1 or x.shape[-1] < 1:
+        raise ValueError(f"differentiate: samples must have shape (*batch, N) with N >= 1, "
                          f"got shape {x.shape}")
     if not np.all(np.isfinite(x)):
         raise ValueError("differentiate: samples must be finite (found NaN or inf at flat index "
                          f"{int(np.flatnonzero(~np.isfinite(x))[0])})")
-    batched = x.ndim == 2
+    batch = x.shape[:-1]
+    batched = bool(batch)
     x2 = np.ascontiguousarray(x.reshape(-1, x.shape[-1]))
     nb, ns = x2.shape
 
@@ -240,8 +231,10 @@ def differentiate(
         x0 = np.array(z0, dtype=float)
         if x0.shape == (n + 1,):
             x0 = np.broadcast_to(x0, (nb, n + 1))
-        elif not (batched and x0.shape == (nb, n + 1)):
-            want = f"({n + 1},)" + (f" or ({nb}, {n + 1})" if batched else "")
+        elif batched and x0.shape == (*batch, n + 1):
+            x0 = x0.reshape(nb, n + 1)
+        else:
+            want = f"({n + 1},)" + (f" or {(*batch, n + 1)}" if batched else "")
             raise ValueError(f"differentiate: z0 must have shape {want}, got shape {x0.shape}")
         if not np.all(np.isfinite(x0)):
             raise ValueError("differentiate: z0 must be finite")
@@ -258,5 +251,5 @@ def differentiate(
     time = np.arange(shift, ns + shift, dtype=float)
     time *= dt
     lam_arr.setflags(write=False)
-    return Derivatives(z=out if batched else out[0], time=time, order=n, method=method, form=form,
+    return Derivatives(z=out.reshape(*batch, ns, n + 1), time=time, order=n, method=method, form=form,
                        L=L, lam=lam_arr)

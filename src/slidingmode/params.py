@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["param", "paramclass", "fields_of", "field_info", "check_value", "pack_params"]
+__all__ = ["param", "paramclass", "fields_of", "field_info", "check_value", "pack_params", "positive"]
 
 _BOUND_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 
@@ -76,6 +76,36 @@ def param(
     return dataclasses.field(default_factory=lambda: arr.copy(), metadata=meta)
 
 
+def positive(name: str, value: Any, unit: str = "", *, owner: str = "") -> float:
+    """``float(value)`` if it is a finite number > 0, else an error naming ``owner: name`` and ``unit``.
+
+    For arguments of public functions (``differentiate``, gain helpers,
+    offline observers) that are not dataclass fields.
+
+    >>> positive("dt", 1e-3, "s", owner="differentiate")
+    0.001
+    >>> positive("dt", -1.0, "s", owner="differentiate")
+    Traceback (most recent call last):
+    ...
+    ValueError: differentiate: dt=-1.0 [s] must be > 0 and finite
+    """
+    label = f"{owner}: {name}" if owner else name
+    unit_text = f" [{unit}]" if unit else ""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{label} must be a number{unit_text}, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise ValueError(f"{label}={value!r}{unit_text} must be > 0 and finite")
+    return v
+
+
+def _unit(meta: dict) -> str:
+    """The unit in brackets (units written as placeholders, e.g. ``[u]``, are not bracketed twice)."""
+    u = meta["unit"]
+    return u if u.startswith("[") and u.endswith("]") else f"[{u}]"
+
+
 def _range_text(bounds: dict[str, float]) -> str:
     return " and ".join(f"{_BOUND_OPS[k]} {v:g}" for k, v in bounds.items()) or "finite"
 
@@ -90,20 +120,20 @@ def check_value(owner: str, name: str, meta: dict, value: Any, *, batched: bool 
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise TypeError(f"{label}: expected a number or array of numbers [{meta['unit']}], "
+        raise TypeError(f"{label}: expected a number or array of numbers {_unit(meta)}, "
                         f"got {value!r}") from None
     want = meta["ndim"] + (1 if batched else 0)
     if arr.ndim != want:
         kind = "a scalar" if meta["ndim"] == 0 else f"an array with ndim={meta['ndim']}"
         extra = " plus one leading batch axis" if batched else ""
-        raise ValueError(f"{label}: expected {kind}{extra} [{meta['unit']}], got shape {arr.shape}")
+        raise ValueError(f"{label}: expected {kind}{extra} {_unit(meta)}, got shape {arr.shape}")
     if meta["finite"] and not np.all(np.isfinite(arr)):
-        raise ValueError(f"{label}={_show(value)} [{meta['unit']}] must be finite")
+        raise ValueError(f"{label}={_show(value)} {_unit(meta)} must be finite")
     for op, bound in meta["bounds"].items():
         ok = {"gt": arr > bound, "ge": arr >= bound, "lt": arr < bound, "le": arr <= bound}[op]
         if not np.all(ok):
             bad = arr[~ok].flat[0] if arr.ndim else float(arr)
-            raise ValueError(f"{label}={_show(bad)} [{meta['unit']}] must be "
+            raise ValueError(f"{label}={_show(bad)} {_unit(meta)} must be "
                              f"{_range_text(meta['bounds'])}")
     if arr.ndim == 0:
         return float(arr)

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from types import MappingProxyType
 
 from slidingmode.algorithms._quasi_continuous import LEVANT_QC_BETA
+from slidingmode.params import positive
 
 __all__ = [
     "QC_ALPHA_FACTOR",
@@ -32,18 +33,8 @@ __all__ = [
 QC_ALPHA_FACTOR: dict[int, float] = {1: 2.0, 2: 4.0, 3: 20.0, 4: 20.0, 5: 100.0}
 
 
-def _positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name}: expected a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name}={value!r} must be > 0 and finite")
-    return v
-
-
 def _bounds(C: float, K_m: float, K_M: float) -> tuple[float, float, float]:
-    C, K_m, K_M = _positive("C", C), _positive("K_m", K_m), _positive("K_M", K_M)
+    C, K_m, K_M = positive("C", C), positive("K_m", K_m), positive("K_M", K_M)
     if K_M < K_m:
         raise ValueError(f"K_M={K_M!r} must be >= K_m={K_m!r} (0 < K_m <= dσ^(r)/du <= K_M, eq. (18.8))")
     return C, K_m, K_M
@@ -126,7 +117,7 @@ def suggest_gains(
         beta_t = LEVANT_QC_BETA[r]
         beta_txt = f"Levant's standard table for r = {r} (IEEE TAC 50(11), 2005; MODELS.md §2.4)"
     else:
-        beta_t = tuple(_positive(f"beta[{i}]", b) for i, b in enumerate(beta))
+        beta_t = tuple(positive(f"beta[{i}]", b) for i, b in enumerate(beta))
         if len(beta_t) != r - 1:
             raise ValueError(f"beta: expected r-1={r - 1} values, got {len(beta_t)}")
         beta_txt = "given by the caller (must be chosen sufficiently large in the list order, 18.12-18.15)"
@@ -138,7 +129,7 @@ def suggest_gains(
         how = (f"alpha = {fac:g}*C/K_m, a simulation-tested starting value for r = {r} "
                "(MODELS.md §2.4), not a guarantee")
     else:
-        alpha_v = _positive("alpha", alpha)
+        alpha_v = positive("alpha", alpha)
         how = "given by the caller"
     if not alpha_v * K_m > C:
         raise ValueError(f"alpha={alpha_v!r} violates alpha*K_m > C (18.8-18.9): "
@@ -185,7 +176,7 @@ def super_twisting_gains(C: float) -> SuperTwistingGains:
     >>> round(g.k1, 6), round(g.k2, 6)
     (3.0, 4.4)
     """
-    C = _positive("C", C)
+    C = positive("C", C)
     k1, k2 = 1.5 * math.sqrt(C), 1.1 * C
     conditions = {
         "k1": f"k1 = 1.5*sqrt(C) = {k1:g} (Levant 1998/2003, standard for g = 1, |dh/dt| <= C = {C:g})",
@@ -227,7 +218,7 @@ def check_twisting_gains(r1: float, r2: float, C: float, K_m: float, K_M: float)
     >>> c.ok, dict(c.holds)
     (False, {'order': True, 'majorant': False, 'reaching': True})
     """
-    r1, r2 = _positive("r1", r1), _positive("r2", r2)
+    r1, r2 = positive("r1", r1), positive("r2", r2)
     C, K_m, K_M = _bounds(C, K_m, K_M)
     lhs, rhs = (r1 + r2) * K_m - C, (r1 - r2) * K_M + C
     holds = {"order": r2 < r1, "majorant": lhs > rhs, "reaching": (r1 - r2) * K_m > C}

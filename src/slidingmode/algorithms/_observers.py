@@ -31,6 +31,7 @@ from numba import njit
 
 from slidingmode.algorithms._levant import std_implicit_solve
 from slidingmode.algorithms._util import sgn, spow
+from slidingmode.params import positive
 
 __all__ = [
     "sto_update_euler",
@@ -136,14 +137,17 @@ def _samples(name: str, y: np.ndarray) -> np.ndarray:
     arr = np.asarray(y, dtype=float)
     if arr.ndim < 1 or arr.shape[-1] < 1:
         raise ValueError(f"{name}: expected shape (*batch, n) with n >= 1, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        k = int(np.argwhere(~np.isfinite(arr))[0][-1])
+        raise ValueError(f"{name}: samples must be finite (first non-finite sample at index {k})")
     return arr
 
 
-def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name}={value!r} must be > 0 and finite")
-    return value
+def _vector(name: str, value, size: int) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    if v.shape != (size,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name}={value!r}: expected {size} finite numbers")
+    return v
 
 
 def sto_observe(
@@ -189,18 +193,24 @@ def sto_observe(
     True
     """
     arr = _samples("y", y)
-    dt = _positive("dt", dt)
-    alpha = _positive("alpha", alpha)
-    lam = _positive("lam", lam)
+    dt = positive("dt", dt)
+    alpha = positive("alpha", alpha)
+    lam = positive("lam", lam)
     kinds = {"euler": 0, "implicit": 1}
     if discretization not in kinds:
         raise ValueError(f"discretization={discretization!r}; expected one of {sorted(kinds)}")
     batch, n = arr.shape[:-1], arr.shape[-1]
     flat = arr.reshape(-1, n)
-    fh = np.zeros_like(flat) if F_hat is None else np.broadcast_to(
-        np.asarray(F_hat, dtype=float), arr.shape).reshape(-1, n)
+    if F_hat is None:
+        fh = np.zeros_like(flat)
+    else:
+        try:
+            fh = np.broadcast_to(np.asarray(F_hat, dtype=float), arr.shape).reshape(-1, n)
+        except ValueError:
+            raise ValueError(f"F_hat: shape {np.shape(F_hat)} does not broadcast to the samples' "
+                             f"shape {arr.shape}") from None
     U = np.ascontiguousarray(np.stack([flat, fh], axis=-1))
-    X = np.tile(np.asarray(x0, dtype=float).reshape(1, 2), (flat.shape[0], 1))
+    X = np.tile(_vector("x0", x0, 2), (flat.shape[0], 1))
     Y = np.empty((flat.shape[0], n, 2))
     _run(kinds[discretization], X, U, np.array([alpha, lam]), dt, Y)
     shift = 1 if discretization == "euler" else 0
@@ -257,8 +267,8 @@ def sbs_observe(
     True
     """
     arr = _samples("y", y)
-    dt = _positive("dt", dt)
-    gains = [_positive(nm, val) for nm, val in
+    dt = positive("dt", dt)
+    gains = [positive(nm, val) for nm, val in
              (("alpha1", alpha1), ("lam1", lam1), ("alpha2", alpha2), ("lam2", lam2))]
     if isinstance(E, str):
         if E != "auto":
@@ -269,13 +279,13 @@ def sbs_observe(
         if len(flags) != 2 or any(e not in (0.0, 1.0) for e in flags):
             raise ValueError(f"E={E!r}; expected 'auto' or a pair of flags in {{0, 1}}")
         auto = 0.0
-    eps_v = [_positive(nm, val) for nm, val in zip(("eps1", "eps2"), eps)]
+    eps_v = [positive(nm, val) for nm, val in zip(("eps1", "eps2"), _vector("eps", eps, 2))]
     if velocity not in ("tilde", "hat"):
         raise ValueError(f"velocity={velocity!r}; expected 'tilde' or 'hat'")
     p = np.array([*gains, *flags, *eps_v, auto, 1.0 if velocity == "hat" else 0.0])
     batch, n = arr.shape[:-1], arr.shape[-1]
     U = np.ascontiguousarray(arr.reshape(-1, n, 1))
-    X = np.tile(np.asarray(x0, dtype=float).reshape(1, 4), (U.shape[0], 1))
+    X = np.tile(_vector("x0", x0, 4), (U.shape[0], 1))
     Y = np.empty((U.shape[0], n, 2))
     _run(2, X, U, p, dt, Y)
     return dt * np.arange(n), Y[..., 0].reshape(*batch, n), Y[..., 1].reshape(*batch, n)

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from slidingmode.algorithms._util import sgn, upow
+from slidingmode.params import positive
 
 __all__ = [
     "LEVANT_QC_BETA",
@@ -214,8 +215,7 @@ def quasi_continuous_control(
     b = np.asarray(beta, dtype=float).reshape(-1)
     if b.shape[0] != r - 1:
         raise ValueError(f"beta: expected length r-1={r - 1}, got {b.shape[0]}")
-    if not alpha > 0:
-        raise ValueError(f"alpha={alpha!r} must be > 0")
+    alpha = positive("alpha", alpha, "control unit", owner="quasi_continuous_control")
     if direction not in (1.0, -1.0):
         raise ValueError(f"direction={direction!r} must be 1 or -1")
     flat = np.ascontiguousarray(sig.reshape(-1, r))

@@ -38,7 +38,7 @@ __all__ = ["twisting_update", "twisting_implicit_update", "twisting_implicit_sol
 def twisting_update(x, u, p, tau, y):
     """Engine kernel: twisting controller ``u_ff - direction·(r1 sign σ + r2 sign σ̇)``.
 
-    ``x`` empty, ``u = (σ, σ̇)``, ``p = (r1, r2, direction, u_ff)``, ``y = (u,)``.
+    ``x`` empty, ``u = (σ, σ̇)``, ``p = (r1, r2, direction, u_ff, g)`` (``g`` unused here), ``y = (u,)``.
 
     Examples
     --------
@@ -96,7 +96,7 @@ def twisting_implicit_solve(x1, x2, tau, g, r1, r2):
 
 @njit(cache=True, error_model="numpy")
 def twisting_implicit_update(x, u, p, tau, y):
-    """Engine kernel: implicit twisting, ``u = u_ff - direction·v`` with ``v = w/(τ g)``.
+    """Engine kernel: implicit twisting, ``u = u_ff + direction·v`` with ``v = w/(τ g)`` (``v`` the law value).
 
     ``x`` empty, ``u = (σ, σ̇)``, ``p = (r1, r2, direction, u_ff, g)``, ``y = (u,)``.
     The prediction uses the law's own frame (``direction`` applied to σ), so σ and

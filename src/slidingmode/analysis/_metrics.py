@@ -77,8 +77,10 @@ def _trapz(t: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def _reference(t: np.ndarray, x: np.ndarray, reference) -> np.ndarray:
-    ref = reference(t) if callable(reference) else reference
-    return x - np.asarray(ref, dtype=float)
+    ref = np.asarray(reference(t) if callable(reference) else reference, dtype=float)
+    if ref.ndim >= 2 and ref.shape[-2] == t.size and ref.shape[-1] != t.size:
+        ref = np.moveaxis(ref, -2, -1)  # (*batch, n, width), the engine's layout of wide signals
+    return x - ref
 
 
 def total_variation(t: Any, x: Any, *, window=None, per_second: bool = False) -> np.ndarray:
@@ -151,8 +153,10 @@ def high_frequency_amplitude(t: Any, x: Any, *, width: float, window=None, measu
         raise ValueError("high_frequency_amplitude: t must be uniformly spaced")
     if measure not in ("ptp", "rms", "max"):
         raise ValueError(f"measure={measure!r}; expected one of ['max', 'ptp', 'rms']")
+    if not (np.isfinite(width) and width > 0):
+        raise ValueError(f"width={width!r} [s] must be > 0 and finite")
     half = int(round(float(width) / (2.0 * dt[0])))
-    if not (np.isfinite(width) and width > 0) or half < 1:
+    if half < 1:
         raise ValueError(f"width={width!r} [s] must be >= 2 samples (dt={dt[0]:g} s)")
     m = 2 * half + 1
     if m > t.size:

@@ -246,7 +246,7 @@ class TwistingParams:
     >>> TwistingParams(r1=1.0, r2=2.0)
     Traceback (most recent call last):
     ...
-    ValueError: TwistingParams.r2=2.0 [[u]] must be < r1=1.0
+    ValueError: TwistingParams.r2=2.0 [u] must be < r1=1.0
     """
 
     r1: float = param(2.0, unit="[u]", doc="gain on sign σ", gt=0)
@@ -257,7 +257,7 @@ class TwistingParams:
 
     def _check(self) -> None:
         if not np.all(np.asarray(self.r2) < np.asarray(self.r1)):
-            raise ValueError(f"TwistingParams.r2={float(np.ravel(self.r2)[0])!r} [[u]] must be < "
+            raise ValueError(f"TwistingParams.r2={float(np.ravel(self.r2)[0])!r} [u] must be < "
                              f"r1={float(np.ravel(self.r1)[0])!r}")
         _check_direction(self)
 

@@ -8,7 +8,6 @@ implicit one t_k (MODELS.md §1).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -20,7 +19,6 @@ from slidingmode.algorithms._levant import (
     recursive_coefficients,
     red_implicit,
     red_nonrecursive_euler,
-    red_nonrecursive_taylor,
     red_recursive_euler,
     red_recursive_taylor,
 )
@@ -82,11 +80,7 @@ class SuperTwistingDifferentiatorParams:
         return cls(k_sqrt=float(lam[0] * np.sqrt(L)), k_sign=float(lam[1] * L))
 
 
-_FORM_KERNELS: dict[str, dict[str, Callable]] = {
-    "recursive": {"taylor": red_recursive_taylor, "euler": red_recursive_euler, "implicit": red_implicit},
-    "nonrecursive": {"taylor": red_nonrecursive_taylor, "euler": red_nonrecursive_euler,
-                     "implicit": red_implicit},
-}
+FORMS = ("recursive", "nonrecursive")
 
 
 class Levant(DiscreteBlock):
@@ -143,7 +137,8 @@ class Levant(DiscreteBlock):
     """
 
     Params = LevantParams
-    kernels = _FORM_KERNELS["recursive"]
+    #: the generic kernels (any order); each instance uses the ones compiled for its order
+    kernels = {"taylor": red_recursive_taylor, "euler": red_recursive_euler, "implicit": red_implicit}
     predicting = frozenset({"euler", "taylor"})
     feedthrough = True
 
@@ -152,8 +147,8 @@ class Levant(DiscreteBlock):
                  form: str = "recursive") -> None:
         if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
             raise ValueError(f"Levant '{name}': order={order!r} must be an integer >= 1")
-        if form not in _FORM_KERNELS:
-            raise ValueError(f"Levant '{name}': form={form!r}; expected one of {sorted(_FORM_KERNELS)}")
+        if form not in FORMS:
+            raise ValueError(f"Levant '{name}': form={form!r}; expected one of {sorted(FORMS)}")
         self.order = int(order)
         self.form = form
         n = self.order

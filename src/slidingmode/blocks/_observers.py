@@ -38,7 +38,7 @@ class SuperTwistingObserverParams:
         """Rule of thumb ``alpha = 1.1 f⁺``, ``lam = 1.5 √f⁺`` for ``|F - F̂| <= f⁺`` (MODELS.md §2.6)."""
         f_plus = float(f_plus)
         if not (np.isfinite(f_plus) and f_plus > 0):
-            raise ValueError(f"{cls.__name__}.from_bound: f_plus={f_plus!r} [[x1]/s^2] must be > 0 and finite")
+            raise ValueError(f"{cls.__name__}.from_bound: f_plus={f_plus!r} [x1/s^2] must be > 0 and finite")
         return cls(alpha=1.1 * f_plus, lam=1.5 * np.sqrt(f_plus))
 
 

@@ -44,7 +44,8 @@ class SimResult:
     messages : ndarray of str, shape (*batch,)
         Human-readable status: where and when a run diverged.
     params : list of dict
-        Per run, the packed parameters used: ``{"block.field": value}``.
+        Per run, the parameter field values used: ``{"block.field": value}`` at t = 0,
+        ``{"event.at": time}`` and ``{"event.set.block.field": value}`` for the events.
     meta : dict
         Engine step, duration, integrator, sample periods, discretizations,
         seeds, backend and versions.

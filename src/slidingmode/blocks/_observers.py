@@ -22,6 +22,12 @@ __all__ = [
 class SuperTwistingObserverParams:
     """Parameters of :class:`SuperTwistingObserver` [Davila, Fridman & Levant, TAC 50(11), 2005].
 
+    The names follow MODELS.md §2.6 and the paper: here ``lam`` is the *absolute* gain on
+    the square-root term and ``alpha`` the gain on the sign term (in
+    :class:`~slidingmode.blocks.LevantParams` ``lam`` are normalised gains scaled by ``L``,
+    and in :class:`~slidingmode.blocks.QuasiContinuousParams` ``alpha`` is the control
+    magnitude).
+
     Examples
     --------
     >>> p = SuperTwistingObserverParams.from_bound(4.0)
@@ -36,9 +42,7 @@ class SuperTwistingObserverParams:
     @classmethod
     def from_bound(cls, f_plus: float) -> SuperTwistingObserverParams:
         """Rule of thumb ``alpha = 1.1 f⁺``, ``lam = 1.5 √f⁺`` for ``|F - F̂| <= f⁺`` (MODELS.md §2.6)."""
-        f_plus = float(f_plus)
-        if not (np.isfinite(f_plus) and f_plus > 0):
-            raise ValueError(f"{cls.__name__}.from_bound: f_plus={f_plus!r} [x1/s^2] must be > 0 and finite")
+        f_plus = positive("f_plus", f_plus, "[x1]/s^2", owner=f"{cls.__name__}.from_bound")
         return cls(alpha=1.1 * f_plus, lam=1.5 * np.sqrt(f_plus))
 
 

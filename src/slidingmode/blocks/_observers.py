@@ -10,7 +10,7 @@ import numpy as np
 
 from slidingmode.algorithms._observers import sbs_update_euler, sto_update_euler, sto_update_implicit
 from slidingmode.blocks._base import DiscreteBlock
-from slidingmode.params import pack_params, param, paramclass
+from slidingmode.params import pack_params, param, paramclass, positive
 
 __all__ = [
     "SuperTwistingObserver", "SuperTwistingObserverParams",

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 import slidingmode
 import slidingmode.blocks
 import slidingmode.plants
-from slidingmode import Diagram, Grid, simulate
+from slidingmode import Diagram, Grid, SimConfig, simulate
 from slidingmode.blocks import Block, StaticBlock
 from slidingmode.params import field_info, fields_of
 
@@ -134,7 +134,8 @@ def test_runs_in_engine_batch_equals_single_and_matches_reference(cls):
     grid = Grid(dt=1e-4, T=0.02)
     one = simulate(loop, grid=grid, seed=3)
     assert one.ok, one.messages
-    batch = simulate(loop, grid=grid, seed=[5, 3])
+    # serial batch path (the parallel path is exercised in test_engine): same compiled run_one, less compiling
+    batch = simulate(loop, grid=grid, seed=[5, 3], config=SimConfig(threads=1))
     ref = simulate(loop, grid=grid, seed=3, backend="numpy")
     for key in one.signals:
         assert np.all(np.isfinite(one[key])), key

@@ -26,6 +26,7 @@ from numba import njit
 
 from slidingmode._differentiate import differentiate
 from slidingmode.algorithms._levant import default_lam, nonrecursive_coefficients, recursive_coefficients
+from slidingmode.algorithms._util import upow
 
 
 @njit(cache=True)
@@ -42,7 +43,7 @@ def fused_explicit(samples, c, tau, taylor, out):
             a = zj - vprev
             if j < n:
                 q = (n - j) / (n + 1 - j)
-                pw = math.pow(abs(a), q) if a != 0.0 else 0.0
+                pw = upow(abs(a), q) if a != 0.0 else 0.0  # sqrt for q = 1/2, as the library
                 v = -c[j] * (pw if a > 0 else -pw) + z[j + 1]
             else:
                 v = -c[j] * (1.0 if a > 0 else (-1.0 if a < 0 else 0.0))
@@ -175,8 +176,10 @@ def main() -> None:
         for method in ("euler", "taylor", "implicit"):
             lib = differentiate(f, tau, order=n, L=L, method=method).z  # warm up (compile)
             ref = run_fused(method, f, n, L, tau)
-            # the fused loop is the same arithmetic: check it really is the same scheme
-            assert np.allclose(lib[:2000], ref[:2000], rtol=1e-9, atol=1e-12), (n, method)
+            # the fused loop is the same arithmetic: check it really is the same scheme (to round-off,
+            # which the implicit scheme amplifies by about tau^(1-n) on z_n, MODELS.md §2.3)
+            scale = np.abs(ref[:2000]).max(axis=0)
+            assert np.allclose(lib[:2000], ref[:2000], rtol=1e-9, atol=1e-9 * scale), (n, method)
             t_lib, t_fus = best([lambda n=n, method=method: differentiate(f, tau, order=n, L=L, method=method),
                                  lambda n=n, method=method: run_fused(method, f, n, L, tau)],
                                 args.repeats) / args.samples

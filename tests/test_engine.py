@@ -18,13 +18,13 @@ from slidingmode.blocks import (
     Gain,
     GainParams,
     Integrator,
+    Mux,
     Noise,
     NoiseParams,
     Saturation,
     SaturationParams,
     Sine,
     SineParams,
-    StaticBlock,
     Sum,
 )
 from slidingmode.engine import generate_source, make_plan
@@ -178,26 +178,11 @@ def test_sample_period_must_be_a_multiple_of_dt():
 # --------------------------------------------------------------------------- delay
 
 
-def mux_output(t, u, p, y):
-    y[0] = u[0]
-    y[1] = u[1]
-
-
-class Mux2(StaticBlock):
-    """A static block written by a user: stacks two scalars."""
-
-    output = staticmethod(mux_output)
-
-    def __init__(self, name):
-        self.inputs, self.outputs = {"a": 1, "b": 1}, {"y": 2}
-        super().__init__(name)
-
-
 def test_delay_output_is_input_shifted():
     src = Sine("s", SineParams(amplitude=1.0, frequency=3.0, phase=0.3))
-    loop = Diagram([src, Gain("g", GainParams(k=2.0)), Mux2("m"), Delay("d", delay=0.05, sample_period=1e-3, width=2),
-                    Delay("d1", delay=0.002, sample_period=1e-3)],
-                   connect={"g.u": "s.y", "m.a": "s.y", "m.b": "g.y", "d.u": "m.y", "d1.u": "s.y"})
+    loop = Diagram([src, Gain("g", GainParams(k=2.0)), Mux("m", widths=(1, 1)),
+                    Delay("d", delay=0.05, sample_period=1e-3, width=2), Delay("d1", delay=0.002, sample_period=1e-3)],
+                   connect={"g.u": "s.y", "m.u0": "s.y", "m.u1": "g.y", "d.u": "m.y", "d1.u": "s.y"})
     res = simulate(loop, grid=Grid(dt=1e-3, T=0.5))
     u = np.stack([res["s.y"], res["g.y"]], axis=-1)
     np.testing.assert_array_equal(res["d.y"][:50], 0.0)

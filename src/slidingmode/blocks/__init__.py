@@ -45,6 +45,7 @@ from slidingmode.blocks._sources import (
 from slidingmode.blocks._static import (
     Gain,
     GainParams,
+    Mux,
     Quantizer,
     QuantizerParams,
     Saturation,
@@ -55,7 +56,7 @@ from slidingmode.blocks._static import (
 __all__ = [
     "Block", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams",
     "Constant", "ConstantParams", "Step", "StepParams", "Sine", "Square", "SineParams", "FunctionSource",
-    "Gain", "GainParams", "Sum", "Saturation", "SaturationParams", "Quantizer", "QuantizerParams",
+    "Gain", "GainParams", "Sum", "Mux", "Saturation", "SaturationParams", "Quantizer", "QuantizerParams",
     "Noise", "NoiseParams", "Delay", "DelayParams", "Integrator",
     "Levant", "LevantParams", "SuperTwistingDifferentiator", "SuperTwistingDifferentiatorParams",
     "QuasiContinuous", "QuasiContinuousParams", "SuperTwistingController", "SuperTwistingControllerParams",

@@ -14,7 +14,7 @@ from numba import njit
 from slidingmode.blocks._base import StaticBlock
 from slidingmode.params import param, paramclass
 
-__all__ = ["Gain", "Sum", "Saturation", "Quantizer"]
+__all__ = ["Gain", "Sum", "Mux", "Saturation", "Quantizer"]
 
 
 def _check_width(cls_name: str, name: str, width: int) -> int:
@@ -168,3 +168,35 @@ class Quantizer(StaticBlock):
     @classmethod
     def example(cls) -> Quantizer:
         return cls("enc", QuantizerParams(resolution=0.01))
+
+
+@njit(cache=True, error_model="numpy")
+def mux_output(t, u, p, y):
+    for j in range(y.shape[0]):
+        y[j] = u[j]
+
+
+class Mux(StaticBlock):
+    """Stack several inputs into one vector: inputs ``u0``, ``u1``, … of the given widths, output ``y``.
+
+    Examples
+    --------
+    >>> m = Mux("m", widths=(1, 2))
+    >>> m.inputs, m.outputs
+    ({'u0': 1, 'u1': 2}, {'y': 3})
+    """
+
+    output = staticmethod(mux_output)
+
+    def __init__(self, name: str, *, widths: tuple[int, ...] = (1, 1)) -> None:
+        widths = tuple(widths)
+        if not widths:
+            raise ValueError(f"Mux '{name}': widths must name at least one input")
+        ws = [_check_width("Mux", name, w) for w in widths]
+        self.inputs = {f"u{i}": w for i, w in enumerate(ws)}
+        self.outputs = {"y": sum(ws)}
+        super().__init__(name)
+
+    @classmethod
+    def example(cls) -> Mux:
+        return cls("mux", widths=(2, 1))

@@ -429,3 +429,25 @@ def test_batched_event_values_count_in_the_batch_and_are_recorded():
     with pytest.raises(ValueError, match=r"Event 'e': SaturationParams\.limit=-1\.0"):
         Diagram([Saturation("s"), Constant("c")], connect={"s.u": "c.y"},
                 events=[Event("e", at=0.1, set={"s.limit": -1.0})])
+
+
+@pytest.mark.parametrize("method, order", [("heun", 2), ("rk4", 4)])
+def test_stage_order_holds_through_static_feedback(method, order):
+    """x' = -x + sin t closed through a Gain and a Sum: the stages re-evaluate that static path."""
+    loop = Diagram([Integrator("x"), Gain("k", GainParams(k=-1.0)), Sine("s", SineParams(frequency=1 / (2 * np.pi))),
+                    Sum("u", signs="++")], connect={"k.u": "x.y", "u.u0": "k.y", "u.u1": "s.y", "x.u": "u.y"})
+    dts = np.array([0.1, 0.05, 0.025])
+    errs = []
+    for dt in dts:
+        res = simulate(loop, {"x": [0.5]}, grid=Grid(dt=float(dt), T=2.0), config=SimConfig(integrator=method))
+        errs.append(np.max(np.abs(res["x.y"] - forced_exact(res.time, 1.0, 0.5))))
+    assert abs(np.polyfit(np.log(dts), np.log(errs), 1)[0] - order) < 0.2
+
+
+def test_stages_skip_outputs_that_feed_no_plant():
+    """In the SMIB loop only discrete blocks read the plant: the RK stages evaluate no output at all."""
+    loop, _ = _smib_loop()
+    plan = make_plan(loop, "rk4")
+    assert not any(s.live for s in plan.slots)
+    src = generate_source(plan)
+    assert src.count("K0_0(") == 1  # the plant's output: once per step, in the evaluation pass

@@ -20,9 +20,9 @@ interpreter (:mod:`slidingmode.engine._reference`):
    ``diverged``, naming the block);
 4. record, if ``k`` is a multiple of the decimation;
 5. advance the continuous states over ``[t, t + dt]`` with the explicit
-   Runge–Kutta tableau; inside the stages only plant outputs and the static
-   blocks fed by plants or time ("live") are re-evaluated, discrete outputs
-   are held (zero-order hold).
+   Runge–Kutta tableau; inside the stages only the plant outputs and static
+   blocks that vary within the step and reach a plant input ("live") are
+   re-evaluated; discrete outputs are held (zero-order hold).
 """
 
 from __future__ import annotations
@@ -143,7 +143,7 @@ def _stage_pass(plan: Plan, st: int) -> list[str]:
            f"{ind}for q in range({plan.nxc}):",
            f"{ind}    xs[q] = xc[q] + dt * ({terms})" if terms else f"{ind}    xs[q] = xc[q]"]
     for s in plan.slots:
-        if s.kind == "continuous" or (s.kind == "static" and s.live):
+        if s.live:
             out += _algebraic(s, "ts", "xs", ind)
     out += _derivs(plan, st, "ts", "xs")
     return out

@@ -33,7 +33,7 @@ class Slot:
     p: tuple[int, int]        # into the packed parameter vector
     y: tuple[int, int]        # into the signal vector
     u: tuple[int, ...]        # signal indices gathered into the block's input vector
-    live: bool                # re-evaluated in Runge-Kutta stages
+    live: bool                # re-evaluated in Runge-Kutta stages (feeds a plant input, varies in a step)
     kernels: tuple[Callable, ...]  # (output, deriv) | (update,) | (output, update) | (output,)
 
 
@@ -81,6 +81,40 @@ def _kernels(block: Block) -> tuple[Callable, ...]:
     return tuple(_jit(k) for k in ks)
 
 
+def _stage_blocks(diagram: Diagram, blocks: list[Block]) -> dict[str, bool]:
+    """Blocks the Runge–Kutta stages must re-evaluate.
+
+    A block's output changes inside a step if it is a plant's, or a static
+    block's fed (transitively) by a plant or by time; discrete outputs are held.
+    Of those, only the ones that reach a plant input through static blocks
+    (or a feedthrough plant) matter to the derivatives; the rest are refreshed
+    by the next step's evaluation pass before anything reads them.
+    """
+    varies: dict[str, bool] = {}
+    for b in blocks:  # evaluation order: sources before consumers
+        if b.kind == "continuous":
+            varies[b.name] = True
+        elif b.kind == "static":
+            varies[b.name] = b.time_dependent or any(
+                varies[diagram.connections[(b.name, port)].block] for port in b.inputs)
+        else:
+            varies[b.name] = False
+    needed: set[str] = set()
+
+    def feed(name: str) -> None:
+        for port in diagram.blocks[name].inputs:
+            src = diagram.blocks[diagram.connections[(name, port)].block]
+            if varies[src.name] and src.name not in needed:
+                needed.add(src.name)
+                if src.kind == "static" or src.feedthrough:
+                    feed(src.name)
+
+    for b in blocks:
+        if b.kind == "continuous":
+            feed(b.name)
+    return {b.name: b.name in needed for b in blocks}
+
+
 def make_plan(diagram: Diagram, integrator: str) -> Plan:
     """Lay out ``diagram`` in the engine's flat arrays, in evaluation order."""
     if not diagram.checked:
@@ -93,16 +127,7 @@ def make_plan(diagram: Diagram, integrator: str) -> Plan:
         for port, w in b.outputs.items():
             sig_at[f"{b.name}.{port}"] = nsig
             nsig += w
-    # which static blocks depend (transitively) on continuous states or time
-    live: dict[str, bool] = {}
-    for b in blocks:  # evaluation order: sources before consumers
-        if b.kind == "continuous":
-            live[b.name] = True
-        elif b.kind == "static":
-            live[b.name] = b.time_dependent or any(
-                live[diagram.connections[(b.name, port)].block] for port in b.inputs)
-        else:
-            live[b.name] = False
+    live = _stage_blocks(diagram, blocks)
     slots = []
     nxc = nxd = npar = 0
     for i, b in enumerate(blocks):

@@ -47,11 +47,12 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
     def inputs(s):
         return sig[list(s.u)] if s.u else np.zeros(0)
 
-    def plant_outputs(t, x, only_live):
+    def stage_outputs(t, x):
+        """Outputs that vary inside a step and feed a plant input (Slot.live)."""
         for s in plan.slots:
-            if s.kind == "continuous":
+            if s.live and s.kind == "continuous":
                 kern[s.index][0](t, view(x, s.x), inputs(s), view(p, s.p), view(sig, s.y))
-            elif s.kind == "static" and (s.live or not only_live):
+            elif s.live:
                 kern[s.index][0](t, inputs(s), view(p, s.p), view(sig, s.y))
 
     def derivatives(t, x, out):
@@ -96,6 +97,6 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
             derivatives(t, xc, ks[0])
             for st in range(1, tab.stages):
                 xs = xc + dt * sum(a * ks[j] for j, a in enumerate(tab.a[st]))
-                plant_outputs(t + tab.c[st] * dt, xs, only_live=True)
+                stage_outputs(t + tab.c[st] * dt, xs)
                 derivatives(t + tab.c[st] * dt, xs, ks[st])
             xc = xc + dt * sum(b * ks[j] for j, b in enumerate(tab.b))

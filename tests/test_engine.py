@@ -339,6 +339,8 @@ def test_noise_is_seeded_bounded_and_batch_consistent():
     assert np.max(np.abs(a)) <= 0.5 and abs(np.mean(a)) < 0.03 and abs(np.std(a) - 0.5 / math.sqrt(3)) < 0.02
     ref = simulate(loop, grid=Grid(dt=1e-3, T=0.1), seed=7, backend="numpy")["n.y"]
     np.testing.assert_array_equal(ref, a[:101])
+    with pytest.raises(ValueError, match="starts from the run's seed; pass seed"):
+        simulate(loop, {"n.x.count": 5.0}, grid=grid)
 
 
 def test_compiled_loop_is_reused_across_parameter_values():

@@ -192,6 +192,10 @@ def _initial_state(block, params, x0: Mapping[str, Any], i: int | None, seed: in
             v = np.asarray(x0[key], dtype=float)
             x[j] = v[i] if (i is not None and v.ndim == 1) else v
     if getattr(block, "uses_seed", False):
+        given = [k for k in x0 if k == block.name or k.startswith(f"{block.name}.x.")]
+        if given:
+            raise ValueError(f"simulate: x0 sets {given} but block '{block.name}' ({type(block).__name__}) "
+                             "starts from the run's seed; pass seed=... instead")
         x = block.seeded_state(seed)
     if not np.all(np.isfinite(x)):
         raise ValueError(f"simulate: initial state of block '{block.name}' is not finite: {x}")

@@ -26,7 +26,10 @@ class ScenarioSpec:
     equations : tuple of str
         The chapter's equations it exercises (``"18.15"``, ...).
     build : callable
-        ``build() -> (Diagram, x0)``.
+        ``build(**params) -> (Diagram, x0)``.
+    params : dict
+        The scenario's parameters (keyword arguments of ``build``), recorded in
+        the result's metadata.
     grid, quick_grid : Grid
         Full and quick (CI) grids.
     config : SimConfig
@@ -55,6 +58,7 @@ class ScenarioSpec:
     checks: Callable[[SimResult], dict[str, bool]]
     config: SimConfig = SimConfig()
     seed: int = 0
+    params: dict = dataclasses.field(default_factory=dict)
     reference_atol: dict = dataclasses.field(default_factory=dict)
 
     @property
@@ -92,8 +96,9 @@ def get_scenario(name: str) -> ScenarioSpec:
 
 def run_scenario(spec: ScenarioSpec, *, quick: bool = False, backend: str = "numba") -> SimResult:
     """Build and simulate ``spec`` on its full or quick grid."""
-    diagram, x0 = spec.build()
+    diagram, x0 = spec.build(**spec.params)
     grid = spec.quick_grid if quick else spec.grid
     res = simulate(diagram, x0, grid=grid, config=spec.config, seed=spec.seed, backend=backend)
     res.meta["scenario"] = spec.id
+    res.meta["scenario_params"] = dict(spec.params)
     return res

@@ -45,6 +45,7 @@ SMIB3_CL = register(ScenarioSpec(
     figure="18.2*",
     equations=("18.3", "18.4", "18.5", "18.15", "18.16", "18.18"),
     build=build_smib3_cl,
+    params={"Ts": 1e-3, "alpha": 20.0, "L": 200.0, "discretization": "euler"},
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=2.0),
     config=SimConfig(integrator="rk4", record=["plant", "exc_ctrl.u", "exc_diff.z"], decimation=10),

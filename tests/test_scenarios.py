@@ -54,3 +54,22 @@ def test_cli_list_run_and_version(tmp_path, capsys):
         main(["run"])
     assert main(["run", "nope"]) == 2
     assert "error: unknown scenario 'nope'" in capsys.readouterr().err
+
+
+def test_smib3_cl_accuracy_follows_the_tau_cubed_law():
+    """Output-feedback QC r = 3 on the SMIB: last-2-s |δ - δ*| ≈ μ Ts³ (Levant 2005; MODELS §4 smib-cl:
+    about 10³ between Ts = 1 ms and 0.1 ms). Measured μ ≈ 1.7e4 for Ts = 2 ms … 0.25 ms."""
+    from slidingmode import Grid, SimConfig, simulate
+    from slidingmode.analysis import loglog_fit
+    from slidingmode.scenarios import build_smib3_cl
+
+    taus = np.array([2e-3, 1e-3, 5e-4])
+    errs = []
+    for Ts in taus:
+        diagram, x0 = build_smib3_cl(Ts=float(Ts))
+        res = simulate(diagram, x0, grid=Grid(dt=float(Ts) / 10, T=10.0),
+                       config=SimConfig(record=["plant.delta"], decimation=10))
+        errs.append(np.max(np.abs(res["plant.delta"] - 0.744)[res.time >= 8.0]))
+    fit = loglog_fit(taus, np.array(errs))
+    assert abs(fit.slope - 3.0) < 0.3, (fit, errs)
+    assert np.all(np.array(errs) / taus**3 < 3e4)

@@ -453,3 +453,20 @@ def test_stages_skip_outputs_that_feed_no_plant():
     assert not any(s.live for s in plan.slots)
     src = generate_source(plan)
     assert src.count("K0_0(") == 1  # the plant's output: once per step, in the evaluation pass
+
+
+def test_outputs_read_only_at_sample_instants_are_refreshed_then_and_when_recording():
+    """The plant output feeds only a 1 ms sampler (dt = 0.1 ms): the compiled loop refreshes it at the
+    sampler's instants and at recording steps (decimation 3), and still equals the unpruned reference."""
+    loop, x_eq = _smib_loop()
+    plan = make_plan(loop, "rk4")
+    plant = next(s for s in plan.slots if s.name == "plant")
+    zoh = next(s for s in plan.slots if s.name == "zoh")
+    assert plant.when == (zoh.index,)
+    assert f"if rec or s{zoh.index}:" in generate_source(plan)
+    x0 = x_eq + [0.15, 0.0, 0.0]
+    cfg = SimConfig(decimation=3)
+    a = simulate(loop, {"plant": x0}, grid=Grid(dt=1e-4, T=0.3), config=cfg)
+    b = simulate(loop, {"plant": x0}, grid=Grid(dt=1e-4, T=0.3), config=cfg, backend="numpy")
+    for key in a.signals:
+        np.testing.assert_allclose(a[key], b[key], rtol=1e-12, atol=1e-14, err_msg=key)

@@ -15,9 +15,12 @@ interpreter (:mod:`slidingmode.engine._reference`):
    static blocks, and the discrete blocks whose sample instant is ``t``
    (``k`` divisible by their period multiple); the others hold their outputs;
    blocks without feedthrough (delays) emit first and store their input
-   after the pass;
+   after the pass. A plant or static output read only by discrete blocks is
+   refreshed only at their sample instants and at recording steps (nothing
+   reads it in between), see :attr:`Slot.when`;
 3. check every state and signal for non-finite values (the run stops as
-   ``diverged``, naming the block);
+   ``diverged``, naming the block; an output refreshed only at sample
+   instants is checked when it is refreshed);
 4. record, if ``k`` is a multiple of the decimation;
 5. advance the continuous states over ``[t, t + dt]`` with the explicit
    Runge–Kutta tableau; inside the stages only the plant outputs and static
@@ -83,8 +86,11 @@ def _sample_pass(plan: Plan) -> list[str]:
             out += [f"{ind}s{i} = c{i} == 0", f"{ind}c{i} += 1", f"{ind}if c{i} == m{i}:", f"{ind}    c{i} = 0"]
     for s in plan.slots:
         i = s.index
-        if s.kind != "discrete":
+        if s.kind != "discrete" and s.when is None:
             out += _algebraic(s, "t", "x", ind)
+        elif s.kind != "discrete":  # read only by discrete blocks: refresh at their instants and when recording
+            out.append(f"{ind}if {' or '.join(['rec'] + [f's{j}' for j in s.when])}:")
+            out += _algebraic(s, "t", "x", ind + "    ")
         elif s.feedthrough:
             out.append(f"{ind}if s{i}:")
             out += _gather(s, ind + "    ")
@@ -179,13 +185,13 @@ def generate_source(plan: Plan) -> str:
           "            if EVSTEP[i, j] == k:",
           "                for q in range(EVLEN[j]):",
           "                    p[EVOFF[j] + q] = EVV[i, EVVOFF[j] + q]"]
-    L += _sample_pass(plan)
-    L += _checks(plan)
     L += ["        rec = rc == 0",
           "        rc += 1",
           "        if rc == dec:",
-          "            rc = 0",
-          "        if rec:",
+          "            rc = 0"]
+    L += _sample_pass(plan)
+    L += _checks(plan)
+    L += ["        if rec:",
           "            r += 1",
           "            for j in range(nrs):",
           "                REC[i, r, j] = sig[RSIG[j]]",

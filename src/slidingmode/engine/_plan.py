@@ -35,6 +35,8 @@ class Slot:
     u: tuple[int, ...]        # signal indices gathered into the block's input vector
     live: bool                # re-evaluated in Runge-Kutta stages (feeds a plant input, varies in a step)
     kernels: tuple[Callable, ...]  # (output, deriv) | (update,) | (output, update) | (output,)
+    when: tuple[int, ...] | None = None  # evaluation pass: every step (None), else only at recording
+    #                                      steps and the sample instants of these discrete readers
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,7 +52,7 @@ class Plan:
     def structure_key(self) -> tuple:
         """Hashable key of everything the compiled loop depends on."""
         return (self.tableau.name, self.nxc, self.nxd, self.nsig, self.npar,
-                tuple((s.kind, s.feedthrough, s.x, s.p, s.y, s.u, s.live, tuple(id(k) for k in s.kernels))
+                tuple((s.kind, s.feedthrough, s.x, s.p, s.y, s.u, s.live, s.when, tuple(id(k) for k in s.kernels))
                       for s in self.slots))
 
 
@@ -115,6 +117,32 @@ def _stage_blocks(diagram: Diagram, blocks: list[Block]) -> dict[str, bool]:
     return {b.name: b.name in needed for b in blocks}
 
 
+def _readers(diagram: Diagram, blocks: list[Block], index: dict[str, int]) -> dict[str, tuple[int, ...] | None]:
+    """When the evaluation pass must refresh each plant or static output.
+
+    ``None``: every step (a plant reads it, directly or through static blocks,
+    for its derivative). Otherwise the discrete blocks whose sample instants
+    read it (directly or through static blocks); between those instants nobody
+    reads it, so it is refreshed only then and at the recording steps.
+    """
+    consumers: dict[str, list[str]] = {b.name: [] for b in blocks}
+    for (dest, _), src in diagram.connections.items():
+        consumers[src.block].append(dest)
+    when: dict[str, tuple[int, ...] | None] = {}
+    for b in reversed(blocks):  # consumers of a static block come after it in evaluation order
+        if b.kind == "discrete":
+            continue
+        need: set[int] = set()
+        for c in consumers[b.name]:
+            kind = diagram.blocks[c].kind
+            if kind == "continuous" or (kind == "static" and when[c] is None):
+                need = None
+                break
+            need |= {index[c]} if kind == "discrete" else set(when[c])
+        when[b.name] = None if need is None else tuple(sorted(need))
+    return when
+
+
 def make_plan(diagram: Diagram, integrator: str) -> Plan:
     """Lay out ``diagram`` in the engine's flat arrays, in evaluation order."""
     if not diagram.checked:
@@ -128,6 +156,7 @@ def make_plan(diagram: Diagram, integrator: str) -> Plan:
             sig_at[f"{b.name}.{port}"] = nsig
             nsig += w
     live = _stage_blocks(diagram, blocks)
+    when = _readers(diagram, blocks, {b.name: i for i, b in enumerate(blocks)})
     slots = []
     nxc = nxd = npar = 0
     for i, b in enumerate(blocks):
@@ -147,6 +176,6 @@ def make_plan(diagram: Diagram, integrator: str) -> Plan:
         yw = sum(b.outputs.values())
         y0 = sig_at[f"{b.name}.{next(iter(b.outputs))}"] if b.outputs else nsig
         slots.append(Slot(i, b.name, b.kind, b.feedthrough, xr, (npar, npar + npk), (y0, y0 + yw),
-                          tuple(u), live[b.name], _kernels(b)))
+                          tuple(u), live[b.name], _kernels(b), when.get(b.name)))
         npar += npk
     return Plan(tuple(slots), nxc, nxd, nsig, npar, TABLEAUX[integrator], tuple(blocks))

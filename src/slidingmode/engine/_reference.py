@@ -3,7 +3,9 @@
 It runs the blocks' kernels as Python functions (``kernel.py_func`` for Numba
 kernels) in the same order as the compiled loop (see
 :mod:`slidingmode.engine._codegen`), written for reading rather than speed.
-The compiled backend is tested against it.
+It does not prune: every plant and static output is evaluated at every step
+and every Runge–Kutta stage, so the compiled loop's pruning (``Slot.live``,
+``Slot.when``) is checked by comparing the two backends.
 """
 
 from __future__ import annotations
@@ -48,11 +50,11 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
         return sig[list(s.u)] if s.u else np.zeros(0)
 
     def stage_outputs(t, x):
-        """Outputs that vary inside a step and feed a plant input (Slot.live)."""
+        """Every plant and static output at a stage state (discrete outputs held)."""
         for s in plan.slots:
-            if s.live and s.kind == "continuous":
+            if s.kind == "continuous":
                 kern[s.index][0](t, view(x, s.x), inputs(s), view(p, s.p), view(sig, s.y))
-            elif s.live:
+            elif s.kind == "static":
                 kern[s.index][0](t, inputs(s), view(p, s.p), view(sig, s.y))
 
     def derivatives(t, x, out):

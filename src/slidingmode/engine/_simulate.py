@@ -111,7 +111,7 @@ def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Gri
             P[i, s.p[0]:s.p[1]] = _packed(b, blocks_i[b.name], s.p[1] - s.p[0])
             x = _initial_state(b, blocks_i[b.name], x0, i if batched else None, int(run_seeds[i]))
             (X0C if s.kind == "continuous" else X0D)[i, s.x[0]:s.x[1]] = x
-        _event_data(diagram, plan, blocks_i, times_i, sets_i, apps, i, grid, EVSTEP, EVV, EVVOFF)
+        _event_data(diagram, plan, slot_of, blocks_i, times_i, sets_i, apps, i, grid, EVSTEP, EVV, EVVOFF)
         used.append(_params_record(blocks_i, times_i, sets_i))
     unknown = set(x0) - {b.name for b in plan.blocks} - {
         f"{b.name}.x.{st}" for b in plan.blocks for st in b.states}
@@ -202,7 +202,7 @@ def _initial_state(block, params, x0: Mapping[str, Any], i: int | None, seed: in
     return x
 
 
-def _event_data(diagram, plan, blocks_i, times_i, sets_i, apps, i, grid, EVSTEP, EVV, EVVOFF) -> None:
+def _event_data(diagram, plan, slot_of, blocks_i, times_i, sets_i, apps, i, grid, EVSTEP, EVV, EVVOFF) -> None:
     """Per run: step of every event and the packed parameters each event leaves behind."""
     current = dict(blocks_i)
     order = sorted(range(len(diagram.events)), key=lambda e: (times_i[diagram.events[e].name], e))
@@ -223,7 +223,7 @@ def _event_data(diagram, plan, blocks_i, times_i, sets_i, apps, i, grid, EVSTEP,
                 current[bname] = dataclasses.replace(current[bname], **fields)
             except (ValueError, TypeError) as err:
                 raise type(err)(f"Event '{ev.name}': {err}") from None
-            slot = next(s for s in plan.slots if s.name == bname)
+            slot = slot_of[bname]
             after[(ev.name, bname)] = _packed(plan.blocks[slot.index], current[bname], slot.p[1] - slot.p[0])
     for j, (ev, bname) in enumerate(apps):
         EVSTEP[i, j] = steps[ev.name]

@@ -38,9 +38,10 @@ class PendulumParams:
 
 
 def pendulum_deriv(t, x, u, p, dx):
-    m, l, b, g = p[0], p[1], p[2], p[3]
-    dx[0] = x[1]
-    dx[1] = (-m * g * l * math.sin(x[0]) - b * x[1] + u[0]) / (m * l * l)
+    """m l^2 θ'' = -m g l sin θ - b θ' + τ; ``p`` holds the PendulumParams fields by name."""
+    theta, omega, tau = x[0], x[1], u[0]
+    dx[0] = omega
+    dx[1] = (-p.m * p.g * p.l * math.sin(theta) - p.b * omega + tau) / (p.m * p.l * p.l)
 
 
 def pendulum_output(t, x, u, p, y):
@@ -61,8 +62,8 @@ class Pendulum(ContinuousBlock):
 
 
 def surface_output(t, u, p, y):
-    """σ = θ' + c (θ − θ*), with p = (c,) and u = (θ, θ', θ*)."""
-    y[0] = u[1] + p[0] * (u[0] - u[2])
+    """σ = θ' + c (θ − θ*), with u = (θ, θ', θ*)."""
+    y[0] = u[1] + p.c * (u[0] - u[2])
 
 
 @paramclass

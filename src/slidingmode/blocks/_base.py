@@ -21,8 +21,12 @@ block kind                kernel                                        called
                                                                         if fed by a plant/source)
 ========================  ===========================================  ==========================
 
-``p`` is the block's packed parameter vector (:meth:`Block.pack`, fields in
-declaration order), ``u`` the concatenation of the input ports in declared
+``p`` is the block's parameters as a named tuple (:meth:`Block.kernel_params`):
+a kernel reads ``p.X_q`` (a float) or ``p.Y[i, j]`` (a float64 array of the
+declared shape), so the code reads like the equation it implements. The
+names are the block's *kernel values* (:meth:`Block.kernel_values`; by default
+the fields of its parameter class; a block may derive others, e.g. a
+differentiator's coefficients from L and its gains). ``u`` is the concatenation of the input ports in declared
 order, ``tau`` the block's sample period in seconds. A discrete ``update``
 receives x_k in ``x`` and must leave x_(k+1) there (reading every old value it
 needs before overwriting it).
@@ -34,17 +38,28 @@ over the given arrays; no Python objects, no exceptions, no ``print``.
 
 from __future__ import annotations
 
+import collections
+import keyword
 import re
 from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
 
-from slidingmode.params import pack_params, paramclass
+from slidingmode.params import fields_of, paramclass
 
-__all__ = ["Block", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams"]
+__all__ = ["Block", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams", "kernel_tuple_type"]
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_KERNEL_TYPES: dict[tuple[str, tuple[str, ...]], type] = {}
+
+
+def kernel_tuple_type(owner: str, names: tuple[str, ...]) -> type:
+    """The named-tuple class ``<owner>Kernel`` with fields ``names`` (one class per key, so Numba types agree)."""
+    key = (owner, names)
+    if key not in _KERNEL_TYPES:
+        _KERNEL_TYPES[key] = collections.namedtuple(f"{owner}Kernel", names)
+    return _KERNEL_TYPES[key]
 
 
 @paramclass
@@ -80,14 +95,21 @@ class Block:
         self.states: tuple[str, ...] = getattr(self, "states", ())
         self.params = params
         self.check_params(params)
+        self._layout = tuple((k, a.shape) for k, a in zip(self.kernel_values(params), self._kernel_arrays(params)))
 
     # -- hooks a block may override -------------------------------------------------
     def check_params(self, params: Any) -> None:
         """Check parameters against the block's structure (e.g. gain vector length)."""
 
-    def pack(self, params: Any) -> np.ndarray:
-        """Packed parameter vector handed to the kernels (default: fields in order)."""
-        return pack_params(params)
+    def kernel_values(self, params: Any) -> dict[str, Any]:
+        """The named values the kernels read as ``p.<name>`` (default: every field of ``params``).
+
+        Override to hand the kernels derived quantities (coefficients computed
+        from gains, a structural choice applied to a field). Names and shapes
+        must not depend on the parameter values: they are the block's
+        structure (:attr:`layout`), fixed when the block is built.
+        """
+        return {f.name: getattr(params, f.name) for f in fields_of(type(params))}
 
     def initial_state(self, params: Any) -> np.ndarray:
         """Default initial state (zeros unless the block overrides it)."""
@@ -97,9 +119,55 @@ class Block:
         """Short description used in results metadata."""
         return type(self).__name__
 
+    # -- kernel parameters -----------------------------------------------------------
+    @property
+    def layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        """``((name, shape), ...)`` of the kernel values, in packing order (shape ``()`` for a scalar)."""
+        return self._layout
+
+    @property
+    def kernel_type(self) -> type:
+        """The named-tuple class of :meth:`kernel_params` (one per block class and layout)."""
+        return kernel_tuple_type(type(self).__name__, tuple(n for n, _ in self._layout))
+
+    def _kernel_arrays(self, params: Any) -> list[np.ndarray]:
+        values = self.kernel_values(params)
+        names = tuple(values)
+        if hasattr(self, "_layout") and names != tuple(n for n, _ in self._layout):
+            raise ValueError(f"{type(self).__name__} '{self.name}': kernel_values names {list(names)} differ "
+                             f"from the block's layout {[n for n, _ in self._layout]}")
+        out = []
+        for key, v in values.items():
+            if not isinstance(key, str) or not key.isidentifier() or key.startswith("_") or keyword.iskeyword(key):
+                raise ValueError(f"{type(self).__name__} '{self.name}': kernel value name {key!r} must be an "
+                                 "identifier not starting with '_'")
+            a = np.asarray(v, dtype=float)
+            if hasattr(self, "_layout"):
+                shape = dict(self._layout)[key]
+                if a.shape != shape:
+                    raise ValueError(f"{type(self).__name__} '{self.name}': parameter {key!r} has shape "
+                                     f"{a.shape}; the block's structure has {shape} (array parameters keep "
+                                     "their shape; build a new block to change it)")
+            out.append(a)
+        return out
+
+    def pack(self, params: Any) -> np.ndarray:
+        """The kernel values of ``params`` flattened into one float64 vector (layout order, C order)."""
+        parts = [np.ravel(a) for a in self._kernel_arrays(params)]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def kernel_params(self, params: Any = None) -> tuple:
+        """``p`` as the kernels receive it: a named tuple of floats and float64 arrays.
+
+        ``params`` defaults to the block's own. Use it to call a kernel directly:
+        ``block.update(x, u, block.kernel_params(), tau, y)``.
+        """
+        arrays = self._kernel_arrays(self.params if params is None else params)
+        return self.kernel_type(*[float(a) if a.ndim == 0 else a.copy() for a in arrays])
+
     # -- helpers -------------------------------------------------------------------
     def packed_size(self) -> int:
-        return len(self.pack(self.params))
+        return sum(int(np.prod(shape)) for _, shape in self._layout)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"

@@ -54,9 +54,23 @@ def _gather(s: Slot, ind: str) -> list[str]:
     return [f"{ind}u{s.index}[{j}] = sig[{q}]" for j, q in enumerate(s.u)]
 
 
+def _kernel_tuple(s: Slot, ind: str) -> str:
+    """``p<i> = KT<i>(...)``: the block's named parameters read from the packed vector (scalars into locals)."""
+    args = []
+    for _, at, shape in s.fields:
+        size = math.prod(shape)
+        if not shape:
+            args.append(f"p[{at}]")
+        elif len(shape) == 1:
+            args.append(f"p[{at}:{at + size}]")
+        else:
+            args.append(f"p[{at}:{at + size}].reshape({shape!r})")
+    return f"{ind}p{s.index} = KT{s.index}({', '.join(args)})"
+
+
 def _views(s: Slot, nstages: int) -> list[str]:
     i = s.index
-    lines = [f"    p{i} = p[{s.p[0]}:{s.p[1]}]", f"    y{i} = sig[{s.y[0]}:{s.y[1]}]",
+    lines = [_kernel_tuple(s, "    "), f"    y{i} = sig[{s.y[0]}:{s.y[1]}]",
              f"    u{i} = np.zeros({len(s.u)})"]
     arr = "xc" if s.kind == "continuous" else "xd"
     lines.append(f"    x{i} = {arr}[{s.x[0]}:{s.x[1]}]")
@@ -180,11 +194,16 @@ def generate_source(plan: Plan) -> str:
     L += ["    nev = EVSTEP.shape[1]", "    nrs = RSIG.shape[0]", "    nrc = RXC.shape[0]",
           "    nrd = RXD.shape[0]", "    nlog = REC.shape[1]", "    rc = 0", "    r = -1",
           "    for k in range(n + 1):",
-          "        t = k * dt",
-          "        for j in range(nev):",
-          "            if EVSTEP[i, j] == k:",
-          "                for q in range(EVLEN[j]):",
-          "                    p[EVOFF[j] + q] = EVV[i, EVVOFF[j] + q]"]
+          "        t = k * dt"]
+    if plan.event_slots:
+        L += ["        fired = False",
+              "        for j in range(nev):",
+              "            if EVSTEP[i, j] == k:",
+              "                fired = True",
+              "                for q in range(EVLEN[j]):",
+              "                    p[EVOFF[j] + q] = EVV[i, EVVOFF[j] + q]",
+              "        if fired:"]
+        L += [_kernel_tuple(plan.slots[j], "            ") for j in plan.event_slots]
     L += ["        rec = rc == 0",
           "        rc += 1",
           "        if rc == dec:",
@@ -261,6 +280,7 @@ def compiled_runner(plan: Plan) -> CompiledLoop:
         src = generate_source(plan)
         ns: dict = {"np": np, "prange": prange, "_finite": _finite}
         for s in plan.slots:
+            ns[f"KT{s.index}"] = s.ktype
             for j, kern in enumerate(s.kernels):
                 ns[f"K{s.index}_{j}"] = kern
         exec(compile(src, f"<slidingmode fused loop {abs(hash(key)):x}>", "exec"), ns)

@@ -9,6 +9,7 @@ serves every run of the same structure.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 
 from numba import njit
@@ -37,6 +38,18 @@ class Slot:
     kernels: tuple[Callable, ...]  # (output, deriv) | (update,) | (output, update) | (output,)
     when: tuple[int, ...] | None = None  # evaluation pass: every step (None), else only at recording
     #                                      steps and the sample instants of these discrete readers
+    fields: tuple[tuple[str, int, tuple[int, ...]], ...] = ()  # kernel values: (name, offset into p, shape)
+    ktype: type | None = None  # the named tuple the kernels receive as ``p``
+
+    def kernel_args(self, p) -> list:
+        """The values of :attr:`ktype` read from the packed vector ``p`` (floats and array views)."""
+        out = []
+        for _, at, shape in self.fields:
+            size = 1
+            for d in shape:
+                size *= d
+            out.append(float(p[at]) if not shape else p[at:at + size].reshape(shape))
+        return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,12 +61,13 @@ class Plan:
     npar: int
     tableau: Tableau
     blocks: tuple[Block, ...]
+    event_slots: tuple[int, ...] = ()  # slots whose parameters an event switches
 
     def structure_key(self) -> tuple:
         """Hashable key of everything the compiled loop depends on."""
-        return (self.tableau.name, self.nxc, self.nxd, self.nsig, self.npar,
-                tuple((s.kind, s.feedthrough, s.x, s.p, s.y, s.u, s.live, s.when, tuple(id(k) for k in s.kernels))
-                      for s in self.slots))
+        return (self.tableau.name, self.nxc, self.nxd, self.nsig, self.npar, self.event_slots,
+                tuple((s.kind, s.feedthrough, s.x, s.p, s.y, s.u, s.live, s.when, s.fields, id(s.ktype),
+                       tuple(id(k) for k in s.kernels)) for s in self.slots))
 
 
 _JITTED: dict[Callable, Callable] = {}
@@ -168,6 +182,10 @@ def make_plan(diagram: Diagram, integrator: str) -> Plan:
             xr = (nxd, nxd + nx)
             nxd += nx
         npk = b.packed_size()
+        fields, at = [], npar
+        for fname, shape in b.layout:
+            fields.append((fname, at, tuple(shape)))
+            at += int(math.prod(shape))
         u: list[int] = []
         for port in b.inputs:
             ref = diagram.connections[(b.name, port)]
@@ -176,6 +194,8 @@ def make_plan(diagram: Diagram, integrator: str) -> Plan:
         yw = sum(b.outputs.values())
         y0 = sig_at[f"{b.name}.{next(iter(b.outputs))}"] if b.outputs else nsig
         slots.append(Slot(i, b.name, b.kind, b.feedthrough, xr, (npar, npar + npk), (y0, y0 + yw),
-                          tuple(u), live[b.name], _kernels(b), when.get(b.name)))
+                          tuple(u), live[b.name], _kernels(b), when.get(b.name), tuple(fields), b.kernel_type))
         npar += npk
-    return Plan(tuple(slots), nxc, nxd, nsig, npar, TABLEAUX[integrator], tuple(blocks))
+    switched = {key.rsplit(".", 1)[0] for ev in diagram.events for key in ev.set}
+    event_slots = tuple(s.index for s in slots if s.name in switched)
+    return Plan(tuple(slots), nxc, nxd, nsig, npar, TABLEAUX[integrator], tuple(blocks), event_slots)

@@ -42,6 +42,7 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
     cont = [s for s in plan.slots if s.kind == "continuous"]
     p, xc, xd = P[i].copy(), X0C[i].copy(), X0D[i].copy()
     sig = np.zeros(plan.nsig)
+    pt = {s.index: s.ktype(*s.kernel_args(p)) for s in plan.slots}  # named kernel parameters
 
     def view(arr, rng):
         return arr[rng[0]:rng[1]]
@@ -53,31 +54,32 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
         """Every plant and static output at a stage state (discrete outputs held)."""
         for s in plan.slots:
             if s.kind == "continuous":
-                kern[s.index][0](t, view(x, s.x), inputs(s), view(p, s.p), view(sig, s.y))
+                kern[s.index][0](t, view(x, s.x), inputs(s), pt[s.index], view(sig, s.y))
             elif s.kind == "static":
-                kern[s.index][0](t, inputs(s), view(p, s.p), view(sig, s.y))
+                kern[s.index][0](t, inputs(s), pt[s.index], view(sig, s.y))
 
     def derivatives(t, x, out):
         for s in cont:
-            kern[s.index][1](t, view(x, s.x), inputs(s), view(p, s.p), view(out, s.x))
+            kern[s.index][1](t, view(x, s.x), inputs(s), pt[s.index], view(out, s.x))
 
     for k in range(n + 1):
         t = k * dt
         for j in range(EVSTEP.shape[1]):  # 1. events
             if EVSTEP[i, j] == k:
                 p[EVOFF[j]:EVOFF[j] + EVLEN[j]] = EVV[i, EVVOFF[j]:EVVOFF[j] + EVLEN[j]]
+                pt = {s.index: s.ktype(*s.kernel_args(p)) for s in plan.slots}
         for s in plan.slots:  # 2. evaluation pass
             if s.kind in ("continuous", "static"):
                 args = (t, view(xc, s.x)) if s.kind == "continuous" else (t,)
-                kern[s.index][0](*args, inputs(s), view(p, s.p), view(sig, s.y))
+                kern[s.index][0](*args, inputs(s), pt[s.index], view(sig, s.y))
             elif k % MS[s.index] == 0:
                 if s.feedthrough:
-                    kern[s.index][0](view(xd, s.x), inputs(s), view(p, s.p), TAU[s.index], view(sig, s.y))
+                    kern[s.index][0](view(xd, s.x), inputs(s), pt[s.index], TAU[s.index], view(sig, s.y))
                 else:
-                    kern[s.index][0](view(xd, s.x), view(p, s.p), view(sig, s.y))
+                    kern[s.index][0](view(xd, s.x), pt[s.index], view(sig, s.y))
         for s in plan.slots:
             if s.kind == "discrete" and not s.feedthrough and k % MS[s.index] == 0:
-                kern[s.index][1](view(xd, s.x), inputs(s), view(p, s.p), TAU[s.index])
+                kern[s.index][1](view(xd, s.x), inputs(s), pt[s.index], TAU[s.index])
         bad = -1  # 3. divergence check
         for s in plan.slots:
             arr = xc if s.kind == "continuous" else xd

@@ -44,36 +44,37 @@ class SMIB3Params:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _currents(delta, eq, p):
-    """Stator currents (I_d, I_q) from the 2x2 algebraic network equations."""
-    xq, xdp, r, v, th, x = p[6], p[7], p[8] + p[11], p[9], p[10], p[12]
-    s = v * math.sin(delta - th)
-    c = v * math.cos(delta - th)
-    det = r * r + (xq + x) * (xdp + x)
+    """Stator currents (I_d, I_q) from the 2x2 algebraic network equations (eq. 18.5, corrected)."""
+    r, x = p.R_s + p.R_th, p.X_th
+    s = p.V_th * math.sin(delta - p.theta_th)
+    c = p.V_th * math.cos(delta - p.theta_th)
+    det = r * r + (p.X_q + x) * (p.X_dp + x)
     b2 = eq - c
-    i_d = (-r * s + (xq + x) * b2) / det
-    i_q = (r * b2 + (xdp + x) * s) / det
+    i_d = (-r * s + (p.X_q + x) * b2) / det
+    i_q = (r * b2 + (p.X_dp + x) * s) / det
     return i_d, i_q
 
 
 @njit(cache=True, error_model="numpy")
 def smib3_deriv(t, x, u, p, dx):
-    ws, H, D, TM, Tdo, Xd, Xq, Xdp = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
-    i_d, i_q = _currents(x[0], x[2], p)
-    te = x[2] * i_q + (Xq - Xdp) * i_d * i_q
-    dx[0] = x[1] - ws
-    dx[1] = ws / (2.0 * H) * (TM - D * (x[1] - ws) - te)
-    dx[2] = (u[0] - x[2] - (Xd - Xdp) * i_d) / Tdo
+    """Eqs. (18.3)-(18.4): swing equation and the E'_q flux decay."""
+    delta, omega, eq = x[0], x[1], x[2]
+    i_d, i_q = _currents(delta, eq, p)
+    te = eq * i_q + (p.X_q - p.X_dp) * i_d * i_q
+    dx[0] = omega - p.omega_s
+    dx[1] = p.omega_s / (2.0 * p.H) * (p.T_M - p.D * (omega - p.omega_s) - te)
+    dx[2] = (u[0] - eq - (p.X_d - p.X_dp) * i_d) / p.T_do
 
 
 @njit(cache=True, error_model="numpy")
 def smib3_output(t, x, u, p, y):
-    Xq, Xdp, v, th, rth, xth = p[6], p[7], p[9], p[10], p[11], p[12]
+    """Outputs (δ, ω, T_e, V_t); V_t from the terminal voltage V_th + (R_th + jX_th) I."""
     i_d, i_q = _currents(x[0], x[2], p)
-    vd = v * math.sin(x[0] - th) + rth * i_d - xth * i_q
-    vq = v * math.cos(x[0] - th) + rth * i_q + xth * i_d
+    vd = p.V_th * math.sin(x[0] - p.theta_th) + p.R_th * i_d - p.X_th * i_q
+    vq = p.V_th * math.cos(x[0] - p.theta_th) + p.R_th * i_q + p.X_th * i_d
     y[0] = x[0]
     y[1] = x[1]
-    y[2] = x[2] * i_q + (Xq - Xdp) * i_d * i_q
+    y[2] = x[2] * i_q + (p.X_q - p.X_dp) * i_d * i_q
     y[3] = math.sqrt(vd * vd + vq * vq)
 
 
@@ -118,11 +119,11 @@ class SMIB3(ContinuousBlock):
         self.states = ("delta", "omega", "Eq")
         super().__init__(name, params)
 
-    def pack(self, params: SMIB3Params) -> np.ndarray:
-        p = super().pack(params)
+    def kernel_values(self, params: SMIB3Params) -> dict:
+        values = super().kernel_values(params)
         if not self.saliency:
-            p[6] = params.X_dp
-        return p
+            values["X_q"] = params.X_dp
+        return values
 
     def initial_state(self, params: SMIB3Params) -> np.ndarray:
         return smib3_equilibrium(params, delta=0.744, saliency=self.saliency)[0]
@@ -138,12 +139,12 @@ def smib3_equilibrium(params: SMIB3Params, *, delta: float, saliency: bool = Tru
     Solves ``T_e(δ*, E'_q) = T_M - 0`` (quadratic in E'_q, the root on the
     physical branch) and ``E_fd* = E'_q + (X_d - X'_d) I_d``.
     """
-    p = SMIB3(name="tmp", params=params, saliency=saliency).pack(params)
+    p = SMIB3(name="tmp", params=params, saliency=saliency).kernel_params(params)
     # I_d = a_d E + c_d, I_q = a_q E + c_q (both linear in E'_q)
     i_d0, i_q0 = _currents.py_func(delta, 0.0, p)
     i_d1, i_q1 = _currents.py_func(delta, 1.0, p)
     a_d, c_d, a_q, c_q = i_d1 - i_d0, i_d0, i_q1 - i_q0, i_q0
-    k = p[6] - p[7]
+    k = p.X_q - p.X_dp
     # Te(E) = E (a_q E + c_q) + k (a_d E + c_d)(a_q E + c_q) - T_M = 0
     coeffs = [a_q + k * a_d * a_q, c_q + k * (a_d * c_q + c_d * a_q), k * c_d * c_q - params.T_M]
     roots = np.roots(coeffs)

@@ -16,7 +16,7 @@ RANKS = {
     "slidingmode.diagram": 2,
     "slidingmode.engine": 3,
     "slidingmode.scenarios": 4,
-    "slidingmode.analysis": 5, "slidingmode.plotting": 5,
+    "slidingmode.analysis": 5, "slidingmode.plotting": 5, "slidingmode.design": 5,
     "slidingmode.cli": 6,
 }
 FORBIDDEN = {"slidingmode.plotting": {"slidingmode.engine", "slidingmode.scenarios"},

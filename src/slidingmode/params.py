@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["param", "paramclass", "fields_of", "field_info", "check_value", "pack_params", "positive"]
+__all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "pack_params", "positive"]
 
 _BOUND_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 
@@ -46,7 +46,8 @@ def param(
     ge: float | None = None,
     lt: float | None = None,
     le: float | None = None,
-    ndim: int = 0,
+    ndim: int | None = None,
+    shape: tuple[int | str, ...] | None = None,
     finite: bool = True,
 ) -> Any:
     """Declare a parameter field with unit, doc and bounds.
@@ -63,11 +64,34 @@ def param(
         Strict (``gt``, ``lt``) and inclusive (``ge``, ``le``) bounds, checked
         element-wise.
     ndim : int
-        0 for a scalar, 1 for a vector, 2 for a matrix.
+        0 for a scalar, 1 for a vector, 2 for a matrix (default: ``len(shape)``, else 0).
+    shape : tuple of int or str, optional
+        Declared shape of an array field. An ``int`` is a fixed length; a name
+        (``"n"``) is a dimension shared with the other fields that use it, so
+        ``G: shape=("n", "n")`` and ``H: shape=("n",)`` must agree on ``n``
+        (checked on construction, the error names both fields).
     finite : bool
         Reject NaN and infinities (default True).
+
+    Examples
+    --------
+    >>> @paramclass
+    ... class NetParams:
+    ...     H: np.ndarray = param([3.0, 6.0], unit="s", doc="inertia per machine", shape=("n",), gt=0)
+    ...     G: np.ndarray = param(np.eye(2), unit="pu", doc="reduced conductance", shape=("n", "n"))
+    >>> NetParams(G=np.eye(3))
+    Traceback (most recent call last):
+    ...
+    ValueError: NetParams.G: shape (3, 3) does not match ('n', 'n'): n = 2 from H (shape (2,))
     """
-    meta = {"unit": unit, "doc": doc, "ndim": ndim, "finite": finite,
+    if shape is not None:
+        shape = tuple(shape)
+        if not all(isinstance(d, str) and d.isidentifier() or (isinstance(d, int) and d >= 0) for d in shape):
+            raise ValueError(f"param: shape={shape!r} must hold lengths >= 0 or dimension names")
+        if ndim is not None and ndim != len(shape):
+            raise ValueError(f"param: ndim={ndim} disagrees with shape={shape!r}")
+    ndim = len(shape) if shape is not None else (ndim or 0)
+    meta = {"unit": unit, "doc": doc, "ndim": ndim, "shape": shape, "finite": finite,
             "bounds": {k: v for k, v in (("gt", gt), ("ge", ge), ("lt", lt), ("le", le))
                        if v is not None}}
     if ndim == 0:
@@ -162,6 +186,7 @@ def paramclass(cls: type) -> type:
         for f in dataclasses.fields(self):
             value = check_value(type(self).__name__, f.name, f.metadata, getattr(self, f.name))
             object.__setattr__(self, f.name, value)
+        _check_shapes(self)
         if user_post is not None:
             user_post(self)
 
@@ -183,6 +208,43 @@ def paramclass(cls: type) -> type:
     return cls
 
 
+def _check_shapes(obj: Any) -> None:
+    """Check declared shapes; a named dimension takes its length from the first field that uses it."""
+    dims: dict[str, tuple[int, str, tuple[int, ...]]] = {}
+    cls = type(obj).__name__
+    for f in dataclasses.fields(obj):
+        decl = f.metadata.get("shape")
+        if decl is None:
+            continue
+        actual = np.shape(getattr(obj, f.name))
+        for d, n in zip(decl, actual):
+            if isinstance(d, int) and d != n:
+                raise ValueError(f"{cls}.{f.name}: shape {actual} does not match {decl}")
+            if isinstance(d, str):
+                if d in dims and dims[d][0] != n:
+                    first, src_shape = dims[d][1], dims[d][2]
+                    raise ValueError(f"{cls}.{f.name}: shape {actual} does not match {decl}: "
+                                     f"{d} = {dims[d][0]} from {first} (shape {src_shape})")
+                dims.setdefault(d, (n, f.name, actual))
+
+
+def dims_of(params: Any) -> dict[str, int]:
+    """Lengths of the named dimensions of ``params`` (e.g. ``{"n": 3}`` machines).
+
+    >>> @paramclass
+    ... class P:
+    ...     H: np.ndarray = param([3.0, 6.0, 1.0], unit="s", doc="inertia", shape=("n",))
+    >>> dims_of(P())
+    {'n': 3}
+    """
+    out: dict[str, int] = {}
+    for f in dataclasses.fields(params):
+        for d, n in zip(f.metadata.get("shape") or (), np.shape(getattr(params, f.name))):
+            if isinstance(d, str):
+                out.setdefault(d, n)
+    return out
+
+
 def fields_of(params_cls: type) -> tuple[dataclasses.Field, ...]:
     """The declared fields of a parameter class, in packing order."""
     return dataclasses.fields(params_cls)
@@ -194,7 +256,8 @@ def field_info(params_cls: type) -> list[dict[str, Any]]:
     for f in fields_of(params_cls):
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         rows.append({"name": f.name, "unit": f.metadata["unit"], "doc": f.metadata["doc"],
-                     "range": _range_text(f.metadata["bounds"]), "default": default})
+                     "range": _range_text(f.metadata["bounds"]), "default": default,
+                     "shape": f.metadata.get("shape")})
     return rows
 
 

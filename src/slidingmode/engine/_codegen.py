@@ -36,6 +36,7 @@ import numpy as np
 from numba import njit, prange
 
 from slidingmode.engine._plan import Plan, Slot
+from slidingmode.engine._stack import STACK_BUDGET, stack_array
 
 __all__ = ["compiled_runner", "generate_source"]
 
@@ -52,6 +53,12 @@ def _finite(a, lo, hi):
 
 def _gather(s: Slot, ind: str) -> list[str]:
     return [f"{ind}u{s.index}[{j}] = sig[{q}]" for j, q in enumerate(s.u)]
+
+
+def _alloc(size: int, *, big: bool = False) -> str:
+    """A zeroed work array: on the stack if small (see :mod:`._stack`), else on the heap."""
+    limit = STACK_BUDGET // 4 if big else 256
+    return f"stack_array({size})" if size <= limit else f"np.zeros({size})"
 
 
 def _kernel_tuple(s: Slot, ind: str) -> str:
@@ -71,7 +78,7 @@ def _kernel_tuple(s: Slot, ind: str) -> str:
 def _views(s: Slot, nstages: int) -> list[str]:
     i = s.index
     lines = [_kernel_tuple(s, "    "), f"    y{i} = sig[{s.y[0]}:{s.y[1]}]",
-             f"    u{i} = np.zeros({len(s.u)})"]
+             f"    u{i} = {_alloc(len(s.u))}"]
     arr = "xc" if s.kind == "continuous" else "xd"
     lines.append(f"    x{i} = {arr}[{s.x[0]}:{s.x[1]}]")
     if s.kind == "continuous":
@@ -186,9 +193,12 @@ def generate_source(plan: Plan) -> str:
     ns = tab.stages if plan.nxc else 0
     L = ["def run_one(i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
          "            RSIG, RXC, RXD, REC, STAT):",
-         "    p = P[i].copy()", "    xc = X0C[i].copy()", "    xd = X0D[i].copy()",
-         f"    sig = np.zeros({plan.nsig})", f"    xs = np.zeros({plan.nxc})"]
-    L += [f"    k{st} = np.zeros({plan.nxc})" for st in range(ns)]
+         "    p = P[i].copy()"]
+    for name, size, src in (("xc", plan.nxc, "X0C"), ("xd", plan.nxd, "X0D")):
+        L += [f"    {name} = {_alloc(size, big=True)}",
+              f"    for q in range({size}):", f"        {name}[q] = {src}[i, q]"]
+    L += [f"    sig = {_alloc(plan.nsig, big=True)}", f"    xs = {_alloc(plan.nxc)}"]
+    L += [f"    k{st} = {_alloc(plan.nxc)}" for st in range(ns)]
     for s in plan.slots:
         L += _views(s, ns)
     L += ["    nev = EVSTEP.shape[1]", "    nrs = RSIG.shape[0]", "    nrc = RXC.shape[0]",
@@ -278,7 +288,7 @@ def compiled_runner(plan: Plan) -> CompiledLoop:
     fn = _CACHE.get(key)
     if fn is None:
         src = generate_source(plan)
-        ns: dict = {"np": np, "prange": prange, "_finite": _finite}
+        ns: dict = {"np": np, "prange": prange, "_finite": _finite, "stack_array": stack_array}
         for s in plan.slots:
             ns[f"KT{s.index}"] = s.ktype
             for j, kern in enumerate(s.kernels):

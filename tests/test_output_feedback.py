@@ -15,8 +15,8 @@ def chain_loop(r, tau, *, alpha, L, discretization="taylor"):
     """σ^(r) = 0.5 sin t + u with only σ measured, closed by the differentiator + QC pair."""
     of = output_feedback("of", r, alpha=alpha, L=L, sample_period=tau, discretization=discretization)
     blocks = [IntegratorChain("chain", r), Sine("d", SineParams(amplitude=0.5, frequency=1 / (2 * np.pi))),
-              Sum("rhs", signs="++")] + of.blocks
-    connect = {"rhs.u0": "d.y", "rhs.u1": of.output, "chain.u": "rhs.y", of.input: "chain.y[0]", **of.connect}
+              Sum("rhs", signs="++"), of]
+    connect = {"rhs.u0": "d.y", "rhs.u1": "of.u", "chain.u": "rhs.y", "of.sigma": "chain.y[0]"}
     return Diagram(blocks, connect=connect), of
 
 

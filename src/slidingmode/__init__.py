@@ -7,9 +7,9 @@ The front door re-exports the pieces most users need; the layers are
 
 from slidingmode._differentiate import Derivatives, differentiate
 from slidingmode._version import __version__
-from slidingmode.diagram import Diagram, DiagramParams, Event
+from slidingmode.diagram import Diagram, DiagramParams, Event, Subsystem
 from slidingmode.engine import Grid, SimConfig, simulate
 from slidingmode.results import SimResult
 
-__all__ = ["__version__", "Diagram", "DiagramParams", "Event", "Grid", "SimConfig", "simulate", "SimResult",
-           "differentiate", "Derivatives"]
+__all__ = ["__version__", "Diagram", "DiagramParams", "Event", "Subsystem", "Grid", "SimConfig", "simulate",
+           "SimResult", "differentiate", "Derivatives"]

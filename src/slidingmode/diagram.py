@@ -6,7 +6,13 @@ width mismatches, unconnected inputs, duplicate names and algebraic loops
 instant) raise ``ValueError`` naming the signals involved.
 
 Signals are named ``"block.port"``; a source may select components with
-``"block.port[i]"`` or ``"block.port[a:b]"``.
+``"block.port[i]"`` or ``"block.port[a:b]"``. A diagram takes
+:class:`~slidingmode.subsystem.Subsystem` objects beside blocks and flattens
+them: an inner block is named by its dotted path (``"g2.exc.diff"``), and so
+are its parameters (``"g2.exc.diff.L"``), signals (``"g2.exc.ctrl.u"``),
+states (``"g2.exc.diff.x.z0"``) and subsystem ports (``"g2.exc.sigma"``).
+Names are resolved at the longest known path (:mod:`slidingmode._paths`),
+never at their first dot.
 
 Examples
 --------
@@ -30,63 +36,12 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._paths import SignalRef, split_path
 from slidingmode.blocks._base import Block
 from slidingmode.params import check_value, fields_of
+from slidingmode.subsystem import Network, Subsystem, flattened
 
-__all__ = ["Diagram", "Event", "DiagramParams", "SignalRef"]
-
-_REF = re.compile(r"^([A-Za-z_]\w*)\.([A-Za-z_]\w*)(?:\[(-?\d+)\]|\[(\d*):(\d*)\])?$")
-
-
-@dataclasses.dataclass(frozen=True)
-class SignalRef:
-    """A reference ``block.port`` with an optional component selection ``start:stop``."""
-
-    block: str
-    port: str
-    start: int
-    stop: int
-
-    @property
-    def width(self) -> int:
-        return self.stop - self.start
-
-    def __str__(self) -> str:
-        return f"{self.block}.{self.port}[{self.start}:{self.stop}]"
-
-
-def _parse_ref(text: str, blocks: Mapping[str, Block], *, what: str) -> SignalRef:
-    if not isinstance(text, str):
-        raise TypeError(f"Diagram: {what} must be a string 'block.port', got {text!r}")
-    m = _REF.match(text.strip())
-    if not m:
-        raise ValueError(f"Diagram: {what} {text!r} is not of the form 'block.port', "
-                         "'block.port[i]' or 'block.port[a:b]'")
-    bname, port, idx, a, b = m.groups()
-    if bname not in blocks:
-        raise ValueError(f"Diagram: {what} {text!r} names unknown block {bname!r}; "
-                         f"blocks are {sorted(blocks)}")
-    ports = blocks[bname].outputs if what.startswith("source") else blocks[bname].inputs
-    if port not in ports:
-        kind = "output" if what.startswith("source") else "input"
-        raise ValueError(f"Diagram: {what} {text!r}: block {bname!r} has no {kind} {port!r}; "
-                         f"its {kind}s are {list(ports)}")
-    w = ports[port]
-    if idx is not None:
-        i = int(idx)
-        if not -w <= i < w:
-            raise ValueError(f"Diagram: {what} {text!r}: index {i} out of range for width {w}")
-        i %= w
-        start, stop = i, i + 1
-    elif a is not None:
-        start = int(a) if a else 0
-        stop = int(b) if b else w
-        if not 0 <= start < stop <= w:
-            raise ValueError(f"Diagram: {what} {text!r}: slice {start}:{stop} out of range for width {w}")
-    else:
-        start, stop = 0, w
-    return SignalRef(bname, port, start, stop)
-
+__all__ = ["Diagram", "Event", "DiagramParams", "SignalRef", "Subsystem"]
 
 @dataclasses.dataclass(frozen=True)
 class Event:
@@ -130,28 +85,54 @@ class Event:
 class DiagramParams:
     """Parameters of every block of a diagram, addressable by ``"block.field"``.
 
-    Values may carry a leading batch axis of length B (one value per run); all
-    batched values of one simulation must share B. Instances are immutable:
-    :meth:`with_values` returns a new object.
+    ``block`` is the block's path (``"g2.exc.diff.L"`` for a block inside
+    subsystems). Values may carry a leading batch axis of length B (one value
+    per run); all batched values of one simulation must share B. Instances
+    are immutable: :meth:`with_values` returns a new object.
     """
 
     def __init__(self, base: Mapping[str, Any], event_times: Mapping[str, Any],
                  overrides: Mapping[str, Any] | None = None,
-                 event_sets: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+                 event_sets: Mapping[str, Mapping[str, Any]] | None = None, *,
+                 groups: Mapping[str, list[str]] | None = None) -> None:
         self._base = dict(base)
         self._event_times = dict(event_times)
         self._over: dict[str, Any] = dict(overrides or {})
         self._sets = {e: dict(v) for e, v in (event_sets or {}).items()}  # checked values, maybe batched
+        self._groups = dict(groups or {})  # subsystem path -> its members' names (for messages)
 
     # -- access ----------------------------------------------------------------
-    def _meta(self, key: str) -> tuple[str, str, dict]:
-        if not isinstance(key, str) or key.count(".") != 1:
+    def split(self, key: str) -> tuple[str, str]:
+        """The block path (or event name) and the field of parameter ``key``.
+
+        Cut at the longest known block path, never at the first dot.
+
+        Examples
+        --------
+        >>> from slidingmode.blocks import Gain
+        >>> Diagram([Gain("g")], connect={"g.u": "g.y"}, check=False).params.split("g.k")
+        ('g', 'k')
+        """
+        if not isinstance(key, str) or "." not in key:
             raise KeyError(f"parameter name {key!r} must be 'block.field'")
-        bname, fname = key.split(".")
-        if bname in self._event_times and fname == "at":
+        hit = split_path(key, self._base) or split_path(key, self._event_times)
+        if hit is not None and hit[1]:
+            if hit[0] in self._event_times and hit[1] != "at":
+                raise KeyError(f"event {hit[0]!r} has one parameter, 'at' (its time), not {hit[1]!r}")
+            return hit
+        owner = key.rsplit(".", 1)[0]
+        if owner in self._groups:
+            raise KeyError(f"parameter {key!r}: {owner!r} is a subsystem, not a block; its members are "
+                           f"{self._groups[owner]} (address a parameter as '{owner}.<block>.<field>')")
+        g = split_path(owner, self._groups)
+        where = (f"subsystem {g[0]!r} holds {self._groups[g[0]]}" if g else
+                 f"blocks are {sorted(self._base)}")
+        raise KeyError(f"unknown block {owner!r} in parameter {key!r}; {where}")
+
+    def _meta(self, key: str) -> tuple[str, str, dict]:
+        bname, fname = self.split(key)
+        if bname in self._event_times:
             return bname, fname, {"unit": "s", "ndim": 0, "finite": True, "bounds": {"ge": 0.0}}
-        if bname not in self._base:
-            raise KeyError(f"unknown block {bname!r} in parameter {key!r}; blocks are {sorted(self._base)}")
         fmap = {f.name: f for f in fields_of(type(self._base[bname]))}
         if fname not in fmap:
             raise KeyError(f"block {bname!r} ({type(self._base[bname]).__name__}) has no parameter "
@@ -211,11 +192,14 @@ class DiagramParams:
             bname, fname, meta = self._meta(key)
             batched = np.ndim(value) == meta["ndim"] + 1
             owner = type(self._base[bname]).__name__ if bname in self._base else f"Event {bname}"
-            over[key] = check_value(owner, fname, meta, value, batched=batched)
-            if not batched and bname in self._base:
-                # cross-field checks of the parameter class run on the unbatched value
-                dataclasses.replace(self._base[bname], **{fname: over[key]})
-        new = DiagramParams(self._base, self._event_times, over, self._sets)
+            try:
+                over[key] = check_value(owner, fname, meta, value, batched=batched)
+                if not batched and bname in self._base:
+                    # cross-field checks of the parameter class run on the unbatched value
+                    dataclasses.replace(self._base[bname], **{fname: over[key]})
+            except (ValueError, TypeError) as err:
+                raise type(err)(f"{err} (parameter {key!r})") from None
+        new = DiagramParams(self._base, self._event_times, over, self._sets, groups=self._groups)
         new.batch_size  # noqa: B018 - raises on inconsistent batch lengths
         return new
 
@@ -247,11 +231,15 @@ class Diagram:
 
     Parameters
     ----------
-    blocks : iterable of Block
-        Blocks with unique names.
+    blocks : iterable of Block or Subsystem
+        Blocks and subsystems with unique names; subsystems are flattened
+        (inner blocks named by their dotted paths, see :attr:`blocks`).
     connect : mapping
         ``{"dest_block.input_port": "src_block.output_port[sel]"}``; every input
-        of every block must appear exactly once.
+        of every block must be wired exactly once (here, or inside its
+        subsystem). A dest may be a subsystem input port (``"exc.sigma"``: it
+        feeds every inner input the port lists), a source a subsystem output
+        port (``"exc.u"``) or any inner output (``"exc.diff.z[0]"``).
     events : iterable of Event
         Parameter switches at given times.
     check : bool
@@ -259,38 +247,30 @@ class Diagram:
         sets of partial diagrams; such a diagram cannot be simulated.
     """
 
-    def __init__(self, blocks: Iterable[Block], connect: Mapping[str, str], *,
+    def __init__(self, blocks: Iterable[Block | Subsystem], connect: Mapping[str, str], *,
                  events: Iterable[Event] = (), check: bool = True) -> None:
-        blocks = list(blocks)
-        byname: dict[str, Block] = {}
-        for b in blocks:
-            if not isinstance(b, Block):
-                raise TypeError(f"Diagram: {b!r} is not a Block")
-            if b.name in byname:
-                raise ValueError(f"Diagram: duplicate block name {b.name!r}: its outputs "
-                                 f"{[f'{b.name}.{p}' for p in b.outputs]} would be produced twice")
-            byname[b.name] = b
-        self.blocks: dict[str, Block] = byname
+        net = Network(list(blocks), connect, where="Diagram")
+        self._net = net
+        #: every leaf block by path; blocks inside subsystems are copies named by their path
+        self.blocks: dict[str, Block] = {p: flattened(b, p) for p, b in net.blocks.items()}
+        #: every subsystem (nested ones included) by path
+        self.subsystems: dict[str, Subsystem] = {g: sub for g, (sub, _) in net.groups.items()}
+        #: subsystem output ports by path, each resolved to the leaf output it selects
+        self.aliases: dict[str, SignalRef] = {f"{g}.{port}": ref for g, (_, ports) in net.groups.items()
+                                              for port, ref in ports.outputs.items()}
         self.events: tuple[Event, ...] = tuple(events)
-        self.connections: dict[tuple[str, str], SignalRef] = {}
+        self.connections: dict[tuple[str, str], SignalRef] = dict(net.connections)
         self.checked = check
-        for dest, src in dict(connect).items():
-            d = _parse_ref(dest, byname, what="input")
-            if (d.start, d.stop) != (0, byname[d.block].inputs[d.port]):
-                raise ValueError(f"Diagram: input {dest!r} must name a whole port (no selection)")
-            s = _parse_ref(src, byname, what="source of " + dest)
-            if s.width != d.width:
-                raise ValueError(f"Diagram: width mismatch: input {dest!r} has width {d.width}, "
-                                 f"source {src!r} has width {s.width}")
-            self.connections[(d.block, d.port)] = s
         names = set()
         for ev in self.events:
             if not isinstance(ev, Event):
                 raise TypeError(f"Diagram: events must be Event objects, got {ev!r}")
-            if ev.name in byname or ev.name in names:
+            if ev.name in net.members or ev.name in names:
                 raise ValueError(f"Diagram: event name {ev.name!r} collides with a block or event name")
             names.add(ev.name)
-        params = DiagramParams({n: b.params for n, b in byname.items()}, {e.name: e.at for e in self.events})
+        groups = {g: sorted(sub._net.members) for g, sub in self.subsystems.items()}
+        params = DiagramParams({n: b.params for n, b in self.blocks.items()}, {e.name: e.at for e in self.events},
+                               groups=groups)
         sets: dict[str, dict[str, Any]] = {}
         for ev in self.events:
             for key, value in ev.set.items():
@@ -300,20 +280,38 @@ class Diagram:
                     raise ValueError(f"Diagram: event {ev.name!r} sets {key!r}: {err.args[0]}") from None
                 if bname in params._event_times:
                     raise ValueError(f"Diagram: event {ev.name!r} cannot set another event's time {key!r}")
-                owner = f"Event '{ev.name}': {type(byname[bname].params).__name__}"
-                sets.setdefault(ev.name, {})[key] = check_value(owner, fname, meta, value,
-                                                                batched=np.ndim(value) == meta["ndim"] + 1)
-        self.params = DiagramParams(params._base, params._event_times, None, sets)
+                owner = f"Event '{ev.name}': {type(self.blocks[bname].params).__name__}"
+                try:
+                    sets.setdefault(ev.name, {})[key] = check_value(owner, fname, meta, value,
+                                                                    batched=np.ndim(value) == meta["ndim"] + 1)
+                except (ValueError, TypeError) as err:
+                    raise type(err)(f"{err} (parameter {key!r})") from None
+        self.params = DiagramParams(params._base, params._event_times, None, sets, groups=groups)
         self.params.batch_size  # noqa: B018 - raises on inconsistent batch lengths
         if check:
             self._check_connected()
             self.order = self._topological_order()
 
+    def source(self, text: str) -> SignalRef:
+        """The leaf output that ``text`` names: ``"block.port[sel]"`` or a subsystem port ``"g2.exc.u"``.
+
+        Examples
+        --------
+        >>> from slidingmode.blocks import output_feedback
+        >>> from slidingmode.plants import IntegratorChain
+        >>> of = output_feedback("exc", 2, alpha=4.0, L=10.0, sample_period=1e-3)
+        >>> d = Diagram([IntegratorChain("m", 2), of], connect={"exc.sigma": "m.y[0]", "m.u": "exc.u"})
+        >>> str(d.source("exc.u")), str(d.source("exc.diff.z[1]"))
+        ('exc.ctrl.u[0:1]', 'exc.diff.z[1:2]')
+        """
+        return self._net.source(text)
+
     def _check_connected(self) -> None:
-        for b in self.blocks.values():
-            for port in b.inputs:
-                if (b.name, port) not in self.connections:
-                    raise ValueError(f"Diagram: input '{b.name}.{port}' is not connected")
+        for t in self._net.unfed():
+            via = self._net.feeding(t)
+            if via is not None:
+                raise ValueError(f"Diagram: input {via!r} is not connected (it feeds '{t[0]}.{t[1]}')")
+            raise ValueError(f"Diagram: input '{t[0]}.{t[1]}' is not connected")
 
     def _topological_order(self) -> list[str]:
         """Evaluation order; a cycle through feedthrough blocks is an algebraic loop."""

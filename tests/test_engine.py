@@ -41,7 +41,7 @@ class ForcedParams:
 
 
 def forced_deriv(t, x, u, p, dx):
-    dx[0] = -p[0] * x[0] + math.sin(t)
+    dx[0] = -p.a * x[0] + math.sin(t)
 
 
 def forced_output(t, x, u, p, y):
@@ -98,7 +98,7 @@ class BlowupParams:
 
 
 def blowup_deriv(t, x, u, p, dx):
-    dx[0] = p[0] * x[0] * x[0]
+    dx[0] = p.c * x[0] * x[0]
 
 
 class Blowup(ContinuousBlock):
@@ -368,7 +368,7 @@ def linear_deriv(t, x, u, p, dx):
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += p[i * n + j] * x[j]
+            acc += p.A[i, j] * x[j]
         dx[i] = acc
 
 

@@ -1,9 +1,12 @@
 """``SimResult``: the plain, typed container the engine fills.
 
-It imports only NumPy (xarray lazily, for the optional ``io`` extra), so every
+It imports only NumPy and the name resolver :mod:`slidingmode._paths` (xarray
+lazily, for the optional ``io`` extra), so every
 layer above the engine can read results without running anything.
 
-Signals are keyed ``"block.port"`` (outputs) and ``"block.x.state"`` (states).
+Signals are keyed ``"block.port"`` (outputs) and ``"block.x.state"`` (states),
+``block`` being the block's path (``"g2.exc.ctrl.u"``); a subsystem output port
+(``"g2.exc.u"``) reads the leaf output it selects, when that was recorded.
 A signal of width 1 has shape ``(*batch, n_t)``; a wider one
 ``(*batch, n_t, width)``. ``batch`` is ``()`` for a single run and ``(B,)``
 for a batch.
@@ -14,19 +17,108 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["SimResult", "STATUS_MESSAGES"]
+from slidingmode._paths import split_path
+
+__all__ = ["SimResult", "RunParams", "STATUS_MESSAGES"]
 
 #: Fixed table of run statuses (code -> meaning).
 STATUS_MESSAGES = {
     0: "ok",
     1: "diverged",
 }
+
+
+class RunParams(Sequence):
+    """Per-run parameter records of a batch: values shared by every run plus batched columns.
+
+    Behaves as a sequence of dicts (``params[i]["block.field"]``) without
+    holding one dict per run, so a batch of 10^5 runs records its parameters
+    in the arrays it was given.
+
+    Examples
+    --------
+    >>> rp = RunParams({"g.k": 1.0, "x.a": 2.0}, {"g.k": np.array([1.0, 3.0])}, 2)
+    >>> len(rp), rp[1]
+    (2, {'g.k': 3.0, 'x.a': 2.0})
+    >>> RunParams.concat([rp, rp.select([0])])[2]["g.k"]
+    1.0
+    """
+
+    def __init__(self, base: Mapping[str, Any], columns: Mapping[str, np.ndarray] | None, n: int) -> None:
+        self.base = dict(base)
+        self.columns = {k: np.asarray(v) for k, v in (columns or {}).items()}
+        self.n = int(n)
+        for k, v in self.columns.items():
+            if len(v) != self.n:
+                raise ValueError(f"RunParams: column {k!r} has {len(v)} rows, expected {self.n}")
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return self.select(np.arange(self.n)[i])
+        if not -self.n <= i < self.n:
+            raise IndexError(f"RunParams: run {i} out of range for {self.n} runs")
+        out = dict(self.base)
+        out.update({k: _plain(v[i]) for k, v in self.columns.items()})
+        return out
+
+    def select(self, index) -> RunParams:
+        """The records of runs ``index`` (integer indices or a boolean mask)."""
+        idx = np.arange(self.n)[index]
+        return RunParams(self.base, {k: v[idx] for k, v in self.columns.items()}, len(idx))
+
+    @staticmethod
+    def concat(parts: Sequence[Sequence[dict]]) -> RunParams:
+        """The records of several batches, one after the other (columns where the values differ)."""
+        parts = [p if isinstance(p, RunParams) else RunParams({}, _columns(list(p)), len(p)) for p in parts]
+        keys = list(dict.fromkeys(k for p in parts for k in (*p.base, *p.columns)))
+        base, columns = {}, {}
+        for k in keys:
+            if all(k in p.base for p in parts) and all(_same(p.base[k], parts[0].base[k]) for p in parts):
+                base[k] = parts[0].base[k]
+                continue
+            rows = []
+            for p in parts:
+                if k in p.columns:
+                    rows.append(p.columns[k])
+                elif k in p.base:
+                    rows.append(np.broadcast_to(np.asarray(p.base[k]), (p.n, *np.shape(p.base[k]))))
+                else:
+                    raise ValueError(f"RunParams.concat: parameter {k!r} is missing from some of the batches")
+            columns[k] = np.concatenate(rows)
+        return RunParams(base, columns, sum(p.n for p in parts))
+
+    def to_list(self) -> list[dict]:
+        return [self[i] for i in range(self.n)]
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Sequence) or len(other) != len(self):
+            return NotImplemented
+        return all(a == b for a, b in zip(self, other))
+
+    def __repr__(self) -> str:
+        return f"RunParams({self.n} runs, {len(self.base)} shared, batched: {sorted(self.columns)})"
+
+
+def _plain(v: Any) -> Any:
+    v = np.asarray(v)
+    return v.item() if v.ndim == 0 else v.tolist()
+
+
+def _same(a: Any, b: Any) -> bool:
+    return np.shape(a) == np.shape(b) and bool(np.all(np.asarray(a) == np.asarray(b)))
+
+
+def _columns(records: list[dict]) -> dict[str, np.ndarray]:
+    return {k: np.array([r[k] for r in records]) for k in (records[0] if records else {})}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -43,7 +135,7 @@ class SimResult:
         ``"ok"`` or ``"diverged"`` per run.
     messages : ndarray of str, shape (*batch,)
         Human-readable status: where and when a run diverged.
-    params : list of dict
+    params : RunParams (a sequence of dict)
         Per run, the parameter field values used: ``{"block.field": value}`` at t = 0,
         ``{"event.at": time}`` and ``{"event.set.block.field": value}`` for the events.
     meta : dict
@@ -59,10 +151,28 @@ class SimResult:
     meta: dict
 
     def __getitem__(self, key: str) -> np.ndarray:
-        try:
+        if key in self.signals:
             return self.signals[key]
-        except KeyError:
-            raise KeyError(f"no recorded signal {key!r}; recorded: {sorted(self.signals)}") from None
+        alias = self._alias(key)
+        if alias is None:
+            raise KeyError(f"no recorded signal {key!r}; recorded: {sorted(self.signals)}")
+        name, start, stop = alias
+        if name not in self.signals:
+            raise KeyError(f"subsystem port {key!r} is {name}[{start}:{stop}], which was not recorded; "
+                           f"recorded: {sorted(self.signals)}")
+        v = self.signals[name]
+        if v.ndim == len(self.batch_shape) + 1:  # a width-1 signal
+            return v
+        return v[..., start] if stop - start == 1 else v[..., start:stop]
+
+    def _alias(self, key: str) -> tuple[str, int, int] | None:
+        """A subsystem output port ``key`` as (recorded leaf output, start, stop), from ``meta["aliases"]``."""
+        ref = self.meta.get("aliases", {}).get(key)
+        if ref is None:
+            return None
+        name, sel = ref[:-1].split("[")
+        start, stop = sel.split(":")
+        return name, int(start), int(stop)
 
     def label_time(self, key: str) -> np.ndarray:
         """The times the values of signal ``key`` estimate (MODELS.md §1).
@@ -73,7 +183,10 @@ class SimResult:
         with true derivatives at these times.
         """
         self[key]  # noqa: B018 - raises KeyError naming the recorded signals
-        return self.time + self.meta.get("label_offsets", {}).get(key.split(".")[0], 0.0)
+        alias = self._alias(key) if key not in self.signals else None
+        name = alias[0] if alias else key
+        owner = split_path(name, self.meta.get("blocks", {}))
+        return self.time + self.meta.get("label_offsets", {}).get(owner[0] if owner else name, 0.0)
 
     def __repr__(self) -> str:
         runs = f"{self.batch_shape[0]} runs" if self.batch_shape else "1 run"
@@ -83,7 +196,8 @@ class SimResult:
                 f"signals: {names})")
 
     def __contains__(self, key: str) -> bool:
-        return key in self.signals
+        alias = self._alias(key) if key not in self.signals else None
+        return key in self.signals or (alias is not None and alias[0] in self.signals)
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -99,8 +213,58 @@ class SimResult:
         if not self.batch_shape:
             raise IndexError("SimResult.run: this result is not a batch")
         return SimResult(self.time, {k: v[i] for k, v in self.signals.items()}, self.status[i],
-                         self.messages[i], [self.params[i]],
+                         self.messages[i], _as_runparams(self.params).select([i]),
                          {**self.meta, "seeds": [self.meta["seeds"][i]]})
+
+    def select(self, index) -> SimResult:
+        """The runs ``index`` (integer indices, a slice or a boolean mask) of a batch, still a batch."""
+        if not self.batch_shape:
+            raise IndexError("SimResult.select: this result is not a batch")
+        idx = np.arange(self.batch_shape[0])[index]
+        idx = np.atleast_1d(idx)
+        seeds = np.asarray(self.meta["seeds"])[idx].tolist()
+        return SimResult(self.time, {k: v[idx] for k, v in self.signals.items()}, self.status[idx],
+                         self.messages[idx], _as_runparams(self.params).select(idx), {**self.meta, "seeds": seeds})
+
+    @staticmethod
+    def concat(results: Sequence[SimResult]) -> SimResult:
+        """Join results of the same diagram and grid along the run axis (a sweep run in chunks).
+
+        Single runs count as batches of one. The time grids, the recorded
+        signals and the engine settings must agree; the error names what differs.
+
+        Examples
+        --------
+        >>> r = SimResult(np.arange(3.0), {"x.y": np.zeros((2, 3))}, np.array(["ok", "ok"]),
+        ...               np.array(["ok", "ok"]), [{"g.k": 1.0}, {"g.k": 2.0}], {"dt": 1.0, "seeds": [0, 0]})
+        >>> both = SimResult.concat([r, r.select([1])])
+        >>> both.batch_shape, [p["g.k"] for p in both.params]
+        ((3,), [1.0, 2.0, 2.0])
+        """
+        results = list(results)
+        if not results:
+            raise ValueError("SimResult.concat: no results given")
+        first = results[0]
+        for j, r in enumerate(results[1:], 1):
+            if r.time.shape != first.time.shape or not np.array_equal(r.time, first.time):
+                raise ValueError(f"SimResult.concat: result {j} has a different time grid")
+            if list(r.signals) != list(first.signals):
+                raise ValueError(f"SimResult.concat: result {j} records {sorted(r.signals)}, result 0 records "
+                                 f"{sorted(first.signals)}")
+            for key in ("dt", "T", "decimation", "integrator", "backend", "sample_periods", "discretizations"):
+                if r.meta.get(key) != first.meta.get(key):
+                    raise ValueError(f"SimResult.concat: result {j} has meta[{key!r}]={r.meta.get(key)!r}, "
+                                     f"result 0 has {first.meta.get(key)!r}")
+
+        def runs(r: SimResult, v: np.ndarray) -> np.ndarray:
+            return v if r.batch_shape else v[None]
+
+        signals = {k: np.concatenate([runs(r, r.signals[k]) for r in results]) for k in first.signals}
+        status = np.concatenate([runs(r, np.asarray(r.status)) for r in results])
+        messages = np.concatenate([runs(r, np.asarray(r.messages)) for r in results])
+        params = RunParams.concat([_as_runparams(r.params) for r in results])
+        seeds = [s for r in results for s in r.meta.get("seeds", [])]
+        return SimResult(first.time, signals, status, messages, params, {**first.meta, "seeds": seeds})
 
     # -- files -----------------------------------------------------------------
     def to_npz(self, path: str | Path) -> Path:
@@ -108,7 +272,7 @@ class SimResult:
         path = Path(path)
         arrays = {f"signal:{k}": v for k, v in self.signals.items()}
         np.savez_compressed(path, time=self.time, status=self.status, messages=self.messages,
-                            params=np.array(json.dumps(self.params, default=_jsonable)),
+                            params=np.array(json.dumps(list(self.params), default=_jsonable)),
                             meta=np.array(json.dumps(self.meta, default=_jsonable)), **arrays)
         return path
 
@@ -153,7 +317,7 @@ class SimResult:
             data[k] = (dims, v)
         data["status"] = (bdims, self.status.astype(str))
         attrs = {"meta": json.dumps(self.meta, default=_jsonable),
-                 "params": json.dumps(self.params, default=_jsonable)}
+                 "params": json.dumps(list(self.params), default=_jsonable)}
         return xr.Dataset(data, coords={"time": self.time}, attrs=attrs)
 
     def to_netcdf(self, path: str | Path) -> Path:
@@ -162,6 +326,10 @@ class SimResult:
         ds = self.to_xarray()
         ds.to_netcdf(path, engine="scipy")
         return path
+
+
+def _as_runparams(params: Sequence[dict]) -> RunParams:
+    return params if isinstance(params, RunParams) else RunParams({}, _columns(list(params)), len(params))
 
 
 def _jsonable(obj: Any) -> Any:

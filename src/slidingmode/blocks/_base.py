@@ -39,6 +39,7 @@ over the given arrays; no Python objects, no exceptions, no ``print``.
 from __future__ import annotations
 
 import collections
+import enum
 import keyword
 import re
 from collections.abc import Callable
@@ -48,7 +49,7 @@ import numpy as np
 
 from slidingmode.params import fields_of, paramclass
 
-__all__ = ["Block", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams", "kernel_tuple_type"]
+__all__ = ["Block", "BlockKind", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams", "kernel_tuple_type"]
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _KERNEL_TYPES: dict[tuple[str, tuple[str, ...]], type] = {}
@@ -67,6 +68,17 @@ class NoParams:
     """Parameter class of blocks without parameters."""
 
 
+class BlockKind(str, enum.Enum):
+    """What the engine does with a block: integrate it, sample it, or evaluate it."""
+
+    CONTINUOUS = "continuous"  # a plant: deriv + output, integrated by the Runge–Kutta method
+    DISCRETE = "discrete"      # sampled at its instants, outputs held between them
+    STATIC = "static"          # memoryless, evaluated every step
+
+    def __str__(self) -> str:
+        return self.value
+
+
 class Block:
     """Common part of every block: name, parameters, ports and state layout.
 
@@ -75,10 +87,17 @@ class Block:
     width) and the tuple ``states`` of state names.
     """
 
-    kind: ClassVar[str] = ""
+    kind: ClassVar[BlockKind]
     Params: ClassVar[type] = NoParams
+    # -- the contract flags: every flag a block may set, with its default; the plan reads them once per slot --
     feedthrough: ClassVar[bool] = True
+    """The outputs at t_k depend on the inputs at t_k (False: a plant whose output reads only x, a delay)."""
     time_dependent: ClassVar[bool] = False
+    """A static block whose output depends on t itself (a source), so Runge–Kutta stages re-evaluate it."""
+    record_states: ClassVar[bool] = True
+    """States are recorded and checked for divergence (False for internal buffers, e.g. a delay line)."""
+    uses_seed: ClassVar[bool] = False
+    """The initial state comes from the run's seed through :meth:`seeded_state`, never from ``x0``."""
 
     def __init__(self, name: str, params: Any = None) -> None:
         if not isinstance(name, str) or not _NAME.match(name):
@@ -114,6 +133,10 @@ class Block:
     def initial_state(self, params: Any) -> np.ndarray:
         """Default initial state (zeros unless the block overrides it)."""
         return np.zeros(len(self.states))
+
+    def seeded_state(self, seed: int) -> np.ndarray:
+        """Initial state of a run with ``seed`` (blocks with ``uses_seed = True`` override this)."""
+        raise NotImplementedError(f"{type(self).__name__} '{self.name}' does not use the run's seed")
 
     def label(self) -> str:
         """Short description used in results metadata."""
@@ -180,7 +203,7 @@ class ContinuousBlock(Block):
     the state with the fixed-step method of :class:`~slidingmode.SimConfig`.
     """
 
-    kind = "continuous"
+    kind = BlockKind.CONTINUOUS
     feedthrough = False
     deriv: ClassVar[Callable]
     output: ClassVar[Callable]
@@ -194,7 +217,7 @@ class DiscreteBlock(Block):
     sample instants the outputs are held (zero-order hold).
     """
 
-    kind = "discrete"
+    kind = BlockKind.DISCRETE
     kernels: ClassVar[dict[str, Callable]] = {}
     output_kernel: ClassVar[Callable | None] = None  # only for feedthrough = False
     #: discretizations whose outputs at t_k are predictions for t_(k+1) (MODELS.md §1)
@@ -232,5 +255,5 @@ class DiscreteBlock(Block):
 class StaticBlock(Block):
     """A memoryless block ``y = output(t, u, p)`` (gain, sum, saturation, source)."""
 
-    kind = "static"
+    kind = BlockKind.STATIC
     output: ClassVar[Callable]

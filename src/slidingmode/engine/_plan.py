@@ -40,6 +40,7 @@ class Slot:
     #                                      steps and the sample instants of these discrete readers
     fields: tuple[tuple[str, int, tuple[int, ...]], ...] = ()  # kernel values: (name, offset into p, shape)
     ktype: type | None = None  # the named tuple the kernels receive as ``p``
+    watched: bool = True      # states recorded and checked for divergence (Block.record_states)
 
     def kernel_args(self, p) -> list:
         """The values of :attr:`ktype` read from the packed vector ``p`` (floats and array views)."""
@@ -66,7 +67,7 @@ class Plan:
     def structure_key(self) -> tuple:
         """Hashable key of everything the compiled loop depends on."""
         return (self.tableau.name, self.nxc, self.nxd, self.nsig, self.npar, self.event_slots,
-                tuple((s.kind, s.feedthrough, s.x, s.p, s.y, s.u, s.live, s.when, s.fields, id(s.ktype),
+                tuple((s.kind, s.feedthrough, s.x, s.p, s.y, s.u, s.live, s.when, s.fields, id(s.ktype), s.watched,
                        tuple(id(k) for k in s.kernels)) for s in self.slots))
 
 
@@ -194,7 +195,8 @@ def make_plan(diagram: Diagram, integrator: str) -> Plan:
         yw = sum(b.outputs.values())
         y0 = sig_at[f"{b.name}.{next(iter(b.outputs))}"] if b.outputs else nsig
         slots.append(Slot(i, b.name, b.kind, b.feedthrough, xr, (npar, npar + npk), (y0, y0 + yw),
-                          tuple(u), live[b.name], _kernels(b), when.get(b.name), tuple(fields), b.kernel_type))
+                          tuple(u), live[b.name], _kernels(b), when.get(b.name), tuple(fields), b.kernel_type,
+                          b.kind == "continuous" or b.record_states))
         npar += npk
     switched = {key.rsplit(".", 1)[0] for ev in diagram.events for key in ev.set}
     event_slots = tuple(s.index for s in slots if s.name in switched)

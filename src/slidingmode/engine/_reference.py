@@ -83,8 +83,7 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
         bad = -1  # 3. divergence check
         for s in plan.slots:
             arr = xc if s.kind == "continuous" else xd
-            check_x = s.kind == "continuous" or getattr(plan.blocks[s.index], "record_states", True)
-            if (check_x and not _finite(view(arr, s.x))) or not _finite(view(sig, s.y)):
+            if (s.watched and not _finite(view(arr, s.x))) or not _finite(view(sig, s.y)):
                 bad = s.index
                 break
         if k % dec == 0:  # 4. record

@@ -9,16 +9,17 @@ from typing import Any
 import numba
 import numpy as np
 
+from slidingmode._paths import split_path
 from slidingmode._version import __version__
 from slidingmode.diagram import Diagram, DiagramParams
 from slidingmode.engine._codegen import compiled_runner
 from slidingmode.engine._grid import Grid, SimConfig, multiple_of
 from slidingmode.engine._plan import Plan, make_plan
+from slidingmode.engine._prepare import RunArrays, prepare_arrays
 from slidingmode.engine._reference import run_reference
-from slidingmode.params import fields_of
-from slidingmode.results import STATUS_MESSAGES, SimResult
+from slidingmode.results import STATUS_MESSAGES, RunParams, SimResult
 
-__all__ = ["simulate", "BACKENDS"]
+__all__ = ["simulate", "prepare", "execute", "assemble", "Prepared", "BACKENDS"]
 
 BACKENDS = ("numba", "numpy")
 
@@ -74,73 +75,102 @@ def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Gri
         raise TypeError(f"simulate: config must be a SimConfig, got {type(config).__name__}")
     if backend not in BACKENDS:
         raise ValueError(f"simulate: backend={backend!r}; expected one of {list(BACKENDS)}")
+    prepared = prepare(diagram, x0, grid=grid, params=params, config=config, seed=seed, backend=backend)
+    execute(prepared)
+    return assemble(prepared)
+
+
+@dataclasses.dataclass
+class Prepared:
+    """Everything one ``execute`` needs and ``assemble`` reads back: the plan, the run arrays, the record."""
+
+    diagram: Diagram
+    plan: Plan
+    grid: Grid
+    config: SimConfig
+    backend: str
+    batched: bool
+    arrays: RunArrays
+    record: _Recording
+    params: RunParams
+    seeds: np.ndarray
+
+
+def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid,
+            params: DiagramParams | None = None, config: SimConfig = SimConfig(),
+            seed: int | Any = 0, backend: str = "numba") -> Prepared:
+    """Step 1 of :func:`simulate`: validate and pack a batch into the compiled loop's arrays (no run)."""
     params = diagram.params if params is None else params
     if not isinstance(params, DiagramParams):
         raise TypeError(f"simulate: params must be DiagramParams (diagram.params.with_values(...)), "
                         f"got {type(params).__name__}")
-    plan = make_plan(diagram, config.integrator)
+    plan = _cached_plan(diagram, config.integrator)
     x0 = dict(x0 or {})
     seeds = np.asarray(seed)
     if seeds.ndim > 1 or not np.issubdtype(seeds.dtype, np.integer) or np.any(seeds < 0):
         raise ValueError(f"simulate: seed={seed!r} must be a non-negative integer or a 1-D array of them")
     B, batched = _batch_size(plan, params, x0, seeds)
-    dt, n = grid.dt, grid.n
-
-    MS = np.ones(len(plan.slots), dtype=np.int64)
-    TAU = np.zeros(len(plan.slots))
-    for s, b in zip(plan.slots, plan.blocks):
-        if s.kind == "discrete":
-            MS[s.index] = multiple_of(b.sample_period, dt, what=f"sample_period of block '{b.name}'")
-            TAU[s.index] = b.sample_period
-
-    run_seeds = np.broadcast_to(seeds, (B,)).astype(np.int64)
-    P = np.zeros((B, plan.npar))
-    X0C = np.zeros((B, plan.nxc))
-    X0D = np.zeros((B, plan.nxd))
-    apps = [(ev, name) for ev in diagram.events for name in dict.fromkeys(k.split(".")[0] for k in ev.set)]
-    slot_of = {s.name: s for s in plan.slots}
-    EVOFF = np.array([slot_of[b].p[0] for _, b in apps], dtype=np.int64)
-    EVLEN = np.array([slot_of[b].p[1] - slot_of[b].p[0] for _, b in apps], dtype=np.int64)
-    EVVOFF = np.concatenate([[0], np.cumsum(EVLEN)[:-1]]).astype(np.int64) if apps else np.zeros(0, np.int64)
-    EVSTEP = np.zeros((B, len(apps)), dtype=np.int64)
-    EVV = np.zeros((B, int(EVLEN.sum())))
-    used: list[dict] = []
-    for i in range(B):
-        blocks_i, times_i, sets_i = params.run(i if batched else None)
-        for s, b in zip(plan.slots, plan.blocks):
-            P[i, s.p[0]:s.p[1]] = _packed(b, blocks_i[b.name], s.p[1] - s.p[0])
-            x = _initial_state(b, blocks_i[b.name], x0, i if batched else None, int(run_seeds[i]))
-            (X0C if s.kind == "continuous" else X0D)[i, s.x[0]:s.x[1]] = x
-        _event_data(diagram, plan, slot_of, blocks_i, times_i, sets_i, apps, i, grid, EVSTEP, EVV, EVVOFF)
-        used.append(_params_record(blocks_i, times_i, sets_i))
-    unknown = set(x0) - {b.name for b in plan.blocks} - {
-        f"{b.name}.x.{st}" for b in plan.blocks for st in b.states}
-    if unknown:
-        raise KeyError(f"simulate: x0 names unknown blocks or states {sorted(unknown)}")
-
-    names, RSIG, RXC, RXD, widths = _recording(plan, config.record)
-    nlog = n // config.decimation + 1
-    REC = np.zeros((B, nlog, len(RSIG) + len(RXC) + len(RXD)))
+    MS, TAU = _sample_periods(plan, grid.dt)
+    P, X0C, X0D, (EVSTEP, EVOFF, EVLEN, EVVOFF, EVV), used = prepare_arrays(
+        diagram, plan, params, x0, seeds, B, grid)
+    rec = _cached_recording(plan, config.record, diagram)
+    nlog = grid.n // config.decimation + 1
     STAT = np.zeros((B, 3))
     STAT[:, 0] = -1.0
-    args = (P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, config.decimation,
-            RSIG, RXC, RXD, REC, STAT)
-    if backend == "numba":
-        runner = compiled_runner(plan)
-        threads = min(config.threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
-        if B == 1 or threads == 1:
-            runner(*args, parallel=False)
-        else:
-            old = numba.get_num_threads()
-            numba.set_num_threads(threads)
-            try:
-                runner(*args, parallel=True)
-            finally:
-                numba.set_num_threads(old)
-    else:
-        run_reference(plan, *args)
-    return _result(plan, diagram, grid, config, backend, batched, names, widths, REC, STAT, used,
-                   run_seeds, nlog)
+    arrays = RunArrays(P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, grid.n, grid.dt, MS, TAU,
+                       config.decimation, rec.rsig, rec.rxc, rec.rxd, np.zeros((B, nlog, rec.ncol)), STAT)
+    run_seeds = np.broadcast_to(seeds, (B,)).astype(np.int64)
+    return Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
+
+
+def execute(prepared: Prepared) -> None:
+    """Step 2 of :func:`simulate`: run the compiled loop (or the reference interpreter) in place."""
+    args = prepared.arrays.args()
+    if prepared.backend == "numpy":
+        run_reference(prepared.plan, *args)
+        return
+    runner = compiled_runner(prepared.plan)
+    B = prepared.arrays.P.shape[0]
+    threads = min(prepared.config.threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
+    if B == 1 or threads == 1:
+        runner(*args, parallel=False)
+        return
+    old = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        runner(*args, parallel=True)
+    finally:
+        numba.set_num_threads(old)
+
+
+def _cached_plan(diagram: Diagram, integrator: str) -> Plan:
+    """The diagram's plan, built once per diagram and integrator (a diagram's structure never changes)."""
+    plans = diagram.__dict__.setdefault("_plans", {})
+    if integrator not in plans:
+        plans[integrator] = make_plan(diagram, integrator)
+    return plans[integrator]
+
+
+def _sample_periods(plan: Plan, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    key = ("_sample_periods", dt)
+    cache = plan.__dict__.setdefault("_memo", {})
+    if key not in cache:
+        MS = np.ones(len(plan.slots), dtype=np.int64)
+        TAU = np.zeros(len(plan.slots))
+        for s, b in zip(plan.slots, plan.blocks):
+            if s.kind == "discrete":
+                MS[s.index] = multiple_of(b.sample_period, dt, what=f"sample_period of block '{b.name}'")
+                TAU[s.index] = b.sample_period
+        cache[key] = (MS, TAU)
+    return cache[key]
+
+
+def _cached_recording(plan: Plan, record, diagram: Diagram | None = None) -> _Recording:
+    cache = plan.__dict__.setdefault("_memo", {})
+    key = ("_recording", record)
+    if key not in cache:
+        cache[key] = _Recording(*_recording(plan, record, diagram))
+    return cache[key]
 
 
 def _batch_size(plan: Plan, params: DiagramParams, x0: Mapping[str, Any], seeds: np.ndarray):
@@ -148,15 +178,15 @@ def _batch_size(plan: Plan, params: DiagramParams, x0: Mapping[str, Any], seeds:
     pb = params.batch_size
     if pb is not None:
         sizes["params"] = pb
+    paths = {b.name for b in plan.blocks}
     for key, v in x0.items():
-        name = key.split(".")[0]
-        block = next((b for b in plan.blocks if b.name == name), None)
-        if block is None:
+        hit = split_path(key, paths)  # (block path, "" or "x.state"); unknown keys are reported by prepare
+        if hit is None:
             continue
         nd = np.ndim(v)
-        if "." not in key and nd == 2:
+        if not hit[1] and nd == 2:
             sizes[f"x0[{key!r}]"] = np.shape(v)[0]
-        elif "." in key and nd == 1:
+        elif hit[1] and nd == 1:
             sizes[f"x0[{key!r}]"] = np.shape(v)[0]
     if seeds.ndim == 1:
         sizes["seed"] = len(seeds)
@@ -167,84 +197,15 @@ def _batch_size(plan: Plan, params: DiagramParams, x0: Mapping[str, Any], seeds:
     return next(iter(sizes.values())), True
 
 
-def _packed(block, params, size: int) -> np.ndarray:
-    block.check_params(params)
-    v = np.asarray(block.pack(params), dtype=float)
-    if v.shape != (size,):
-        raise ValueError(f"block '{block.name}': packed parameters have {v.size} values, the diagram's "
-                         f"structure has {size} (array parameters must keep their shape across runs)")
-    return v
+def _recording(plan: Plan, record, diagram: Diagram | None = None):
+    """Names and flat indices of the recorded outputs and states.
 
-
-def _initial_state(block, params, x0: Mapping[str, Any], i: int | None, seed: int) -> np.ndarray:
-    nx = len(block.states)
-    x = np.array(block.initial_state(params), dtype=float).reshape(nx) if nx else np.zeros(0)
-    if block.name in x0:
-        v = np.asarray(x0[block.name], dtype=float)
-        v = v[i] if (i is not None and v.ndim == 2) else v
-        if v.shape != (nx,):
-            raise ValueError(f"simulate: x0[{block.name!r}] has shape {np.shape(x0[block.name])}; "
-                             f"block '{block.name}' has {nx} states {block.states[:8]}")
-        x = v.copy()
-    for j, st in enumerate(block.states):
-        key = f"{block.name}.x.{st}"
-        if key in x0:
-            v = np.asarray(x0[key], dtype=float)
-            x[j] = v[i] if (i is not None and v.ndim == 1) else v
-    if getattr(block, "uses_seed", False):
-        given = [k for k in x0 if k == block.name or k.startswith(f"{block.name}.x.")]
-        if given:
-            raise ValueError(f"simulate: x0 sets {given} but block '{block.name}' ({type(block).__name__}) "
-                             "starts from the run's seed; pass seed=... instead")
-        x = block.seeded_state(seed)
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"simulate: initial state of block '{block.name}' is not finite: {x}")
-    return x
-
-
-def _event_data(diagram, plan, slot_of, blocks_i, times_i, sets_i, apps, i, grid, EVSTEP, EVV, EVVOFF) -> None:
-    """Per run: step of every event and the packed parameters each event leaves behind."""
-    current = dict(blocks_i)
-    order = sorted(range(len(diagram.events)), key=lambda e: (times_i[diagram.events[e].name], e))
-    after: dict[tuple[str, str], np.ndarray] = {}
-    steps: dict[str, int] = {}
-    for e in order:
-        ev = diagram.events[e]
-        t = times_i[ev.name]
-        if t > grid.T:
-            raise ValueError(f"Event '{ev.name}': at={t!r} s is after the end of the grid T={grid.T!r} s")
-        steps[ev.name] = multiple_of(t, grid.dt, what=f"Event '{ev.name}' time at")
-        per_block: dict[str, dict[str, Any]] = {}
-        for key, v in sets_i.get(ev.name, {}).items():
-            bname, fname = key.split(".")
-            per_block.setdefault(bname, {})[fname] = v
-        for bname, fields in per_block.items():
-            try:
-                current[bname] = dataclasses.replace(current[bname], **fields)
-            except (ValueError, TypeError) as err:
-                raise type(err)(f"Event '{ev.name}': {err}") from None
-            slot = slot_of[bname]
-            after[(ev.name, bname)] = _packed(plan.blocks[slot.index], current[bname], slot.p[1] - slot.p[0])
-    for j, (ev, bname) in enumerate(apps):
-        EVSTEP[i, j] = steps[ev.name]
-        v = after[(ev.name, bname)]
-        EVV[i, EVVOFF[j]:EVVOFF[j] + v.size] = v
-
-
-def _params_record(blocks_i, times_i, sets_i) -> dict:
-    """Field values of run i: ``block.field`` at t = 0, ``event.at`` and ``event.set.block.field``."""
-    rec = {f"{b}.{f.name}": _plain(getattr(p, f.name)) for b, p in blocks_i.items() for f in fields_of(type(p))}
-    rec.update({f"{e}.at": t for e, t in times_i.items()})
-    rec.update({f"{e}.set.{k}": _plain(v) for e, values in sets_i.items() for k, v in values.items()})
-    return rec
-
-
-def _plain(v: Any) -> Any:
-    return v.tolist() if isinstance(v, np.ndarray) else v
-
-
-def _recording(plan: Plan, record):
-    """Names and flat indices of the recorded outputs and states."""
+    ``record`` names outputs ``"path.port"``, states ``"path.x.state"``, block or
+    subsystem paths (everything under them) and subsystem output ports (the
+    leaf output they select is recorded; :class:`SimResult` resolves the port).
+    """
+    aliases = diagram.aliases if diagram is not None else {}
+    groups = diagram.subsystems if diagram is not None else {}
     outputs = {}
     states = {}
     for s, b in zip(plan.slots, plan.blocks):
@@ -262,11 +223,14 @@ def _recording(plan: Plan, record):
         for name in record:
             if name in outputs or name in states:
                 wanted.append(name)
-            elif any(b.name == name for b in plan.blocks):
-                wanted += [k for k in list(outputs) + list(states) if k.split(".")[0] == name]
+            elif name in aliases:
+                wanted.append(f"{aliases[name].block}.{aliases[name].port}")
+            elif name in groups or any(b.name == name for b in plan.blocks):
+                # everything under the path (a leaf block has no children, so this is its own signals)
+                wanted += [k for k in list(outputs) + list(states) if k.startswith(f"{name}.")]
             else:
                 raise KeyError(f"SimConfig.record: unknown signal {name!r}; outputs are {sorted(outputs)}, "
-                               f"states are named 'block.x.state'")
+                               f"states are named 'block.x.state', subsystem ports {sorted(aliases)}")
         wanted = list(dict.fromkeys(wanted))
     rsig, rxc, rxd, names, widths = [], [], [], [], []
     for name in wanted:
@@ -288,6 +252,28 @@ def _recording(plan: Plan, record):
             widths.append(1)
     as_idx = lambda v: np.array(v, dtype=np.int64)  # noqa: E731
     return names, as_idx(rsig), as_idx(rxc), as_idx(rxd), widths
+
+
+@dataclasses.dataclass(frozen=True)
+class _Recording:
+    """What the loop records: (kind, name) per signal, widths, and the flat indices it copies."""
+
+    names: list
+    rsig: np.ndarray
+    rxc: np.ndarray
+    rxd: np.ndarray
+    widths: list
+
+    @property
+    def ncol(self) -> int:
+        return len(self.rsig) + len(self.rxc) + len(self.rxd)
+
+
+def assemble(prepared: Prepared) -> SimResult:
+    """Step 3 of :func:`simulate`: the :class:`SimResult` of an executed batch."""
+    p, a = prepared, prepared.arrays
+    return _result(p.plan, p.diagram, p.grid, p.config, p.backend, p.batched, p.record.names, p.record.widths,
+                   a.REC, a.STAT, p.params, p.seeds, a.REC.shape[1])
 
 
 def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, STAT, used, seeds, nlog):
@@ -317,6 +303,7 @@ def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, S
         "label_offsets": {b.name: b.label_offset for b in plan.blocks if b.kind == "discrete" and b.label_offset},
         "blocks": {b.name: b.label() for b in plan.blocks},
         "connections": {f"{d}.{p}": str(s) for (d, p), s in diagram.connections.items()},
+        "aliases": {k: str(s) for k, s in diagram.aliases.items()},
         "seeds": seeds.tolist(),
         "versions": {"slidingmode": __version__, "numpy": np.__version__, "numba": numba.__version__},
     }

@@ -21,22 +21,20 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from slidingmode.plotting import plot_signals
     from slidingmode.scenarios import get_scenario, run_scenario
 
     spec = get_scenario(args.scenario)
-    res = run_scenario(spec, quick=args.quick)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)  # before simulating: a bad --out fails at once
+    sres = run_scenario(spec, cases=args.case, quick=args.quick)
     stem = spec.id.replace("@", "_")
-    res.to_npz(out / f"{stem}.npz")
-    plot_signals(res, spec.plot, title=f"{spec.id}: {spec.title} (Fig. {spec.figure})", path=out / f"{stem}.png")
-    checks = spec.checks(res) if not args.quick else {}
-    summary = {"scenario": spec.id, "quick": args.quick, "status": str(res.status), "checks": checks,
-               "files": [str(out / f"{stem}.npz"), str(out / f"{stem}.png")]}
+    files = [sres.save_figure(out / f"{stem}.png")]
+    files += [res.to_npz(out / f"{stem}_{case}.npz") for case, res in sres.results.items()]
+    summary = sres.summary()
+    summary["files"] = [str(f) for f in files] + [str(out / f"{stem}.json")]
     (out / f"{stem}.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps(summary, indent=1))
-    return 0 if res.ok and all(checks.values()) else 1
+    return 0 if sres.passed else 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,9 +43,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--version", action="version", version=f"slidingmode {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the registered scenarios").set_defaults(func=_cmd_list)
-    run = sub.add_parser("run", help="simulate a scenario, save its result (.npz), figure (.png) and checks")
-    run.add_argument("scenario", help="scenario id, e.g. smib3-hosm or smib3-hosm@v1")
-    run.add_argument("--quick", action="store_true", help="short grid (for CI); skips the scenario's checks")
+    run = sub.add_parser("run", help="simulate a scenario's cases, save one figure (.png), the results (.npz per "
+                         "case) and the metrics with their checks (.json)")
+    run.add_argument("scenario", help="scenario id, e.g. smib3-cl or smib3-cl@v1")
+    run.add_argument("--case", action="append", metavar="C",
+                     help="run only case C (repeatable; default: every case of the scenario)")
+    run.add_argument("--quick", action="store_true",
+                     help="short grid (for CI); checks whose horizon the short run does not cover are left out")
     run.add_argument("--out", default="out", help="output folder (default: out)")
     run.set_defaults(func=_cmd_run)
     args = parser.parse_args(argv)

@@ -1,6 +1,22 @@
-"""Registered scenarios reproducing the chapter's figures (``slidingmode list``)."""
+"""Registered scenarios reproducing the chapter's figures (``slidingmode list``).
 
-from slidingmode.scenarios._registry import ScenarioSpec, get_scenario, list_scenarios, register, run_scenario
+A scenario is a figure: a :class:`ScenarioSpec` holds the cases the figure
+compares, its figure function and its checks; :func:`run_scenario` runs the
+cases with validated overrides and returns a :class:`ScenarioResult`.
+"""
+
+from slidingmode.scenarios._figures import Panel, compare_cases
+from slidingmode.scenarios._registry import (
+    Check,
+    ScenarioResult,
+    ScenarioSpec,
+    build_defaults,
+    get_scenario,
+    list_scenarios,
+    register,
+    run_scenario,
+)
 from slidingmode.scenarios._smib3 import build_smib3_cl
 
-__all__ = ["ScenarioSpec", "register", "get_scenario", "list_scenarios", "run_scenario", "build_smib3_cl"]
+__all__ = ["ScenarioSpec", "ScenarioResult", "Check", "register", "get_scenario", "list_scenarios", "run_scenario",
+           "build_defaults", "Panel", "compare_cases", "build_smib3_cl"]

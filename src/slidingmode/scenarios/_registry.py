@@ -1,21 +1,137 @@
-"""Registered scenarios: versioned specs that reproduce the chapter's figures."""
+"""Registered scenarios: versioned, multi-case specs that reproduce the chapter's figures.
+
+A scenario is a figure, not one run: a :class:`ScenarioSpec` names a family of
+diagrams (its ``build`` function), the cases the figure compares (each a set of
+``build`` keyword arguments), a figure function over the case results and the
+checks the scenario claims. :func:`run_scenario` resolves and validates the
+parameters of every case, builds every diagram before simulating any, runs them
+and returns a :class:`ScenarioResult`.
+
+The defaults are written once, in the signature of ``build``; a case lists only
+what it changes, and the checks read the parameters they test from the result
+(``SimResult.params``, ``SimResult.meta["scenario_params"]``), so a changed
+default moves the bands with it.
+"""
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+import inspect
+import math
+import re
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from slidingmode.blocks import DiscreteBlock
 from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig, simulate
+from slidingmode.engine._grid import multiple_of
 from slidingmode.results import SimResult
 
-__all__ = ["ScenarioSpec", "register", "get_scenario", "list_scenarios", "run_scenario"]
+__all__ = ["Check", "ScenarioSpec", "ScenarioResult", "register", "get_scenario", "list_scenarios",
+           "run_scenario", "build_defaults"]
+
+_CASE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """One claim of a scenario: a measured value and the band it must lie in.
+
+    Attributes
+    ----------
+    name : str
+        What is measured, e.g. ``"peak-to-peak E_fd"``.
+    value : float
+        The measured value.
+    lo, hi : float
+        The band ``lo <= value <= hi`` (``-inf``/``inf``: unbounded side).
+    unit : str
+        Unit of ``value`` and of the band.
+    note : str
+        Where the band comes from (the law or the parameter it is computed from).
+
+    A check is true when it passed, so ``all(checks.values())`` reads naturally.
+
+    Examples
+    --------
+    >>> c = Check("peak-to-peak E_fd", 39.2, hi=40.0, unit="pu", note="2 alpha")
+    >>> bool(c), c.band
+    (True, '<= 40')
+    >>> bool(Check("x", float("nan"), hi=1.0))
+    False
+    """
+
+    name: str
+    value: float
+    lo: float = -math.inf
+    hi: float = math.inf
+    unit: str = ""
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        for f in ("value", "lo", "hi"):
+            object.__setattr__(self, f, float(getattr(self, f)))
+        if not self.lo <= self.hi:
+            raise ValueError(f"Check {self.name!r}: band lo={self.lo!r} > hi={self.hi!r}")
+
+    @property
+    def passed(self) -> bool:
+        """``lo <= value <= hi`` with a finite ``value``."""
+        return bool(math.isfinite(self.value) and self.lo <= self.value <= self.hi)
+
+    def __bool__(self) -> bool:
+        return self.passed
+
+    @property
+    def band(self) -> str:
+        """The band as text: ``"<= 40"``, ``">= 0.01"`` or ``"[a, b]"``."""
+        lo, hi = math.isfinite(self.lo), math.isfinite(self.hi)
+        if lo and hi:
+            return f"[{self.lo:.4g}, {self.hi:.4g}]"
+        if hi:
+            return f"<= {self.hi:.4g}"
+        if lo:
+            return f">= {self.lo:.4g}"
+        return "any"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (an unbounded side is ``None``)."""
+        return {"value": self.value, "lo": self.lo if math.isfinite(self.lo) else None,
+                "hi": self.hi if math.isfinite(self.hi) else None, "unit": self.unit,
+                "band": self.band, "passed": self.passed, "note": self.note}
+
+
+def build_defaults(build: Callable[..., Any]) -> dict[str, Any]:
+    """The keyword parameters of ``build`` and their defaults, read from its signature.
+
+    Every parameter must have a default (a scenario runs without arguments) and
+    ``*args``/``**kwargs`` are refused (overrides are validated by name).
+
+    Examples
+    --------
+    >>> def build(*, Ts: float = 1e-3, alpha: float = 20.0): ...
+    >>> build_defaults(build)
+    {'Ts': 0.001, 'alpha': 20.0}
+    """
+    out: dict[str, Any] = {}
+    for name, p in inspect.signature(build).parameters.items():
+        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            raise TypeError(f"scenario build function {build.__qualname__}: *{name} is not allowed; "
+                            "name every parameter so overrides can be validated")
+        if p.default is p.empty:
+            raise TypeError(f"scenario build function {build.__qualname__}: parameter {name!r} needs a default")
+        out[name] = p.default
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
 class ScenarioSpec:
-    """A named, versioned simulation that reproduces a figure of the chapter.
+    """A named, versioned set of simulations that reproduces one figure of the chapter.
 
     Attributes
     ----------
@@ -26,18 +142,26 @@ class ScenarioSpec:
     equations : tuple of str
         The chapter's equations it exercises (``"18.15"``, ...).
     build : callable
-        ``build(**params) -> (Diagram, x0)``.
-    params : dict
-        The scenario's parameters (keyword arguments of ``build``), recorded in
-        the result's metadata.
+        ``build(**params) -> (Diagram, x0)``, keyword parameters only, each with
+        its default: the one place the scenario's defaults are written
+        (:attr:`defaults`).
+    cases : mapping of str to mapping
+        The cases the figure compares, in drawing order: case name ->
+        ``build`` parameters it changes from the defaults (``{}``: the defaults).
+    draw : callable
+        The figure function ``draw(results) -> matplotlib.figure.Figure`` over
+        the mapping case name -> :class:`~slidingmode.SimResult` (any subset of
+        :attr:`cases`, in their order).
+    checks : callable
+        ``checks(result) -> dict[str, Check]`` for one case's result: the claims
+        that apply to it. Bands are computed from the parameters recorded in the
+        result (``result.params[0]``, ``result.meta["scenario_params"]``), not
+        written as constants; a check whose horizon the run does not cover (a
+        quick grid) is left out.
     grid, quick_grid : Grid
         Full and quick (CI) grids.
     config : SimConfig
         Integrator, recording and decimation.
-    plot : tuple of str
-        Signals drawn by ``slidingmode run``.
-    checks : callable
-        ``checks(result) -> dict[str, bool]``: the claims the scenario makes.
     seed : int
         Noise seed.
     reference_atol : dict of str to float
@@ -51,19 +175,161 @@ class ScenarioSpec:
     title: str
     figure: str
     equations: tuple[str, ...]
-    build: Callable[[], tuple[Diagram, dict[str, Any]]]
+    build: Callable[..., tuple[Diagram, dict[str, Any]]]
+    cases: Mapping[str, Mapping[str, Any]]
+    draw: Callable[[Mapping[str, SimResult]], Any]
+    checks: Callable[[SimResult], Mapping[str, Check]]
     grid: Grid
     quick_grid: Grid
-    plot: tuple[str, ...]
-    checks: Callable[[SimResult], dict[str, bool]]
     config: SimConfig = SimConfig()
     seed: int = 0
-    params: dict = dataclasses.field(default_factory=dict)
-    reference_atol: dict = dataclasses.field(default_factory=dict)
+    reference_atol: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not re.fullmatch(r"[a-z0-9][a-z0-9-]*@v[0-9]+", self.id):
+            raise ValueError(f"ScenarioSpec: id={self.id!r} must look like 'name@v1'")
+        defaults = build_defaults(self.build)
+        if not self.cases:
+            raise ValueError(f"ScenarioSpec {self.id}: cases must name at least one case")
+        cases = {}
+        for case, over in self.cases.items():
+            if not isinstance(case, str) or not _CASE_NAME.match(case):
+                raise ValueError(f"ScenarioSpec {self.id}: case name {case!r} must be letters, digits, '-' or '_'")
+            unknown = sorted(set(over) - set(defaults))
+            if unknown:
+                raise ValueError(f"ScenarioSpec {self.id}: case {case!r} sets unknown parameters {unknown}; "
+                                 f"{self.build.__name__} takes {sorted(defaults)}")
+            cases[case] = dict(over)
+        object.__setattr__(self, "cases", cases)
+        object.__setattr__(self, "reference_atol", dict(self.reference_atol))
 
     @property
     def name(self) -> str:
+        """The id without its version."""
         return self.id.split("@")[0]
+
+    @property
+    def defaults(self) -> dict[str, Any]:
+        """The build parameters and their defaults (from the signature of :attr:`build`)."""
+        return build_defaults(self.build)
+
+    def case_params(self, case: str, params: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The full build parameters of ``case``: defaults, then the case's own, then ``params``.
+
+        Raises
+        ------
+        KeyError
+            For an unknown case or an unknown parameter name (the message lists the known ones).
+        """
+        if case not in self.cases:
+            raise KeyError(f"scenario {self.id} has no case {case!r}; cases: {list(self.cases)}")
+        defaults = self.defaults
+        params = dict(params or {})
+        unknown = sorted(set(params) - set(defaults))
+        if unknown:
+            raise KeyError(f"scenario {self.id}: unknown parameter{'s' if len(unknown) > 1 else ''} "
+                           f"{', '.join(map(repr, unknown))}; known: {', '.join(sorted(defaults))}")
+        return {**defaults, **self.cases[case], **params}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ScenarioResult:
+    """What :func:`run_scenario` returns: one :class:`~slidingmode.SimResult` per case and their checks.
+
+    Attributes
+    ----------
+    spec : ScenarioSpec
+        The scenario that ran (``spec.id`` is its id).
+    quick : bool
+        Whether it ran on the quick grid.
+    results : dict of str to SimResult
+        Per case, in the order run.
+    params : dict of str to dict
+        Per case, the full build parameters used (defaults, case, overrides).
+    checks : dict of str to dict of str to Check
+        Per case, the checks that applied.
+    wall_time : float
+        Seconds for the whole call (building, compiling, simulating, checking).
+    case_wall_times : dict of str to float
+        Seconds per case (simulation and checks; compilation included where it happened).
+    """
+
+    spec: ScenarioSpec
+    quick: bool
+    results: Mapping[str, SimResult]
+    params: Mapping[str, Mapping[str, Any]]
+    checks: Mapping[str, Mapping[str, Check]]
+    wall_time: float
+    case_wall_times: Mapping[str, float]
+
+    @property
+    def id(self) -> str:
+        return self.spec.id
+
+    @property
+    def cases(self) -> tuple[str, ...]:
+        return tuple(self.results)
+
+    def __getitem__(self, case: str) -> SimResult:
+        try:
+            return self.results[case]
+        except KeyError:
+            raise KeyError(f"{self.spec.id}: no case {case!r} in this result; ran: {list(self.results)}") from None
+
+    def __repr__(self) -> str:
+        return (f"ScenarioResult({self.spec.id}, cases {list(self.results)}, "
+                f"{'quick, ' if self.quick else ''}{'passed' if self.passed else 'FAILED'}, {self.wall_time:.2f} s)")
+
+    @property
+    def ok(self) -> bool:
+        """Every run of every case finished with status ``"ok"``."""
+        return all(r.ok for r in self.results.values())
+
+    @property
+    def passed(self) -> bool:
+        """:attr:`ok` and every check of every case passed."""
+        return self.ok and all(all(c.values()) for c in self.checks.values())
+
+    def figure(self):
+        """The scenario's figure over the cases that ran (a ``matplotlib.figure.Figure``)."""
+        return self.spec.draw(self.results)
+
+    def save_figure(self, path: str | Path, *, dpi: int = 110) -> Path:
+        """Draw :meth:`figure` into ``path`` (format from the suffix) and close it."""
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        path = Path(path)
+        fig = self.figure()
+        try:
+            fig.savefig(path, dpi=dpi)
+        finally:
+            plt.close(fig)
+        return path
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready metrics: id, quick, per case the parameters, status and checks, and the times."""
+        return {
+            "scenario": self.spec.id, "title": self.spec.title, "figure": self.spec.figure, "quick": self.quick,
+            "passed": self.passed, "wall_time_s": round(self.wall_time, 3),
+            "cases": {c: {"params": {k: _plain(v) for k, v in self.params[c].items()},
+                          "status": [str(s) for s in np.atleast_1d(r.status)],
+                          "checks": {n: ch.to_dict() for n, ch in self.checks[c].items()},
+                          "wall_time_s": round(self.case_wall_times[c], 3)}
+                      for c, r in self.results.items()},
+        }
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return v.item()
+    if isinstance(v, tuple):
+        return [_plain(x) for x in v]
+    return v
 
 
 _REGISTRY: dict[str, ScenarioSpec] = {}
@@ -71,8 +337,6 @@ _REGISTRY: dict[str, ScenarioSpec] = {}
 
 def register(spec: ScenarioSpec) -> ScenarioSpec:
     """Add ``spec`` to the registry (ids are unique)."""
-    if "@v" not in spec.id:
-        raise ValueError(f"ScenarioSpec: id={spec.id!r} must look like 'name@v1'")
     if spec.id in _REGISTRY:
         raise ValueError(f"scenario {spec.id!r} is already registered")
     _REGISTRY[spec.id] = spec
@@ -94,11 +358,87 @@ def get_scenario(name: str) -> ScenarioSpec:
     return max(versions, key=lambda s: int(s.id.split("@v")[1]))
 
 
-def run_scenario(spec: ScenarioSpec, *, quick: bool = False, backend: str = "numba") -> SimResult:
-    """Build and simulate ``spec`` on its full or quick grid."""
-    diagram, x0 = spec.build(**spec.params)
-    grid = spec.quick_grid if quick else spec.grid
-    res = simulate(diagram, x0, grid=grid, config=spec.config, seed=spec.seed, backend=backend)
-    res.meta["scenario"] = spec.id
-    res.meta["scenario_params"] = dict(spec.params)
-    return res
+def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None = None, *,
+                 cases: Sequence[str] | None = None, quick: bool = False, backend: str = "numba",
+                 grid: Grid | None = None, seed: int | None = None) -> ScenarioResult:
+    """Build and simulate the cases of a scenario; evaluate each case's checks.
+
+    Parameters
+    ----------
+    scenario : str or ScenarioSpec
+        A registered id (``"smib3-cl"`` or ``"smib3-cl@v1"``) or a spec.
+    params : mapping, optional
+        Overrides of the build parameters, applied to every case after the
+        case's own settings. Names are checked against the build signature
+        before anything is built; values are validated by the blocks'
+        parameter metadata when the diagrams are built, and sample periods
+        against the grid, for every case before the first simulation starts.
+    cases : sequence of str, optional
+        The cases to run, in this order (default: every case of the spec).
+    quick : bool
+        Run on the spec's quick grid.
+    backend : str
+        ``"numba"`` (compiled) or ``"numpy"`` (reference).
+    grid : Grid, optional
+        Replaces the full or quick grid.
+    seed : int, optional
+        Replaces the spec's seed.
+
+    Returns
+    -------
+    ScenarioResult
+        Each case's result carries ``meta["scenario"]``, ``meta["scenario_case"]``
+        and ``meta["scenario_params"]`` (the full build parameters).
+
+    Raises
+    ------
+    KeyError
+        Unknown scenario, case or parameter name (the message lists the known ones).
+    ValueError, TypeError
+        A parameter value the build function or a block rejects (the message
+        names the case and the parameter).
+    """
+    t_start = time.perf_counter()
+    spec = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    if not isinstance(spec, ScenarioSpec):
+        raise TypeError(f"run_scenario: scenario={scenario!r} must be a scenario id or a ScenarioSpec")
+    if cases is None:
+        chosen = list(spec.cases)
+    else:
+        if isinstance(cases, str):
+            cases = [cases]
+        chosen = list(dict.fromkeys(cases))
+        unknown = [c for c in chosen if c not in spec.cases]
+        if unknown or not chosen:
+            raise KeyError(f"scenario {spec.id} has no case {unknown[0] if unknown else '(none given)'!r}; "
+                           f"cases: {list(spec.cases)}")
+    case_params = {c: spec.case_params(c, params) for c in chosen}  # names first, for every case
+    built = {}
+    for c, p in case_params.items():
+        try:
+            built[c] = spec.build(**p)
+        except (ValueError, TypeError) as err:
+            msg = err.args[0] if err.args else str(err)
+            raise type(err)(f"scenario {spec.id}, case {c!r}: {msg}") from err
+    run_grid = grid if grid is not None else (spec.quick_grid if quick else spec.grid)
+    for c, (diagram, _) in built.items():  # sample periods against the grid, also before any run
+        for path, block in diagram.blocks.items():
+            if isinstance(block, DiscreteBlock):
+                try:
+                    multiple_of(block.sample_period, run_grid.dt, what=f"sample_period of block '{path}'")
+                except ValueError as err:
+                    raise ValueError(f"scenario {spec.id}, case {c!r}: {err} (the grid's step)") from err
+    run_seed = spec.seed if seed is None else seed
+    results, checks, walls = {}, {}, {}
+    for c, (diagram, x0) in built.items():
+        t0 = time.perf_counter()
+        res = simulate(diagram, x0, grid=run_grid, config=spec.config, seed=run_seed, backend=backend)
+        res.meta["scenario"] = spec.id
+        res.meta["scenario_case"] = c
+        res.meta["scenario_params"] = dict(case_params[c])
+        found = dict(spec.checks(res))
+        bad = [k for k, v in found.items() if not isinstance(v, Check)]
+        if bad:
+            raise TypeError(f"scenario {spec.id}: checks must return Check objects; {bad} are not")
+        results[c], checks[c], walls[c] = res, found, time.perf_counter() - t0
+    return ScenarioResult(spec, bool(quick), results, case_params, checks, time.perf_counter() - t_start, walls)

@@ -157,6 +157,15 @@ def test_checks_follow_a_changed_default():
     assert not Check("peak-to-peak E_fd", chk.value, hi=_ptp(sr5, "hosm").hi)
 
 
+def test_checks_are_uniquely_named_check_objects():
+    bad = dataclasses.replace(SMIB, id="t-bad@v1", checks=lambda r: [True])
+    with pytest.raises(TypeError, match="checks must yield Check objects, got True"):
+        run_scenario(bad, cases=["open-loop"], quick=True)
+    dup = dataclasses.replace(SMIB, id="t-dup@v1", checks=lambda r: [Check("a", 0.0), Check("a", 1.0)])
+    with pytest.raises(ValueError, match="two checks are named 'a'"):
+        run_scenario(dup, cases=["open-loop"], quick=True)
+
+
 def test_quick_leaves_out_the_checks_its_horizon_does_not_cover():
     sr = run_scenario(SMIB, cases=["hosm", "open-loop"], quick=True)
     assert set(sr.checks["hosm"]) == {"peak-to-peak E_fd", "max |δ − δ*| for t >= 1.5 s"}

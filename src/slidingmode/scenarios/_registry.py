@@ -20,7 +20,7 @@ import inspect
 import math
 import re
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -151,13 +151,14 @@ class ScenarioSpec:
     draw : callable
         The figure function ``draw(results) -> matplotlib.figure.Figure`` over
         the mapping case name -> :class:`~slidingmode.SimResult` (any subset of
-        :attr:`cases`, in their order).
+        :attr:`cases`, in the order they ran).
     checks : callable
-        ``checks(result) -> dict[str, Check]`` for one case's result: the claims
-        that apply to it. Bands are computed from the parameters recorded in the
-        result (``result.params[0]``, ``result.meta["scenario_params"]``), not
-        written as constants; a check whose horizon the run does not cover (a
-        quick grid) is left out.
+        ``checks(result) -> iterable of Check`` for one case's result: the
+        claims that apply to it (names unique; the result keys them by name).
+        Bands are computed from the parameters recorded in the result
+        (``result.params[0]``, ``result.meta["scenario_params"]``), not written
+        as constants; a check whose horizon the run does not cover (a quick
+        grid) is left out.
     grid, quick_grid : Grid
         Full and quick (CI) grids.
     config : SimConfig
@@ -178,7 +179,7 @@ class ScenarioSpec:
     build: Callable[..., tuple[Diagram, dict[str, Any]]]
     cases: Mapping[str, Mapping[str, Any]]
     draw: Callable[[Mapping[str, SimResult]], Any]
-    checks: Callable[[SimResult], Mapping[str, Check]]
+    checks: Callable[[SimResult], Iterable[Check]]
     grid: Grid
     quick_grid: Grid
     config: SimConfig = SimConfig()
@@ -436,9 +437,12 @@ def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None 
         res.meta["scenario"] = spec.id
         res.meta["scenario_case"] = c
         res.meta["scenario_params"] = dict(case_params[c])
-        found = dict(spec.checks(res))
-        bad = [k for k, v in found.items() if not isinstance(v, Check)]
-        if bad:
-            raise TypeError(f"scenario {spec.id}: checks must return Check objects; {bad} are not")
+        found: dict[str, Check] = {}
+        for chk in spec.checks(res):
+            if not isinstance(chk, Check):
+                raise TypeError(f"scenario {spec.id}: checks must yield Check objects, got {chk!r}")
+            if chk.name in found:
+                raise ValueError(f"scenario {spec.id}: two checks are named {chk.name!r}")
+            found[chk.name] = chk
         results[c], checks[c], walls[c] = res, found, time.perf_counter() - t0
     return ScenarioResult(spec, bool(quick), results, case_params, checks, time.perf_counter() - t_start, walls)

@@ -92,31 +92,25 @@ def _efd(res: SimResult) -> np.ndarray:
     return np.full(res.time.shape, _scalar(res.params[0][f"{EFD_OPEN}.value"]))
 
 
-def _checks(res: SimResult) -> dict[str, Check]:
+def _checks(res: SimResult) -> list[Check]:
     """Claims of MODELS.md §4 smib-cl on the one-axis model; every band from the recorded parameters."""
     t, T = res.time, res.time[-1]
     e = np.abs(res["plant.delta"] - _delta_star(res))
-    out: dict[str, Check] = {}
     if res.meta["scenario_params"]["controller"] == "open-loop":
-        if T >= 4.0:
-            out["open loop keeps swinging: last 2 s max |δ − δ*|"] = Check(
-                "open loop keeps swinging: last 2 s max |δ − δ*|", np.max(e[t >= T - 2.0]), lo=SETTLE_TOL,
-                unit="rad", note="above the settling tolerance: without control the kick is not damped")
-        return out
-    p = res.params[0]
-    alpha = _scalar(p[f"{CTRL}.alpha"])
+        if T < 4.0:
+            return []
+        return [Check("open loop keeps swinging: last 2 s max |δ − δ*|", np.max(e[t >= T - 2.0]), lo=SETTLE_TOL,
+                      unit="rad", note="above the settling tolerance: without control the kick is not damped")]
+    alpha = _scalar(res.params[0][f"{CTRL}.alpha"])
     Ts = res.meta["sample_periods"][CTRL]
-    out["peak-to-peak E_fd"] = Check("peak-to-peak E_fd", np.ptp(res[f"{CTRL}.u"]), hi=2.0 * alpha + 1e-9,
-                                     unit="pu", note=f"bang-bang within E_fd* ± alpha: 2 alpha = {2 * alpha:g}")
+    out = [Check("peak-to-peak E_fd", np.ptp(res[f"{CTRL}.u"]), hi=2.0 * alpha + 1e-9, unit="pu",
+                 note=f"bang-bang within E_fd* ± alpha: 2 alpha = {2 * alpha:g}")]
     if T >= SETTLE_BY + 0.25:
-        name = f"max |δ − δ*| for t >= {SETTLE_BY:g} s"
-        out[name] = Check(name, np.max(e[t >= SETTLE_BY]), hi=SETTLE_TOL, unit="rad",
-                          note="settled: finite-time convergence of the r = 3 sliding mode")
+        out.append(Check(f"max |δ − δ*| for t >= {SETTLE_BY:g} s", np.max(e[t >= SETTLE_BY]), hi=SETTLE_TOL,
+                         unit="rad", note="settled: finite-time convergence of the r = 3 sliding mode"))
     if T >= 4.0 and res.meta["scenario_params"]["discretization"] in ("euler", "taylor"):
-        bound = TAU3_MU * Ts**3 + TAU3_FLOOR
-        out["last 2 s max |δ − δ*|"] = Check(
-            "last 2 s max |δ − δ*|", np.max(e[t >= T - 2.0]), hi=bound, unit="rad",
-            note=f"τ³ law of r = 3: μ Ts³ + floor with μ = {TAU3_MU:g}, Ts = {Ts:g} s")
+        out.append(Check("last 2 s max |δ − δ*|", np.max(e[t >= T - 2.0]), hi=TAU3_MU * Ts**3 + TAU3_FLOOR,
+                         unit="rad", note=f"τ³ law of r = 3: μ Ts³ + floor with μ = {TAU3_MU:g}, Ts = {Ts:g} s"))
     return out
 
 
@@ -140,7 +134,7 @@ def _draw(results):
         Panel("|δ − δ*| [rad]", lambda r: np.abs(r["plant.delta"] - _delta_star(r)), log=True),
     ]
     return compare_cases(results, panels, labels=labels, styles=styles,
-                         title=f"{SMIB3_CL.id}: {SMIB3_CL.title} (cf. Fig. {SMIB3_CL.figure})")
+                         title=f"{first.meta['scenario']}: {SMIB3_CL.title} (cf. Fig. {SMIB3_CL.figure})")
 
 
 SMIB3_CL = register(ScenarioSpec(

@@ -11,6 +11,7 @@ ROOT = Path(slidingmode.__file__).parent
 
 # rank of each layer; a module may import modules of its own rank or lower
 RANKS = {
+    "slidingmode._jit": 0,  # Numba decorator with the dependency-aware cache, used by every kernel module
     "slidingmode._version": 0, "slidingmode.params": 0, "slidingmode.algorithms": 0, "slidingmode.results": 0,
     "slidingmode._paths": 0,
     "slidingmode.blocks": 1, "slidingmode.plants": 1, "slidingmode._differentiate": 1, "slidingmode.subsystem": 1,

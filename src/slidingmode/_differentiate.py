@@ -11,8 +11,8 @@ import dataclasses
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from slidingmode._jit import njit
 from slidingmode.algorithms._levant import (
     default_lam,
     nonrecursive_coefficients,

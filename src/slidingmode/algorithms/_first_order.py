@@ -18,8 +18,7 @@ All three kernels are stateless and share ``p = (k, phi, g, direction, u_ff)``,
 
 from __future__ import annotations
 
-from numba import njit
-
+from slidingmode._jit import njit
 from slidingmode.algorithms._util import sat, sgn
 
 __all__ = ["smc_sign_update", "smc_boundary_layer_update", "smc_implicit_update"]

@@ -37,8 +37,8 @@ import functools
 import math
 
 import numpy as np
-from numba import njit
 
+from slidingmode._jit import njit
 from slidingmode.algorithms._util import sgn, spow, upow
 
 __all__ = [

@@ -27,8 +27,8 @@ acceleration x̂̇2, or Θ̃ while E2 = 1 (labelled t_k).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from slidingmode._jit import njit
 from slidingmode.algorithms._levant import std_implicit_solve
 from slidingmode.algorithms._util import sgn, spow
 from slidingmode.params import positive

@@ -17,8 +17,8 @@ import functools
 import math
 
 import numpy as np
-from numba import njit
 
+from slidingmode._jit import njit
 from slidingmode.algorithms._util import sgn, upow
 from slidingmode.params import positive
 

@@ -25,8 +25,7 @@ Kernel layout: ``x = (v,)``, ``u = (σ,)``, ``p = (k1, k2, direction, u_ff, g)``
 
 from __future__ import annotations
 
-from numba import njit
-
+from slidingmode._jit import njit
 from slidingmode.algorithms._levant import std_implicit_solve
 from slidingmode.algorithms._util import sgn, spow
 

@@ -27,8 +27,7 @@ quasi-continuous law (the chapter's eq. (18.24) read as ``sign``):
 
 from __future__ import annotations
 
-from numba import njit
-
+from slidingmode._jit import njit
 from slidingmode.algorithms._util import sgn, spow
 
 __all__ = ["twisting_update", "twisting_implicit_update", "twisting_implicit_solve", "nested_update"]

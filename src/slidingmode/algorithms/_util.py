@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from slidingmode._jit import njit
 
 __all__ = ["sgn", "spow", "upow", "sat"]
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from slidingmode._jit import njit
 from slidingmode.blocks._base import DiscreteBlock
 from slidingmode.params import param, paramclass
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import zlib
 
 import numpy as np
-from numba import njit
 
+from slidingmode._jit import njit
 from slidingmode.algorithms._rng import key_halves, standard_normal, uniform01
 from slidingmode.blocks._base import DiscreteBlock
 from slidingmode.params import param, paramclass

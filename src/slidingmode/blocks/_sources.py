@@ -6,9 +6,9 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from numba import njit
 from numba.extending import is_jitted
 
+from slidingmode._jit import njit
 from slidingmode.blocks._base import StaticBlock
 from slidingmode.params import param, paramclass
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from slidingmode._jit import njit
 from slidingmode.blocks._base import StaticBlock
 from slidingmode.params import param, paramclass
 

@@ -11,9 +11,11 @@ as with heap arrays.
 from __future__ import annotations
 
 import numba
-from numba import njit, types
+from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+from slidingmode._jit import njit
 
 __all__ = ["stack_array", "STACK_BUDGET"]
 

@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-from numba import njit
-
+from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock
 
 __all__ = ["IntegratorChain"]

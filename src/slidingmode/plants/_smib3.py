@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock
 from slidingmode.params import param, paramclass
 

@@ -12,7 +12,8 @@ On ``σ̇ = f + g u`` (``g > 0`` after the control direction is taken out):
     ``u = u_ff - direction·k·sat(σ_k/(τ g k))``. On the sliding set it reproduces
     minus the disturbance, whatever k and τ (chattering-free, gain-independent).
 
-All three kernels are stateless and share ``p = (k, phi, g, direction, u_ff)``,
+All three kernels are stateless and read the named parameters ``p.k``, ``p.phi``,
+``p.g``, ``p.direction``, ``p.u_ff`` (:class:`~slidingmode.blocks.FirstOrderSMCParams`);
 ``u = (σ,)``, ``y = (u,)``.
 """
 
@@ -31,12 +32,15 @@ def smc_sign_update(x, u, p, tau, y):
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k phi g direction u_ff")
     >>> y = np.zeros(1)
-    >>> smc_sign_update(np.zeros(0), np.array([-0.1]), np.array([3.0, 0.1, 1.0, 1.0, 0.0]), 1e-2, y)
+    >>> smc_sign_update(np.zeros(0), np.array([-0.1]), P(k=3.0, phi=0.1, g=1.0, direction=1.0, u_ff=0.0),
+    ...                 1e-2, y)
     >>> float(y[0])
     3.0
     """
-    y[0] = p[4] - p[3] * p[0] * sgn(u[0])
+    y[0] = p.u_ff - p.direction * p.k * sgn(u[0])
 
 
 @njit(cache=True, error_model="numpy")
@@ -46,13 +50,15 @@ def smc_boundary_layer_update(x, u, p, tau, y):
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k phi g direction u_ff")
     >>> y = np.zeros(1)
-    >>> p = np.array([3.0, 0.1, 1.0, 1.0, 0.0])
+    >>> p = P(k=3.0, phi=0.1, g=1.0, direction=1.0, u_ff=0.0)
     >>> smc_boundary_layer_update(np.zeros(0), np.array([-0.05]), p, 1e-2, y)
     >>> float(y[0])
     1.5
     """
-    y[0] = p[4] - p[3] * p[0] * sat(u[0] / p[1])
+    y[0] = p.u_ff - p.direction * p.k * sat(u[0] / p.phi)
 
 
 @njit(cache=True, error_model="numpy")
@@ -62,10 +68,12 @@ def smc_implicit_update(x, u, p, tau, y):
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k phi g direction u_ff")
     >>> y = np.zeros(1)
-    >>> p = np.array([1000.0, 0.1, 1.0, 1.0, 0.0])
+    >>> p = P(k=1000.0, phi=0.1, g=1.0, direction=1.0, u_ff=0.0)
     >>> smc_implicit_update(np.zeros(0), np.array([1e-3]), p, 1e-2, y)
     >>> round(float(y[0]), 6)
     -0.1
     """
-    y[0] = p[4] - p[3] * p[0] * sat(u[0] / (tau * p[2] * p[0]))
+    y[0] = p.u_ff - p.direction * p.k * sat(u[0] / (tau * p.g * p.k))

@@ -11,13 +11,13 @@ chapter's λ_k is ``lam[n+1-k]`` (chapter λ_1 = 1.1 is ``lam[n]``).
 
 Kernels (engine ABI, :mod:`slidingmode.blocks._base`): ``update(x, u, p, tau, y)``
 with the state ``x = (z_0, ..., z_n)`` (x_k on entry, x_(k+1) on return), the
-sample ``u[0] = f(t_k)``, the packed coefficients ``p`` (length n + 1, see
-:func:`recursive_coefficients` and :func:`nonrecursive_coefficients`), the
-sample period ``tau`` [s] and the output ``y`` (the new state). The order is
+sample ``u[0] = f(t_k)``, the named parameter ``p.k``: the absolute coefficients,
+one per equation (length n + 1, see :func:`recursive_coefficients` and
+:func:`nonrecursive_coefficients`), the sample period ``tau`` [s] and the output ``y`` (the new state). The order is
 ``len(x) - 1``. No kernel allocates, raises or reads globals.
 
 =================================  =============  ======================================
-kernel                             packed ``p``   scheme (MODELS.md §2.3)
+kernel                             ``p.k``        scheme (MODELS.md §2.3)
 =================================  =============  ======================================
 :func:`red_recursive_euler`        recursive      explicit Euler (the chapter's)
 :func:`red_recursive_taylor`       recursive      Livne & Levant (2014) matching Taylor
@@ -167,7 +167,7 @@ def k_to_lam(k: np.ndarray) -> np.ndarray:
 
 
 def recursive_coefficients(lam: np.ndarray, L: float) -> np.ndarray:
-    """Packed ``p`` of the recursive kernels: ``p[j] = lam[j] L^(1/(n+1-j))``.
+    """Coefficients ``p.k`` of the recursive kernels: ``k[j] = lam[j] L^(1/(n+1-j))``.
 
     Broadcasts over leading (batch) axes of ``lam`` and ``L``.
 
@@ -183,9 +183,9 @@ def recursive_coefficients(lam: np.ndarray, L: float) -> np.ndarray:
 
 
 def nonrecursive_coefficients(lam: np.ndarray, L: float) -> np.ndarray:
-    """Packed ``p`` of the non-recursive and implicit kernels: ``p[j] = k[j] L^((j+1)/(n+1))``.
+    """Coefficients ``p.k`` of the non-recursive and implicit kernels: ``kappa[j] L^((j+1)/(n+1))``.
 
-    ``k = lam_to_k(lam)``. Broadcasts over leading (batch) axes.
+    ``kappa = lam_to_k(lam)`` (the non-recursive gains). Broadcasts over leading (batch) axes.
 
     Examples
     --------
@@ -204,8 +204,9 @@ def nonrecursive_coefficients(lam: np.ndarray, L: float) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _explicit_step(x, u, p, tau, y, n, recursive, taylor):
-    """Shared body of the explicit kernels (``recursive``/``taylor`` are compile-time flags, ``n`` the order).
+def _explicit_step(x, u, k, tau, y, n, recursive, taylor):
+    """Shared body of the explicit kernels (``k`` the coefficients ``p.k``; ``recursive``/``taylor``
+    are compile-time flags, ``n`` the order).
 
     The rates ``zdot_j`` are evaluated at the old state, in increasing j, and
     z_j is overwritten right after its rate: the rate of z_(j+1) needs the old
@@ -226,11 +227,11 @@ def _explicit_step(x, u, p, tau, y, n, recursive, taylor):
         zj = x[j]
         if recursive:
             if j < n:
-                v = -p[j] * spow(zj - vprev, (n - j) / (n + 1 - j)) + x[j + 1]
+                v = -k[j] * spow(zj - vprev, (n - j) / (n + 1 - j)) + x[j + 1]
             else:
-                v = -p[j] * sgn(zj - vprev)
+                v = -k[j] * sgn(zj - vprev)
         else:
-            v = -p[j] * s * r ** (n - j)
+            v = -k[j] * s * r ** (n - j)
             if j < n:
                 v += x[j + 1]
         if taylor:
@@ -256,8 +257,8 @@ def red_recursive_euler(x, u, p, tau, y):
         State ``(z_0, ..., z_n)``; x_k on entry, x_(k+1) on return.
     u : float64[1]
         ``u[0] = f(t_k)``, the sample read at t_k.
-    p : float64[n+1]
-        ``p[j] = lam[j] L^(1/(n+1-j))`` (:func:`recursive_coefficients`).
+    p : named tuple
+        ``p.k`` (float64[n+1]): ``k[j] = lam[j] L^(1/(n+1-j))`` (:func:`recursive_coefficients`).
     tau : float
         Sample period [s].
     y : float64[n+1]
@@ -267,8 +268,8 @@ def red_recursive_euler(x, u, p, tau, y):
     -----
     .. math::
 
-        v_{-1} = f_k,\\quad v_j = -p_j \\lceil z_j - v_{j-1} \\rfloor^{(n-j)/(n+1-j)} + z_{j+1},
-        \\quad v_n = -p_n\\,\\mathrm{sign}(z_n - v_{n-1}),\\quad z_j^+ = z_j + \\tau v_j.
+        v_{-1} = f_k,\\quad v_j = -k_j \\lceil z_j - v_{j-1} \\rfloor^{(n-j)/(n+1-j)} + z_{j+1},
+        \\quad v_n = -k_n\\,\\mathrm{sign}(z_n - v_{n-1}),\\quad z_j^+ = z_j + \\tau v_j.
 
     The intermediate derivatives 0 < i < n are biased, O(τ) instead of
     O(τ^(n-i+1)) (MODELS.md §2.3): z_i lags i half-steps, error
@@ -278,12 +279,14 @@ def red_recursive_euler(x, u, p, tau, y):
 
     Examples
     --------
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k")
     >>> x, y = np.zeros(2), np.zeros(2)
-    >>> red_recursive_euler(x, np.array([1.0]), np.array([1.5, 1.1]), 0.1, y)
+    >>> red_recursive_euler(x, np.array([1.0]), P(k=np.array([1.5, 1.1])), 0.1, y)
     >>> np.round(y, 4).tolist()
     [0.15, 0.11]
     """
-    _explicit_step(x, u, p, tau, y, x.shape[0] - 1, True, False)
+    _explicit_step(x, u, p.k, tau, y, x.shape[0] - 1, True, False)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -297,31 +300,35 @@ def red_recursive_taylor(x, u, p, tau, y):
 
     Examples
     --------
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k")
     >>> x, y = np.zeros(3), np.zeros(3)
-    >>> red_recursive_taylor(x, np.array([1.0]), np.array([2.0, 1.5, 1.1]), 0.1, y)
+    >>> red_recursive_taylor(x, np.array([1.0]), P(k=np.array([2.0, 1.5, 1.1])), 0.1, y)
     >>> np.round(y, 4).tolist()
     [0.2, 0.2121, 0.11]
     """
-    _explicit_step(x, u, p, tau, y, x.shape[0] - 1, True, True)
+    _explicit_step(x, u, p.k, tau, y, x.shape[0] - 1, True, True)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def red_nonrecursive_euler(x, u, p, tau, y):
-    """Non-recursive RED, explicit Euler: ``zdot_j = -p_j ⌈e⌋^((n-j)/(n+1)) + z_(j+1)``.
+    """Non-recursive RED, explicit Euler: ``zdot_j = -k_j ⌈e⌋^((n-j)/(n+1)) + z_(j+1)``.
 
-    ``e = z_0 - f_k``, ``z_(n+1) := 0``, packed ``p[j] = k[j] L^((j+1)/(n+1))``
+    ``e = z_0 - f_k``, ``z_(n+1) := 0``, coefficients ``p.k[j] = kappa[j] L^((j+1)/(n+1))``
     (:func:`nonrecursive_coefficients`). The same right-hand side as the
     recursive form up to round-off (MODELS.md §2.1). For n = 1 with
-    ``p = (k_sqrt, k_sign)`` this is the explicit STD (eq. (18.23)).
+    ``p.k = (k_sqrt, k_sign)`` this is the explicit STD (eq. (18.23)).
 
     Examples
     --------
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k")
     >>> x, y = np.zeros(2), np.zeros(2)
-    >>> red_nonrecursive_euler(x, np.array([1.0]), np.array([1.5, 1.1]), 0.1, y)
+    >>> red_nonrecursive_euler(x, np.array([1.0]), P(k=np.array([1.5, 1.1])), 0.1, y)
     >>> np.round(y, 4).tolist()
     [0.15, 0.11]
     """
-    _explicit_step(x, u, p, tau, y, x.shape[0] - 1, False, False)
+    _explicit_step(x, u, p.k, tau, y, x.shape[0] - 1, False, False)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -332,12 +339,14 @@ def red_nonrecursive_taylor(x, u, p, tau, y):
 
     Examples
     --------
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k")
     >>> x, y = np.zeros(3), np.zeros(3)
-    >>> red_nonrecursive_taylor(x, np.array([1.0]), np.array([2.0, 2.12, 1.1]), 0.1, y)
+    >>> red_nonrecursive_taylor(x, np.array([1.0]), P(k=np.array([2.0, 2.12, 1.1])), 0.1, y)
     >>> np.round(y, 4).tolist()
     [0.2, 0.212, 0.11]
     """
-    _explicit_step(x, u, p, tau, y, x.shape[0] - 1, False, True)
+    _explicit_step(x, u, p.k, tau, y, x.shape[0] - 1, False, True)
 
 
 @functools.cache
@@ -351,16 +360,18 @@ def explicit_kernel(n: int, recursive: bool, taylor: bool):
 
     Examples
     --------
-    >>> k = explicit_kernel(2, True, True)
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k")
+    >>> kernel = explicit_kernel(2, True, True)
     >>> x, y = np.zeros(3), np.zeros(3)
-    >>> k(x, np.array([1.0]), np.array([2.0, 1.5, 1.1]), 0.1, y); np.round(y, 4).tolist()
+    >>> kernel(x, np.array([1.0]), P(k=np.array([2.0, 1.5, 1.1])), 0.1, y); np.round(y, 4).tolist()
     [0.2, 0.2121, 0.11]
     """
     n, recursive, taylor = int(n), bool(recursive), bool(taylor)
 
     @njit(error_model="numpy", inline="always")
     def red_explicit_order_n(x, u, p, tau, y):
-        _explicit_step(x, u, p, tau, y, n, recursive, taylor)
+        _explicit_step(x, u, p.k, tau, y, n, recursive, taylor)
 
     return red_explicit_order_n
 
@@ -424,8 +435,8 @@ def std_implicit_solve(z0, z1, y, h, k_sqrt, k_sign):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _implicit_root(p, n, h, d):
-    """Unique positive root x of ``x^(n+1) + sum_(j<n) a_j x^(n-j) - d`` with ``a_j = h^(j+1) p_j``.
+def _implicit_root(k, n, h, d):
+    """Unique positive root x of ``x^(n+1) + sum_(j<n) a_j x^(n-j) - d`` with ``a_j = h^(j+1) k_j``.
 
     ``d > 0``. Newton's method started at an upper bound (the polynomial is
     increasing and convex on x > 0, so the iterates decrease monotonically to
@@ -434,7 +445,7 @@ def _implicit_root(p, n, h, d):
     xr = math.pow(d, 1.0 / (n + 1))
     hp = h
     for j in range(n):
-        a = hp * p[j]
+        a = hp * k[j]
         hp *= h
         if a > 0.0:
             cand = math.pow(d / a, 1.0 / (n - j))
@@ -446,7 +457,7 @@ def _implicit_root(p, n, h, d):
         hp = h
         for j in range(n):
             dpoly = dpoly * xr + poly
-            poly = poly * xr + hp * p[j]
+            poly = poly * xr + hp * k[j]
             hp *= h
         dpoly = dpoly * xr + poly
         poly = poly * xr - d
@@ -469,11 +480,11 @@ def red_implicit(x, u, p, tau, y):
     """Implicit Euler RED: closed-form STD for n = 1, scalar root + back-substitution for n >= 2.
 
     Naive implicit Euler of the non-recursive form (MODELS.md §2.3). With
-    ``a_j = h^(j+1) p_j`` and ``b = sum_m h^m z_m - y_k``, ``e+`` solves
+    ``a_j = h^(j+1) k_j`` (``k = p.k``) and ``b = sum_m h^m z_m - y_k``, ``e+`` solves
     ``e+ + sum_j a_j ⌈e+⌋^((n-j)/(n+1)) = b`` (the j = n term set-valued): if
     ``|b| <= a_n`` then ``e+ = 0``; otherwise ``|e+| = x^(n+1)`` with x the
     unique positive root of a polynomial (:func:`_implicit_root`). Then
-    ``z_n+ = z_n - h p_n s`` and upwards ``z_j+ = z_j + h(-p_j ⌈e+⌋^((n-j)/(n+1)) + z_(j+1)+)``;
+    ``z_n+ = z_n - h k_n s`` and upwards ``z_j+ = z_j + h(-k_j ⌈e+⌋^((n-j)/(n+1)) + z_(j+1)+)``;
     ``z_0+ = y_k + e+``.
 
     Parameters
@@ -482,8 +493,8 @@ def red_implicit(x, u, p, tau, y):
         State ``(z_0, ..., z_n)``; x_k on entry, x_(k+1) on return.
     u : float64[1]
         ``u[0] = f(t_k)``.
-    p : float64[n+1]
-        Non-recursive coefficients ``k[j] L^((j+1)/(n+1))``
+    p : named tuple
+        ``p.k`` (float64[n+1]): non-recursive coefficients ``kappa[j] L^((j+1)/(n+1))``
         (:func:`nonrecursive_coefficients`); for n = 1 ``(k_sqrt, k_sign)``.
     tau : float
         Sample period h [s].
@@ -509,16 +520,19 @@ def red_implicit(x, u, p, tau, y):
 
     Examples
     --------
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k")
     >>> x, y = np.zeros(3), np.zeros(3)
-    >>> red_implicit(x, np.array([1.0]), np.array([2.0, 2.12, 1.1]), 0.1, y)
+    >>> red_implicit(x, np.array([1.0]), P(k=np.array([2.0, 2.12, 1.1])), 0.1, y)
     >>> np.round(y, 4).tolist()
     [0.194, 0.2083, 0.11]
     """
+    k = p.k
     n = x.shape[0] - 1
     f = u[0]
     h = tau
     if n == 1:
-        _, z0, z1 = std_implicit_solve(x[0], x[1], f, h, p[0], p[1])
+        _, z0, z1 = std_implicit_solve(x[0], x[1], f, h, k[0], k[1])
         x[0] = z0
         x[1] = z1
         y[0] = z0
@@ -530,7 +544,7 @@ def red_implicit(x, u, p, tau, y):
     for m in range(n - 1, 0, -1):
         b = x[m] + h * b
     b = (x[0] - f) + h * b
-    an = h ** (n + 1) * p[n]
+    an = h ** (n + 1) * k[n]
     ab = abs(b)
     if ab <= an:
         s_set = b / an  # element of Sign(0)
@@ -539,11 +553,11 @@ def red_implicit(x, u, p, tau, y):
     else:
         s = sgn(b)
         s_set = s
-        r = _implicit_root(p, n, h, ab - an)
-    x[n] = x[n] - h * p[n] * s_set
+        r = _implicit_root(k, n, h, ab - an)
+    x[n] = x[n] - h * k[n] * s_set
     y[n] = x[n]
     for j in range(n - 1, 0, -1):
-        x[j] = x[j] + h * (-p[j] * s * r ** (n - j) + x[j + 1])
+        x[j] = x[j] + h * (-k[j] * s * r ** (n - j) + x[j + 1])
         y[j] = x[j]
     x[0] = f + s * r ** (n + 1)
     y[0] = x[0]

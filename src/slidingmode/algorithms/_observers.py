@@ -6,7 +6,7 @@ Super-twisting observer (STO) [Davila, Fridman & Levant, IEEE TAC 50(11), 2005]:
 
 with the nominal F̂ (0 if unknown) and ``|F - F̂| <= f⁺``; rule of thumb α ≈ 1.1 f⁺,
 λ ≈ 1.5 √f⁺. Kernel layout: ``x = (x̂1, x̂2)``, ``u = (x1,)`` or ``(x1, F̂)``,
-``p = (alpha, lam)``, ``y = (x̂1, x̂2)`` from the *post-update* state (MODELS.md §1: after
+named parameters ``p.alpha`` (α), ``p.lam`` (λ), ``y = (x̂1, x̂2)`` from the *post-update* state (MODELS.md §1: after
 reading y_k the ``euler`` state is labelled t_(k+1), the ``implicit`` one t_k). The
 ``implicit`` step is the implicit STD of MODELS.md §2.3 with ``z_1 = x̂2 + τ F̂``.
 
@@ -17,14 +17,16 @@ Int. J. Systems Science 38, 2007]; ``e1 = x1 - x̂1``, ``e2 = x̃2 - x̂2``::
     x̂̇2 = E1 [Θ̃ + λ2 ⌈e2⌋^(1/2)]        Θ̃̇ = E2 α2 sign e2
     E_i = 1 if |e_i| <= ε_i else 0  (automatic) or fixed by the user
 
-Kernel layout (``euler`` only): ``x = (x̂1, x̃2, x̂2, Θ̃)``, ``u = (x1,)``,
-``p = (alpha1, lam1, alpha2, lam2, E1, E2, eps1, eps2, auto, velocity_hat)`` where
-``auto = 1`` selects the automatic flags and ``velocity_hat = 1`` outputs x̂2 instead of x̃2;
-``y = (velocity, acceleration)`` from the *pre-update* state: velocity x̃2 (or x̂2) and
-acceleration x̂̇2, or Θ̃ while E2 = 1 (labelled t_k).
+Kernel layout (``euler`` only): ``x = (x̂1, x̃2, x̂2, Θ̃)``, ``u = (x1,)``, named parameters
+``p.alpha1``, ``p.lam1``, ``p.alpha2``, ``p.lam2``, ``p.E1``, ``p.E2``, ``p.eps1``, ``p.eps2``,
+``p.auto``, ``p.velocity_hat`` where ``auto = 1`` selects the automatic flags and
+``velocity_hat = 1`` outputs x̂2 instead of x̃2; ``y = (velocity, acceleration)`` from the
+*pre-update* state: velocity x̃2 (or x̂2) and acceleration x̂̇2, or Θ̃ while E2 = 1 (labelled t_k).
 """
 
 from __future__ import annotations
+
+import collections
 
 import numpy as np
 
@@ -41,6 +43,11 @@ __all__ = [
     "sbs_observe",
 ]
 
+# named parameters of the offline runs (module-level classes, so Numba's on-disk cache finds them again)
+_STOParams = collections.namedtuple("_STOParams", ("alpha", "lam"))
+_SBSParams = collections.namedtuple("_SBSParams", ("alpha1", "lam1", "alpha2", "lam2", "E1", "E2", "eps1",
+                                                   "eps2", "auto", "velocity_hat"))
+
 
 @njit(cache=True, error_model="numpy")
 def sto_update_euler(x, u, p, tau, y):
@@ -49,16 +56,18 @@ def sto_update_euler(x, u, p, tau, y):
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "alpha lam")
     >>> x, y = np.array([0.0, 0.0]), np.zeros(2)
-    >>> sto_update_euler(x, np.array([1.0]), np.array([1.1, 1.5]), 0.1, y)
+    >>> sto_update_euler(x, np.array([1.0]), P(alpha=1.1, lam=1.5), 0.1, y)
     >>> np.round(y, 6).tolist()
     [0.15, 0.11]
     """
     e = u[0] - x[0]
     fhat = u[1] if u.shape[0] > 1 else 0.0
     x1, x2 = x[0], x[1]
-    x[0] = x1 + tau * (x2 + p[1] * spow(e, 0.5))
-    x[1] = x2 + tau * (fhat + p[0] * sgn(e))
+    x[0] = x1 + tau * (x2 + p.lam * spow(e, 0.5))
+    x[1] = x2 + tau * (fhat + p.alpha * sgn(e))
     y[0] = x[0]
     y[1] = x[1]
 
@@ -70,13 +79,15 @@ def sto_update_implicit(x, u, p, tau, y):
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "alpha lam")
     >>> x, y = np.array([0.0, 1.0]), np.zeros(2)
-    >>> sto_update_implicit(x, np.array([1e-2]), np.array([1.1, 1.5]), 1e-2, y)
+    >>> sto_update_implicit(x, np.array([1e-2]), P(alpha=1.1, lam=1.5), 1e-2, y)
     >>> np.round(y, 6).tolist()
     [0.01, 1.0]
     """
     fhat = u[1] if u.shape[0] > 1 else 0.0
-    _, z0, z1 = std_implicit_solve(x[0], x[1] + tau * fhat, u[0], tau, p[1], p[0])
+    _, z0, z1 = std_implicit_solve(x[0], x[1] + tau * fhat, u[0], tau, p.lam, p.alpha)
     x[0] = z0
     x[1] = z1
     y[0] = x[0]
@@ -92,8 +103,11 @@ def sbs_update_euler(x, u, p, tau, y):
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "alpha1 lam1 alpha2 lam2 E1 E2 eps1 eps2 auto velocity_hat")
     >>> x, y = np.array([0.0, 0.0, 0.0, 0.0]), np.zeros(2)
-    >>> p = np.array([100.0, 10.0, 200.0, 750.0, 1.0, 0.0, 1e-3, 1e-3, 0.0, 0.0])
+    >>> p = P(alpha1=100.0, lam1=10.0, alpha2=200.0, lam2=750.0, E1=1.0, E2=0.0, eps1=1e-3, eps2=1e-3,
+    ...       auto=0.0, velocity_hat=0.0)
     >>> sbs_update_euler(x, np.array([0.01]), p, 1e-3, y)
     >>> np.round(x, 6).tolist(), np.round(y, 6).tolist()
     ([0.001, 0.1, 0.0, 0.0], [0.0, 0.0])
@@ -101,17 +115,17 @@ def sbs_update_euler(x, u, p, tau, y):
     x1h, x2t, x2h, th = x[0], x[1], x[2], x[3]
     e1 = u[0] - x1h
     e2 = x2t - x2h
-    if p[8] > 0.5:
-        E1 = 1.0 if abs(e1) <= p[6] else 0.0
-        E2 = 1.0 if abs(e2) <= p[7] else 0.0
+    if p.auto > 0.5:
+        E1 = 1.0 if abs(e1) <= p.eps1 else 0.0
+        E2 = 1.0 if abs(e2) <= p.eps2 else 0.0
     else:
-        E1 = p[4]
-        E2 = p[5]
-    d1 = x2t + p[1] * spow(e1, 0.5)
-    d2 = p[0] * sgn(e1)
-    d3 = E1 * (th + p[3] * spow(e2, 0.5))
-    d4 = E2 * p[2] * sgn(e2)
-    y[0] = x2h if p[9] > 0.5 else x2t
+        E1 = p.E1
+        E2 = p.E2
+    d1 = x2t + p.lam1 * spow(e1, 0.5)
+    d2 = p.alpha1 * sgn(e1)
+    d3 = E1 * (th + p.lam2 * spow(e2, 0.5))
+    d4 = E2 * p.alpha2 * sgn(e2)
+    y[0] = x2h if p.velocity_hat > 0.5 else x2t
     y[1] = th if E2 > 0.5 else d3
     x[0] = x1h + tau * d1
     x[1] = x2t + tau * d2
@@ -120,17 +134,24 @@ def sbs_update_euler(x, u, p, tau, y):
 
 
 @njit(cache=True, error_model="numpy")
-def _run(kind, X, U, p, tau, Y):
+def _run_sto(implicit, X, U, p, tau, Y):
     # X: (B, nx) initial states (overwritten), U: (B, n, nu), Y: (B, n, ny)
     for b in range(U.shape[0]):
         x = X[b]
         for k in range(U.shape[1]):
-            if kind == 0:
-                sto_update_euler(x, U[b, k], p, tau, Y[b, k])
-            elif kind == 1:
+            if implicit:
                 sto_update_implicit(x, U[b, k], p, tau, Y[b, k])
             else:
-                sbs_update_euler(x, U[b, k], p, tau, Y[b, k])
+                sto_update_euler(x, U[b, k], p, tau, Y[b, k])
+
+
+@njit(cache=True, error_model="numpy")
+def _run_sbs(X, U, p, tau, Y):
+    # as _run_sto; the step-by-step observer has its own parameter tuple
+    for b in range(U.shape[0]):
+        x = X[b]
+        for k in range(U.shape[1]):
+            sbs_update_euler(x, U[b, k], p, tau, Y[b, k])
 
 
 def _samples(name: str, y: np.ndarray) -> np.ndarray:
@@ -196,7 +217,7 @@ def sto_observe(
     dt = positive("dt", dt)
     alpha = positive("alpha", alpha)
     lam = positive("lam", lam)
-    kinds = {"euler": 0, "implicit": 1}
+    kinds = ("euler", "implicit")
     if discretization not in kinds:
         raise ValueError(f"discretization={discretization!r}; expected one of {sorted(kinds)}")
     batch, n = arr.shape[:-1], arr.shape[-1]
@@ -212,7 +233,7 @@ def sto_observe(
     U = np.ascontiguousarray(np.stack([flat, fh], axis=-1))
     X = np.tile(_vector("x0", x0, 2), (flat.shape[0], 1))
     Y = np.empty((flat.shape[0], n, 2))
-    _run(kinds[discretization], X, U, np.array([alpha, lam]), dt, Y)
+    _run_sto(discretization == "implicit", X, U, _STOParams(alpha=alpha, lam=lam), dt, Y)
     shift = 1 if discretization == "euler" else 0
     return dt * (np.arange(n) + shift), Y.reshape(*batch, n, 2)
 
@@ -282,10 +303,10 @@ def sbs_observe(
     eps_v = [positive(nm, val) for nm, val in zip(("eps1", "eps2"), _vector("eps", eps, 2))]
     if velocity not in ("tilde", "hat"):
         raise ValueError(f"velocity={velocity!r}; expected 'tilde' or 'hat'")
-    p = np.array([*gains, *flags, *eps_v, auto, 1.0 if velocity == "hat" else 0.0])
+    p = _SBSParams(*gains, *flags, *eps_v, auto=auto, velocity_hat=1.0 if velocity == "hat" else 0.0)
     batch, n = arr.shape[:-1], arr.shape[-1]
     U = np.ascontiguousarray(arr.reshape(-1, n, 1))
     X = np.tile(_vector("x0", x0, 4), (U.shape[0], 1))
     Y = np.empty((U.shape[0], n, 2))
-    _run(2, X, U, p, dt, Y)
+    _run_sbs(X, U, p, dt, Y)
     return dt * np.arange(n), Y[..., 0].reshape(*batch, n), Y[..., 1].reshape(*batch, n)

@@ -7,8 +7,8 @@ powers blow up at the origin.
 
 Kernel contract (engine ABI, see :mod:`slidingmode.blocks._base`):
 ``qc_update(x, u, p, tau, y)`` with ``x`` empty (stateless), ``u = (σ, σ̇, …, σ^(r-1))``
-(or the differentiator's ``z``), ``p = (alpha, direction, u_ff, beta_1, …, beta_(r-1))``
-and ``y = (u,)``; ``r = len(u)``.
+(or the differentiator's ``z``), named parameters ``p.alpha``, ``p.direction``, ``p.u_ff``
+and ``p.beta`` (the array beta_1..beta_(r-1)), and ``y = (u,)``; ``r = len(u)``.
 """
 
 from __future__ import annotations
@@ -78,17 +78,17 @@ def qc_psi(sigma, beta):
     >>> qc_psi(np.array([0.0, 0.0, -3.0]), np.array([1.0, 2.0]))
     -1.0
     """
-    return _psi(sigma, beta, 0, sigma.shape[0])
+    return _psi(sigma, beta, sigma.shape[0])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _psi(sigma, beta, off, r):
-    """Recursion of :func:`qc_psi` with ``beta_i = beta[off + i - 1]`` and order ``r``."""
+def _psi(sigma, beta, r):
+    """Recursion of :func:`qc_psi` with ``beta_i = beta[i - 1]`` and order ``r``."""
     n_prev = abs(sigma[0])
     psi = sgn(sigma[0])
     for i in range(1, r):
         ex = (r - i) / (r - i + 1.0)
-        t = beta[off + i - 1] * upow(n_prev, ex)
+        t = beta[i - 1] * upow(n_prev, ex)
         phi = sigma[i] + t * psi
         n_prev = abs(sigma[i]) + t
         psi = phi / n_prev if n_prev > 0.0 else 0.0
@@ -99,18 +99,21 @@ def _psi(sigma, beta, off, r):
 def qc_update(x, u, p, tau, y):
     """Engine kernel of the quasi-continuous controller (stateless), eq. (18.15).
 
-    ``y[0] = u_ff - direction * alpha * Ψ_(r-1)(u)`` with
-    ``p = (alpha, direction, u_ff, beta_1..beta_(r-1))`` and ``r = len(u)``.
+    ``y[0] = u_ff - direction * alpha * Ψ_(r-1)(u)`` with ``p.alpha``, ``p.direction``,
+    ``p.u_ff``, ``p.beta`` (beta_1..beta_(r-1)) and ``r = len(u)``.
 
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "alpha direction u_ff beta")
     >>> y = np.zeros(1)
-    >>> qc_update(np.zeros(0), np.array([0.5, 0.0]), np.array([2.0, 1.0, 0.0, 1.0]), 1e-3, y)
+    >>> p = P(alpha=2.0, direction=1.0, u_ff=0.0, beta=np.array([1.0]))
+    >>> qc_update(np.zeros(0), np.array([0.5, 0.0]), p, 1e-3, y)
     >>> float(y[0])
     -2.0
     """
-    y[0] = p[2] - p[1] * p[0] * _psi(u, p, 3, u.shape[0])
+    y[0] = p.u_ff - p.direction * p.alpha * _psi(u, p.beta, u.shape[0])
 
 
 @functools.cache
@@ -120,8 +123,11 @@ def qc_kernel(r: int):
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "alpha direction u_ff beta")
     >>> y = np.zeros(1)
-    >>> qc_kernel(2)(np.zeros(0), np.array([0.5, 0.0]), np.array([2.0, 1.0, 0.0, 1.0]), 1e-3, y)
+    >>> p = P(alpha=2.0, direction=1.0, u_ff=0.0, beta=np.array([1.0]))
+    >>> qc_kernel(2)(np.zeros(0), np.array([0.5, 0.0]), p, 1e-3, y)
     >>> float(y[0])
     -2.0
     """
@@ -129,7 +135,7 @@ def qc_kernel(r: int):
 
     @njit(error_model="numpy", inline="always")
     def qc_update_order_r(x, u, p, tau, y):
-        y[0] = p[2] - p[1] * p[0] * _psi(u, p, 3, r)
+        y[0] = p.u_ff - p.direction * p.alpha * _psi(u, p.beta, r)
 
     return qc_update_order_r
 

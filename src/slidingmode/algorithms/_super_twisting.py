@@ -20,7 +20,8 @@ Discretizations (the integrator state ``v`` advances at the sample instants with
     same solver runs on ``z_1 = g v`` with gains ``g k1``, ``g k2``, and
     ``w_k = (e⁺ - σ_k)/(τ g)``, ``v_(k+1) = z_1⁺/g``.
 
-Kernel layout: ``x = (v,)``, ``u = (σ,)``, ``p = (k1, k2, direction, u_ff, g)``, ``y = (u,)``.
+Kernel layout: ``x = (v,)``, ``u = (σ,)``, ``y = (u,)``; named parameters ``p.k1``, ``p.k2``,
+``p.direction``, ``p.u_ff``, ``p.g`` (:class:`~slidingmode.blocks.SuperTwistingControllerParams`).
 """
 
 from __future__ import annotations
@@ -54,20 +55,22 @@ def sta_update_euler(x, u, p, tau, y):
     """Engine kernel: explicit (Euler) super-twisting controller.
 
     ``y[0] = u_ff + direction·(-k1 ⌈σ⌋^(1/2) + v)``, then ``v <- v - τ k2 sign σ``;
-    ``x = (v,)``, ``u = (σ,)``, ``p = (k1, k2, direction, u_ff, g)`` (``g`` unused here).
+    ``x = (v,)``, ``u = (σ,)``, ``p.k1``, ``p.k2``, ``p.direction``, ``p.u_ff`` (``p.g`` unused here).
 
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k1 k2 direction u_ff g")
     >>> x, y = np.array([0.5]), np.zeros(1)
-    >>> sta_update_euler(x, np.array([4.0]), np.array([1.0, 2.0, 1.0, 0.0]), 0.1, y)
+    >>> sta_update_euler(x, np.array([4.0]), P(k1=1.0, k2=2.0, direction=1.0, u_ff=0.0, g=1.0), 0.1, y)
     >>> float(y[0]), float(x[0])
     (-1.5, 0.3)
     """
     s = u[0]
     v = x[0]
-    y[0] = p[3] + p[2] * (-p[0] * spow(s, 0.5) + v)
-    x[0] = v - tau * p[1] * sgn(s)
+    y[0] = p.u_ff + p.direction * (-p.k1 * spow(s, 0.5) + v)
+    x[0] = v - tau * p.k2 * sgn(s)
 
 
 @njit(cache=True, error_model="numpy")
@@ -79,11 +82,13 @@ def sta_update_implicit(x, u, p, tau, y):
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "k1 k2 direction u_ff g")
     >>> x, y = np.array([0.0]), np.zeros(1)
-    >>> sta_update_implicit(x, np.array([1e-6]), np.array([1.0, 1.1, 1.0, 0.0, 1.0]), 1e-2, y)
+    >>> sta_update_implicit(x, np.array([1e-6]), P(k1=1.0, k2=1.1, direction=1.0, u_ff=0.0, g=1.0), 1e-2, y)
     >>> round(float(y[0]), 6), round(float(x[0]), 6)
     (-0.0001, -0.0001)
     """
-    w, v_next = sta_implicit_step(u[0], x[0], p[0], p[1], tau, p[4])
-    y[0] = p[3] + p[2] * w
+    w, v_next = sta_implicit_step(u[0], x[0], p.k1, p.k2, tau, p.g)
+    y[0] = p.u_ff + p.direction * w
     x[0] = v_next

@@ -7,7 +7,7 @@ Twisting [Levant, IJC 58(6), 1993; Automatica 43, 2007]:
     ``u = u_ff - direction·(r1 sign σ + r2 sign σ̇)``, ``0 < r2 < r1``, with
     ``(r1 + r2) K_m - C > (r1 - r2) K_M + C`` and ``(r1 - r2) K_m > C``
     (checked by :func:`slidingmode.algorithms.check_twisting_gains`).
-    Kernel layout: ``p = (r1, r2, direction, u_ff, g)``.
+    Named parameters: ``p.r1``, ``p.r2``, ``p.direction``, ``p.u_ff``, ``p.g``.
 
 Implicit twisting [after Huber, Acary, Brogliato & Plestan, "Implicit discrete-time
 twisting controller without numerical chattering", CDC 2014 / Control Eng. Practice
@@ -22,7 +22,7 @@ chattering disappears.
 Nested 2-sliding [Levant, IEEE TAC 50(11), 2005], the switching curve of the r = 2
 quasi-continuous law (the chapter's eq. (18.24) read as ``sign``):
     ``u = u_ff - direction·alpha·sign(σ̇ + beta ⌈σ⌋^(1/2))``.
-    Kernel layout: ``p = (alpha, beta, direction, u_ff)``.
+    Named parameters: ``p.alpha``, ``p.beta``, ``p.direction``, ``p.u_ff``.
 """
 
 from __future__ import annotations
@@ -37,17 +37,21 @@ __all__ = ["twisting_update", "twisting_implicit_update", "twisting_implicit_sol
 def twisting_update(x, u, p, tau, y):
     """Engine kernel: twisting controller ``u_ff - direction·(r1 sign σ + r2 sign σ̇)``.
 
-    ``x`` empty, ``u = (σ, σ̇)``, ``p = (r1, r2, direction, u_ff, g)`` (``g`` unused here), ``y = (u,)``.
+    ``x`` empty, ``u = (σ, σ̇)``, ``y = (u,)``; ``p.r1``, ``p.r2``, ``p.direction``, ``p.u_ff``
+    (``p.g`` unused here).
 
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "r1 r2 direction u_ff g")
     >>> y = np.zeros(1)
-    >>> twisting_update(np.zeros(0), np.array([1.0, -1.0]), np.array([2.0, 1.0, 1.0, 0.0]), 1e-3, y)
+    >>> twisting_update(np.zeros(0), np.array([1.0, -1.0]), P(r1=2.0, r2=1.0, direction=1.0, u_ff=0.0, g=1.0),
+    ...                 1e-3, y)
     >>> float(y[0])
     -1.0
     """
-    y[0] = p[3] - p[2] * (p[0] * sgn(u[0]) + p[1] * sgn(u[1]))
+    y[0] = p.u_ff - p.direction * (p.r1 * sgn(u[0]) + p.r2 * sgn(u[1]))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -97,35 +101,40 @@ def twisting_implicit_solve(x1, x2, tau, g, r1, r2):
 def twisting_implicit_update(x, u, p, tau, y):
     """Engine kernel: implicit twisting, ``u = u_ff + direction·v`` with ``v = w/(τ g)`` (``v`` the law value).
 
-    ``x`` empty, ``u = (σ, σ̇)``, ``p = (r1, r2, direction, u_ff, g)``, ``y = (u,)``.
+    ``x`` empty, ``u = (σ, σ̇)``, ``y = (u,)``; ``p.r1``, ``p.r2``, ``p.direction``, ``p.u_ff``, ``p.g``.
     The prediction uses the law's own frame (``direction`` applied to σ), so σ and
     σ̇ enter as measured.
 
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "r1 r2 direction u_ff g")
     >>> y = np.zeros(1)
-    >>> twisting_implicit_update(np.zeros(0), np.array([0.0, 0.3]), np.array([200.0, 100.0, 1.0, 0.0, 1.0]),
-    ...                          0.01, y)
+    >>> p = P(r1=200.0, r2=100.0, direction=1.0, u_ff=0.0, g=1.0)
+    >>> twisting_implicit_update(np.zeros(0), np.array([0.0, 0.3]), p, 0.01, y)
     >>> round(float(y[0]), 9)   # stops σ̇ = 0.3 in one step of 10 ms
     -30.0
     """
-    w = twisting_implicit_solve(u[0], u[1], tau, p[4], p[0], p[1])
-    y[0] = p[3] - p[2] * (-w / (tau * p[4]))
+    w = twisting_implicit_solve(u[0], u[1], tau, p.g, p.r1, p.r2)
+    y[0] = p.u_ff - p.direction * (-w / (tau * p.g))
 
 
 @njit(cache=True, error_model="numpy")
 def nested_update(x, u, p, tau, y):
     """Engine kernel: nested 2-sliding ``u_ff - direction·alpha·sign(σ̇ + beta ⌈σ⌋^(1/2))``.
 
-    ``x`` empty, ``u = (σ, σ̇)``, ``p = (alpha, beta, direction, u_ff)``, ``y = (u,)``.
+    ``x`` empty, ``u = (σ, σ̇)``, ``y = (u,)``; ``p.alpha``, ``p.beta``, ``p.direction``, ``p.u_ff``.
 
     Examples
     --------
     >>> import numpy as np
+    >>> from collections import namedtuple
+    >>> P = namedtuple("P", "alpha beta direction u_ff")
     >>> y = np.zeros(1)
-    >>> nested_update(np.zeros(0), np.array([4.0, -1.0]), np.array([2.0, 1.0, 1.0, 0.0]), 1e-3, y)
+    >>> nested_update(np.zeros(0), np.array([4.0, -1.0]), P(alpha=2.0, beta=1.0, direction=1.0, u_ff=0.0),
+    ...               1e-3, y)
     >>> float(y[0])
     -2.0
     """
-    y[0] = p[3] - p[2] * p[0] * sgn(u[1] + p[1] * spow(u[0], 0.5))
+    y[0] = p.u_ff - p.direction * p.alpha * sgn(u[1] + p.beta * spow(u[0], 0.5))

@@ -33,8 +33,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from slidingmode._jit import njit
+from slidingmode.engine._cache import load_loop
 from slidingmode.engine._plan import Plan, Slot
 from slidingmode.engine._stack import STACK_BUDGET, stack_array
 
@@ -265,25 +267,26 @@ class CompiledLoop:
     run gives the same bits whichever path (and batch position) runs it.
     """
 
-    def __init__(self, ns: dict, source: str) -> None:
+    def __init__(self, ns: dict, source: str, cached: bool = False) -> None:
         self.source = source
         self.run_one = ns["run_one"]
         self._ns = ns
+        self._cached = cached  # ns is a file of the on-disk cache: Numba may keep the machine code
         self._serial = self._parallel = None
 
     def __call__(self, *args, parallel: bool) -> None:
         if parallel:
             if self._parallel is None:
-                self._parallel = njit(parallel=True, error_model="numpy")(self._ns["run_batch"])
+                self._parallel = njit(parallel=True, error_model="numpy", cache=self._cached)(self._ns["run_batch"])
             self._parallel(*args)
         else:
             if self._serial is None:
-                self._serial = njit(error_model="numpy")(self._ns["run_serial"])
+                self._serial = njit(error_model="numpy", cache=self._cached)(self._ns["run_serial"])
             self._serial(*args)
 
 
 def compiled_runner(plan: Plan) -> CompiledLoop:
-    """The compiled loop for ``plan`` (compiled lazily, once per structure and process)."""
+    """The compiled loop for ``plan`` (compiled lazily, once per structure and machine: :mod:`._cache`)."""
     key = plan.structure_key()
     fn = _CACHE.get(key)
     if fn is None:
@@ -293,8 +296,8 @@ def compiled_runner(plan: Plan) -> CompiledLoop:
             ns[f"KT{s.index}"] = s.ktype
             for j, kern in enumerate(s.kernels):
                 ns[f"K{s.index}_{j}"] = kern
-        exec(compile(src, f"<slidingmode fused loop {abs(hash(key)):x}>", "exec"), ns)
-        ns["run_one"] = njit(error_model="numpy")(ns["run_one"])
-        fn = _CACHE[key] = CompiledLoop(ns, src)
+        ns, cached = load_loop(src, ns)
+        ns["run_one"] = njit(error_model="numpy", cache=cached)(ns["run_one"])
+        fn = _CACHE[key] = CompiledLoop(ns, src, cached)
     return fn
 

@@ -7,6 +7,7 @@ compiled loop, and returns a :class:`Derivatives` result.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 from typing import Any
 
@@ -32,6 +33,10 @@ METHODS: tuple[str, ...] = ("euler", "taylor", "implicit")
 
 FORMS: tuple[str, ...] = ("recursive", "nonrecursive")
 """Forms of the RED (MODELS.md §2.1); identical right-hand sides up to round-off."""
+
+# the kernels' named parameter ``p.k`` (the coefficients Levant.kernel_values computes); a module-level
+# class, so Numba's on-disk cache of the compiled loop recognises it in the next process
+_REDParams = collections.namedtuple("_REDParams", ("k",))
 
 # scheme codes of the compiled loop; "implicit" is one scheme for both forms
 _SCHEME = {("recursive", "euler"): 0, ("recursive", "taylor"): 1, ("nonrecursive", "euler"): 2,
@@ -241,11 +246,11 @@ def differentiate(
         x0 = np.ascontiguousarray(x0)
 
     if form == "recursive" and method != "implicit":
-        p = recursive_coefficients(lam_arr, L)
+        k = recursive_coefficients(lam_arr, L)
     else:
-        p = nonrecursive_coefficients(lam_arr, L)
+        k = nonrecursive_coefficients(lam_arr, L)
     out = np.empty((nb, ns, n + 1))
-    _run(_SCHEME[form, method], x2, np.ascontiguousarray(p), dt, x0, out)
+    _run(_SCHEME[form, method], x2, _REDParams(k=np.ascontiguousarray(k)), dt, x0, out)
 
     shift = 0.0 if method == "implicit" else 1.0
     time = np.arange(shift, ns + shift, dtype=float)

@@ -91,7 +91,8 @@ class QuasiContinuous(DiscreteBlock):
 
     Notes
     -----
-    Packed ``p = (alpha, direction, u_ff, beta_1..beta_(r-1))``.
+    The kernel reads ``p.alpha``, ``p.direction``, ``p.u_ff`` and the array ``p.beta``
+    (beta_1..beta_(r-1)).
 
     .. math::
 
@@ -106,7 +107,7 @@ class QuasiContinuous(DiscreteBlock):
     >>> ctrl.inputs, ctrl.outputs, ctrl.states
     ({'sigma': 3}, {'u': 1}, ())
     >>> y = np.zeros(1)
-    >>> ctrl.update(np.zeros(0), np.array([0.1, 0.0, 0.0]), ctrl.pack(ctrl.params), 1e-3, y)
+    >>> ctrl.update(np.zeros(0), np.array([0.1, 0.0, 0.0]), ctrl.kernel_params(), 1e-3, y)
     >>> float(y[0])
     20.0
     """
@@ -209,8 +210,8 @@ class SuperTwistingController(_SlidingLaw):
 
     Notes
     -----
-    Packed ``p = (k1, k2, direction, u_ff, g)`` (``g``: nominal input gain of the implicit
-    law); state ``x = (v,)`` in the law's frame (``u - u_ff = direction·(…)``).
+    The kernels read ``p.k1``, ``p.k2``, ``p.direction``, ``p.u_ff`` and ``p.g`` (nominal input
+    gain of the implicit law); state ``x = (v,)`` in the law's frame (``u - u_ff = direction·(…)``).
 
     Examples
     --------
@@ -266,7 +267,8 @@ class Twisting(_SlidingLaw):
     """Twisting controller ``u = u_ff - direction·(r1 sign σ + r2 sign σ̇)`` [Levant 1993/2007].
 
     Input ``sigma`` (width 2) = (σ, σ̇); output ``u``; no state. Convergence conditions:
-    :func:`~slidingmode.algorithms.check_twisting_gains`. Packed ``p = (r1, r2, direction, u_ff, g)``.
+    :func:`~slidingmode.algorithms.check_twisting_gains`. Kernel parameters ``p.r1``, ``p.r2``,
+    ``p.direction``, ``p.u_ff``, ``p.g``.
     Discretizations: ``euler`` (the sampled law) and ``implicit`` (the set-valued law solved
     against the nominal one-step prediction with gain ``g``, after Huber, Acary, Brogliato &
     Plestan 2016: chattering-free, gain-independent on the sliding set; see
@@ -276,7 +278,7 @@ class Twisting(_SlidingLaw):
     --------
     >>> tw = Twisting("tw", sample_period=1e-3)
     >>> y = np.zeros(1)
-    >>> tw.update(np.zeros(0), np.array([1.0, 1.0]), tw.pack(tw.params), 1e-3, y)
+    >>> tw.update(np.zeros(0), np.array([1.0, 1.0]), tw.kernel_params(), 1e-3, y)
     >>> float(y[0])
     -3.0
     """
@@ -319,13 +321,13 @@ class NestedTwoSliding(_SlidingLaw):
 
     [Levant, IEEE TAC 50(11), 2005]; the chapter's eq. (18.24) read with ``sign`` (the
     switching curve of the r = 2 quasi-continuous law). Input ``sigma`` (width 2) = (σ, σ̇);
-    output ``u``; no state. Packed ``p = (alpha, beta, direction, u_ff)``.
+    output ``u``; no state. Kernel parameters ``p.alpha``, ``p.beta``, ``p.direction``, ``p.u_ff``.
 
     Examples
     --------
     >>> nb = NestedTwoSliding("nest", NestedTwoSlidingParams(alpha=2.0), sample_period=1e-3)
     >>> y = np.zeros(1)
-    >>> nb.update(np.zeros(0), np.array([4.0, -3.0]), nb.pack(nb.params), 1e-3, y)
+    >>> nb.update(np.zeros(0), np.array([4.0, -3.0]), nb.kernel_params(), 1e-3, y)
     >>> float(y[0])
     2.0
     """
@@ -378,14 +380,14 @@ class FirstOrderSMC(_SlidingLaw):
         ``u = u_ff - direction·k·sat(σ_k/(tau g k))``: on the sliding set ``u`` reproduces
         minus the disturbance, whatever k and tau.
 
-    Packed ``p = (k, phi, g, direction, u_ff)``.
+    Kernel parameters ``p.k``, ``p.phi``, ``p.g``, ``p.direction``, ``p.u_ff``.
 
     Examples
     --------
     >>> smc = FirstOrderSMC("smc", FirstOrderSMCParams(k=1000.0), sample_period=1e-2,
     ...                     discretization="implicit")
     >>> y = np.zeros(1)
-    >>> smc.update(np.zeros(0), np.array([2e-3]), smc.pack(smc.params), 1e-2, y)
+    >>> smc.update(np.zeros(0), np.array([2e-3]), smc.kernel_params(), 1e-2, y)
     >>> round(float(y[0]), 6)
     -0.2
     """

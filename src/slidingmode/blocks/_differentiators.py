@@ -121,9 +121,10 @@ class Levant(DiscreteBlock):
     property reads ``block.kernels``, which the constructor sets to the table of
     the chosen ``form``, with the explicit kernels compiled for its order by
     :func:`~slidingmode.algorithms._levant.explicit_kernel`; the class attribute
-    is the generic recursive table). The packed
-    vector holds the absolute coefficients ``lam[j] L^(1/(n+1-j))`` (recursive
-    explicit kernels) or ``k[j] L^((j+1)/(n+1))`` (non-recursive and implicit).
+    is the generic recursive table). The kernels read one named value, ``p.k``:
+    the absolute coefficients ``lam[j] L^(1/(n+1-j))`` (recursive explicit
+    kernels) or ``lam_to_k(lam)[j] L^((j+1)/(n+1))`` (non-recursive and implicit),
+    computed from ``L`` and ``lam`` by :meth:`kernel_values`.
 
     Examples
     --------
@@ -131,7 +132,7 @@ class Levant(DiscreteBlock):
     >>> diff.outputs, diff.states, diff.discretization
     ({'z': 3}, ('z0', 'z1', 'z2'), 'taylor')
     >>> x, y = np.zeros(3), np.zeros(3)
-    >>> diff.update(x, np.array([1.0]), diff.pack(diff.params), diff.sample_period, y)
+    >>> diff.update(x, np.array([1.0]), diff.kernel_params(), diff.sample_period, y)
     >>> np.round(y, 4).tolist()
     [0.0117, 0.0725, 0.22]
     """
@@ -170,11 +171,11 @@ class Levant(DiscreteBlock):
                              f"entries; order={self.order} needs order + 1 = {self.order + 1} "
                              "(lam[0] on the z_0 term, lam[n] on the sign term)")
 
-    def pack(self, params: LevantParams) -> np.ndarray:
-        """Absolute coefficients, one per equation (leading batch axes broadcast)."""
+    def kernel_values(self, params: LevantParams) -> dict[str, np.ndarray]:
+        """``{"k": absolute coefficients}``, one per equation, for the block's form and discretization."""
         if self.form == "recursive" and self.discretization != "implicit":
-            return recursive_coefficients(params.lam, params.L)
-        return nonrecursive_coefficients(params.lam, params.L)
+            return {"k": recursive_coefficients(params.lam, params.L)}
+        return {"k": nonrecursive_coefficients(params.lam, params.L)}
 
     def label(self) -> str:
         return f"Levant(order={self.order}, {self.form}, {self.discretization})"
@@ -192,7 +193,7 @@ class SuperTwistingDifferentiator(DiscreteBlock):
     Input ``f``, output ``z`` (width 2), states ``z0, z1``. Discretizations
     ``euler`` (equal to Levant's Taylor scheme for n = 1) and ``implicit``
     (closed form, Acary & Brogliato; MODELS.md §2.3), the kernels of
-    :class:`Levant` with order 1 (packed ``p = (k_sqrt, k_sign)``).
+    :class:`Levant` with order 1 (``p.k = (k_sqrt, k_sign)``, see :meth:`kernel_values`).
 
     Examples
     --------
@@ -201,7 +202,7 @@ class SuperTwistingDifferentiator(DiscreteBlock):
     >>> round(std.params.k_sqrt, 9), round(std.params.k_sign, 9)
     (15.0, 110.0)
     >>> x, y = np.zeros(2), np.zeros(2)
-    >>> std.update(x, np.array([1.0]), std.pack(std.params), std.sample_period, y)
+    >>> std.update(x, np.array([1.0]), std.kernel_params(), std.sample_period, y)
     >>> np.round(y, 4).tolist()
     [0.1493, 1.1]
     """
@@ -217,6 +218,10 @@ class SuperTwistingDifferentiator(DiscreteBlock):
         self.outputs = {"z": 2}
         self.states = ("z0", "z1")
         super().__init__(name, params, sample_period=sample_period, discretization=discretization)
+
+    def kernel_values(self, params: SuperTwistingDifferentiatorParams) -> dict[str, np.ndarray]:
+        """``{"k": (k_sqrt, k_sign)}``: the order-1 coefficients the Levant kernels read as ``p.k``."""
+        return {"k": np.array([params.k_sqrt, params.k_sign], dtype=float)}
 
     @classmethod
     def from_lipschitz(cls, name: str, L: float, lam: Any = (1.5, 1.1), *, sample_period: float,

@@ -24,7 +24,7 @@ class NoiseParams:
 def noise_uniform(x, u, p, tau, y):
     w = y.shape[0]
     for j in range(w):
-        y[j] = u[j] + p[0] * (2.0 * uniform01(x[0], x[1], x[2] * w + j) - 1.0)
+        y[j] = u[j] + p.amplitude * (2.0 * uniform01(x[0], x[1], x[2] * w + j) - 1.0)
     x[2] = x[2] + 1.0
 
 
@@ -32,7 +32,7 @@ def noise_uniform(x, u, p, tau, y):
 def noise_gaussian(x, u, p, tau, y):
     w = y.shape[0]
     for j in range(w):
-        y[j] = u[j] + p[0] * standard_normal(x[0], x[1], x[2] * w + j)
+        y[j] = u[j] + p.amplitude * standard_normal(x[0], x[1], x[2] * w + j)
     x[2] = x[2] + 1.0
 
 

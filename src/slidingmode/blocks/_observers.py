@@ -10,7 +10,7 @@ import numpy as np
 
 from slidingmode.algorithms._observers import sbs_update_euler, sto_update_euler, sto_update_implicit
 from slidingmode.blocks._base import DiscreteBlock
-from slidingmode.params import pack_params, param, paramclass, positive
+from slidingmode.params import param, paramclass, positive
 
 __all__ = [
     "SuperTwistingObserver", "SuperTwistingObserverParams",
@@ -54,7 +54,7 @@ class SuperTwistingObserver(DiscreteBlock):
     Inputs ``y`` (width 1, the measured x1) and, with ``nominal=True``, ``F_hat`` (width 1,
     the nominal F; otherwise F̂ = 0). Output ``x_hat`` (width 2) = (x̂1, x̂2) from the state just
     produced (``euler``: labelled t_(k+1); ``implicit``: labelled t_k, MODELS.md §1).
-    States ``x1_hat, x2_hat``. Packed ``p = (alpha, lam)``.
+    States ``x1_hat, x2_hat``. Kernel parameters ``p.alpha``, ``p.lam``.
 
     Parameters
     ----------
@@ -158,16 +158,19 @@ class StepByStepObserver(DiscreteBlock):
 
     Notes
     -----
-    Packed ``p = (alpha1, lam1, alpha2, lam2, E1, E2, eps1, eps2, auto, velocity_hat)``,
-    the last two being 0/1 flags from ``switching`` and ``velocity``.
+    The kernel reads the fields of :class:`StepByStepObserverParams` by name (``p.alpha1``,
+    ``p.lam1``, ``p.alpha2``, ``p.lam2``, ``p.E1``, ``p.E2``, ``p.eps1``, ``p.eps2``) and two
+    0/1 flags from the structure (:meth:`kernel_values`): ``p.auto`` (``switching="auto"``)
+    and ``p.velocity_hat`` (``velocity="hat"``).
 
     Examples
     --------
     >>> obs = StepByStepObserver("obs", sample_period=1e-4, switching="auto")
     >>> obs.outputs, obs.states
     ({'v': 1, 'a': 1}, ('x1_hat', 'x2_tilde', 'x2_hat', 'theta'))
-    >>> obs.pack(obs.params)[-2:].tolist()
-    [1.0, 0.0]
+    >>> p = obs.kernel_params()
+    >>> p.auto, p.velocity_hat
+    (1.0, 0.0)
     """
 
     Params = StepByStepObserverParams
@@ -188,9 +191,10 @@ class StepByStepObserver(DiscreteBlock):
         self.states = ("x1_hat", "x2_tilde", "x2_hat", "theta")
         super().__init__(name, params, sample_period=sample_period, discretization=discretization)
 
-    def pack(self, params: StepByStepObserverParams) -> np.ndarray:
-        flags = [1.0 if self.switching == "auto" else 0.0, 1.0 if self.velocity == "hat" else 0.0]
-        return np.concatenate([pack_params(params), flags])
+    def kernel_values(self, params: StepByStepObserverParams) -> dict[str, float]:
+        """The parameter fields, then the flags ``auto`` and ``velocity_hat`` from ``switching``/``velocity``."""
+        return {**super().kernel_values(params), "auto": 1.0 if self.switching == "auto" else 0.0,
+                "velocity_hat": 1.0 if self.velocity == "hat" else 0.0}
 
     def label(self) -> str:
         return f"StepByStepObserver({self.switching}, velocity={self.velocity})"

@@ -31,8 +31,9 @@ class ConstantParams:
 
 @njit(cache=True, error_model="numpy")
 def constant_output(t, u, p, y):
+    value = p.value
     for j in range(y.shape[0]):
-        y[j] = p[j]
+        y[j] = value[j]
 
 
 class Constant(StaticBlock):
@@ -71,7 +72,7 @@ class StepParams:
 
 @njit(cache=True, error_model="numpy")
 def step_output(t, u, p, y):
-    y[0] = p[2] if t >= p[0] else p[1]
+    y[0] = p.after if t >= p.t0 else p.before
 
 
 class Step(_Source):
@@ -101,7 +102,7 @@ class SineParams:
 
 @njit(cache=True, error_model="numpy")
 def sine_output(t, u, p, y):
-    y[0] = p[3] + p[0] * math.sin(2.0 * math.pi * p[1] * t + p[2])
+    y[0] = p.offset + p.amplitude * math.sin(2.0 * math.pi * p.frequency * t + p.phase)
 
 
 class Sine(_Source):
@@ -123,8 +124,8 @@ class Sine(_Source):
 
 @njit(cache=True, error_model="numpy")
 def square_output(t, u, p, y):
-    s = math.sin(2.0 * math.pi * p[1] * t + p[2])
-    y[0] = p[3] + (p[0] if s >= 0.0 else -p[0])
+    s = math.sin(2.0 * math.pi * p.frequency * t + p.phase)
+    y[0] = p.offset + (p.amplitude if s >= 0.0 else -p.amplitude)
 
 
 class Square(_Source):
@@ -135,8 +136,9 @@ class Square(_Source):
     Examples
     --------
     >>> import numpy as np
+    >>> sq = Square("ref", SineParams(amplitude=0.4, frequency=1.0))
     >>> y = np.zeros(1)
-    >>> square_output(0.75, np.zeros(0), np.array([0.4, 1.0, 0.0, 0.0]), y); float(y[0])
+    >>> square_output(0.75, np.zeros(0), sq.kernel_params(), y); float(y[0])
     -0.4
     """
 

@@ -31,7 +31,7 @@ class GainParams:
 @njit(cache=True, error_model="numpy")
 def gain_output(t, u, p, y):
     for j in range(y.shape[0]):
-        y[j] = p[0] * u[j]
+        y[j] = p.k * u[j]
 
 
 class Gain(StaticBlock):
@@ -58,24 +58,26 @@ class Gain(StaticBlock):
 
 @njit(cache=True, error_model="numpy")
 def sum_output(t, u, p, y):
+    signs = p.signs
     w = y.shape[0]
-    m = p.shape[0]
+    m = signs.shape[0]
     for j in range(w):
         acc = 0.0
         for i in range(m):
-            acc += p[i] * u[i * w + j]
+            acc += signs[i] * u[i * w + j]
         y[j] = acc
 
 
 class Sum(StaticBlock):
     """``y = Σ_i s_i u_i`` with signs given as a string such as ``"+-"``.
 
-    Inputs are ``u0``, ``u1``, … in sign order, each of the same width.
+    Inputs are ``u0``, ``u1``, … in sign order, each of the same width. The kernel reads
+    the signs as the array ``p.signs`` (:meth:`kernel_values`).
 
     Examples
     --------
     >>> s = Sum("err", signs="+-")
-    >>> list(s.inputs), s.pack(s.params).tolist()
+    >>> list(s.inputs), s.kernel_params().signs.tolist()
     (['u0', 'u1'], [1.0, -1.0])
     """
 
@@ -90,8 +92,9 @@ class Sum(StaticBlock):
         self.outputs = {"y": w}
         super().__init__(name)
 
-    def pack(self, params) -> np.ndarray:
-        return np.array([1.0 if s == "+" else -1.0 for s in self.signs])
+    def kernel_values(self, params) -> dict[str, np.ndarray]:
+        """``{"signs": (±1, …)}`` from the block's sign string."""
+        return {"signs": np.array([1.0 if s == "+" else -1.0 for s in self.signs])}
 
     @classmethod
     def example(cls) -> Sum:
@@ -105,7 +108,7 @@ class SaturationParams:
 
 @njit(cache=True, error_model="numpy")
 def saturation_output(t, u, p, y):
-    lim = p[0]
+    lim = p.limit
     for j in range(y.shape[0]):
         y[j] = min(lim, max(-lim, u[j]))
 
@@ -141,7 +144,7 @@ class QuantizerParams:
 
 @njit(cache=True, error_model="numpy")
 def quantizer_output(t, u, p, y):
-    q = p[0]
+    q = p.resolution
     for j in range(y.shape[0]):
         y[j] = q * math.floor(u[j] / q + 0.5)
 
@@ -152,8 +155,9 @@ class Quantizer(StaticBlock):
     Examples
     --------
     >>> import numpy as np
+    >>> enc = Quantizer("enc", QuantizerParams(resolution=1e-3))
     >>> y = np.zeros(1)
-    >>> quantizer_output(0.0, np.array([0.01234]), np.array([1e-3]), y); round(float(y[0]), 6)
+    >>> quantizer_output(0.0, np.array([0.01234]), enc.kernel_params(), y); round(float(y[0]), 6)
     0.012
     """
 

@@ -285,14 +285,14 @@ class DependencyCache(FunctionCache):
 def njit(*args: Any, cache: bool = False, **flags: Any) -> Any:
     """:func:`numba.njit` whose ``cache=True`` uses :class:`DependencyCache` (same arguments otherwise).
 
+    A function without a source file (typed at a prompt) is compiled without
+    an on-disk cache, with a :class:`CacheWarning` (Numba would raise).
+
     Examples
     --------
-    >>> from slidingmode._jit import njit
-    >>> @njit(cache=True)
-    ... def twice(x):
-    ...     return 2.0 * x
-    >>> twice(1.5), type(twice._cache).__name__
-    (3.0, 'DependencyCache')
+    >>> from slidingmode.algorithms._util import spow  # spow calls upow, inlined: both are in its key
+    >>> type(spow._cache).__name__, spow(-4.0, 0.5)
+    ('DependencyCache', -2.0)
     """
     sigs = None
     if args and not callable(args[0]):

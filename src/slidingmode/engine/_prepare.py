@@ -165,24 +165,46 @@ def _state_keys(plan: Plan, x0: Mapping[str, Any]) -> tuple[dict[str, Any], dict
     return whole, single
 
 
-def _initial_states(plan: Plan, runs: _Runs, x0: Mapping[str, Any], seeds: np.ndarray):
-    B = runs.B
-    X0C, X0D = np.zeros((B, plan.nxc)), np.zeros((B, plan.nxd))
+def _default_states(plan: Plan, runs: _Runs) -> tuple[np.ndarray, np.ndarray]:
+    """Every block's ``initial_state`` for each parameter set of the batch (seeded blocks filled per call)."""
+    X0C, X0D = np.zeros((runs.B, plan.nxc)), np.zeros((runs.B, plan.nxd))
+    for s, b in zip(plan.slots, plan.blocks):
+        nx = len(b.states)
+        if not nx or b.uses_seed:
+            continue
+        out = (X0C if s.kind == "continuous" else X0D)[:, s.x[0]:s.x[1]]
+        if b.name in runs.varying and type(b).initial_state is not Block.initial_state:
+            out[:] = [np.reshape(b.initial_state(runs.of(b.name, i)), nx) for i in range(runs.B)]
+        else:
+            out[:] = np.reshape(np.asarray(b.initial_state(runs.base[b.name]), dtype=float), nx)
+        _check_finite(b, out)
+    return X0C, X0D
+
+
+def _check_finite(block: Block, x: np.ndarray) -> None:
+    if not np.isfinite(x).all():
+        row = x[np.argmax(~np.all(np.isfinite(x), axis=1))]
+        raise ValueError(f"simulate: initial state of block '{block.name}' is not finite: {row}")
+
+
+def _initial_states(plan: Plan, X0C: np.ndarray, X0D: np.ndarray, x0: Mapping[str, Any], seeds: np.ndarray) -> None:
+    """Write the run's seeds and the states ``x0`` names over the defaults (in place)."""
+    B = len(X0C)
     whole, single = _state_keys(plan, x0)
+    touched = {s for s, _ in single}
     for s, b in zip(plan.slots, plan.blocks):
         nx = len(b.states)
         if not nx:
             continue
         out = (X0C if s.kind == "continuous" else X0D)[:, s.x[0]:s.x[1]]
         if b.uses_seed:
-            given = [k for k in x0 if k == b.name or k.startswith(f"{b.name}.x.")]
-            if given:
+            if b.name in whole or s.index in touched:
+                given = [k for k in x0 if k == b.name or k.startswith(f"{b.name}.x.")]
                 raise ValueError(f"simulate: x0 sets {given} but block '{b.name}' ({type(b).__name__}) "
                                  "starts from the run's seed; pass seed=... instead")
-            if seeds.ndim == 0:
-                out[:] = b.seeded_state(int(seeds))
-            else:
-                out[:] = [b.seeded_state(int(q)) for q in seeds]
+            out[:] = b.seeded_state(int(seeds)) if seeds.ndim == 0 else [b.seeded_state(int(q)) for q in seeds]
+            continue
+        if b.name not in whole and s.index not in touched:
             continue
         if b.name in whole:
             v = np.asarray(whole[b.name], dtype=float)
@@ -190,17 +212,10 @@ def _initial_states(plan: Plan, runs: _Runs, x0: Mapping[str, Any], seeds: np.nd
                 raise ValueError(f"simulate: x0[{b.name!r}] has shape {np.shape(whole[b.name])}; "
                                  f"block '{b.name}' has {nx} states {b.states[:8]}")
             out[:] = v
-        elif b.name in runs.varying and type(b).initial_state is not Block.initial_state:
-            out[:] = [np.reshape(b.initial_state(runs.of(b.name, i)), nx) for i in range(B)]
-        else:
-            out[:] = np.reshape(np.asarray(b.initial_state(runs.base[b.name]), dtype=float), nx)
         for j in range(nx):
             if (s.index, j) in single:
                 out[:, j] = np.asarray(single[(s.index, j)], dtype=float)
-        if not np.all(np.isfinite(out)):
-            row = out[np.argmax(~np.all(np.isfinite(out), axis=1))]
-            raise ValueError(f"simulate: initial state of block '{b.name}' is not finite: {row}")
-    return X0C, X0D
+        _check_finite(b, out)
 
 
 def _events(diagram: Diagram, plan: Plan, params: DiagramParams, runs: _Runs, grid: Grid):
@@ -286,11 +301,40 @@ def _plain(v: Any) -> Any:
     return v.tolist() if isinstance(v, np.ndarray) else v
 
 
+@dataclasses.dataclass(frozen=True)
+class _ParameterPart:
+    """What follows from the parameters alone (cached on the immutable DiagramParams per plan and grid)."""
+
+    plan: Plan
+    P: np.ndarray
+    X0C: np.ndarray
+    X0D: np.ndarray
+    events: tuple
+    record: RunParams
+
+
+def _parameter_part(diagram: Diagram, plan: Plan, params: DiagramParams, grid: Grid) -> _ParameterPart:
+    cache = params.__dict__.setdefault("_prepared", {})
+    key = (id(plan), grid.dt, grid.T)
+    part = cache.get(key)
+    if part is None or part.plan is not plan:
+        runs = _Runs(params, params.batch_size or 1)
+        X0C, X0D = _default_states(plan, runs)
+        part = _ParameterPart(plan, _pack(plan, runs), X0C, X0D, _events(diagram, plan, params, runs, grid),
+                              _record(diagram, params, runs))
+        cache[key] = part
+    return part
+
+
 def prepare_arrays(diagram: Diagram, plan: Plan, params: DiagramParams, x0: Mapping[str, Any], seeds: np.ndarray,
                    B: int, grid: Grid):
     """Packed parameters, initial states, events and the parameter record of a batch of ``B`` runs."""
-    runs = _Runs(params, B)
-    P = _pack(plan, runs)
-    X0C, X0D = _initial_states(plan, runs, x0, seeds)
-    ev = _events(diagram, plan, params, runs, grid)
-    return P, X0C, X0D, ev, _record(diagram, params, runs)
+    part = _parameter_part(diagram, plan, params, grid)
+    EVSTEP, EVOFF, EVLEN, EVVOFF, EVV = part.events
+    P, X0C, X0D, record = part.P, part.X0C.copy(), part.X0D.copy(), part.record
+    if len(P) != B:  # one parameter set shared by a batch over x0 or seeds
+        P, X0C, X0D = (np.repeat(a, B, axis=0) for a in (P, X0C, X0D))
+        EVSTEP, EVV = np.repeat(EVSTEP, B, axis=0), np.repeat(EVV, B, axis=0)
+        record = RunParams(record.base, None, B)
+    _initial_states(plan, X0C, X0D, x0, seeds)
+    return P, X0C, X0D, (EVSTEP, EVOFF, EVLEN, EVVOFF, EVV), record

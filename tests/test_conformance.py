@@ -75,7 +75,7 @@ def _kernel_calls(block):
     rng = np.random.default_rng(1)
     x = np.array(block.initial_state(block.params), dtype=float)
     u = 0.1 + 0.3 * rng.standard_normal(sum(block.inputs.values()))
-    p = np.asarray(block.pack(block.params), dtype=float)
+    p = block.kernel_params()
     y = np.zeros(sum(block.outputs.values()))
     if block.kind == "continuous":
         return [(block.output, (0.1, x, u, p, y), (4,)), (block.deriv, (0.1, x, u, p, np.zeros(x.size)), (4,))]
@@ -87,22 +87,45 @@ def _kernel_calls(block):
     return [(block.output_kernel, (x, p, y), (2,)), (block.update, (x, u, p, tau), (0,))]
 
 
+def _copy(a):
+    """A deep copy of a kernel argument: arrays, and the arrays inside the named parameter tuple."""
+    if isinstance(a, np.ndarray):
+        return np.copy(a)
+    if isinstance(a, tuple):
+        return type(a)(*[_copy(v) for v in a])
+    return a
+
+
+def _flat(a):
+    """Arrays as they are, a named parameter tuple as one flat vector (None for scalars)."""
+    if isinstance(a, np.ndarray):
+        return a
+    if isinstance(a, tuple):
+        return np.concatenate([np.ravel(v) for v in a]) if a else np.zeros(0)
+    return None
+
+
 @pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)
 def test_sizes_and_pure_kernels(cls):
     block = cls.example()
     assert len(np.atleast_1d(block.initial_state(block.params))) == len(block.states) or not block.states
     assert block.packed_size() == len(block.pack(block.params))
+    p = block.kernel_params()
+    assert p._fields == tuple(name for name, _ in block.layout)
+    assert [np.shape(v) for v in p] == [shape for _, shape in block.layout]
+    np.testing.assert_array_equal(_flat(p), block.pack(block.params))  # the tuple holds the packed values
     for kernel, args, outs in _kernel_calls(block):
-        a1 = [np.copy(a) if isinstance(a, np.ndarray) else a for a in args]
-        a2 = [np.copy(a) if isinstance(a, np.ndarray) else a for a in args]
+        a1 = [_copy(a) for a in args]
+        a2 = [_copy(a) for a in args]
         kernel(*a1)
         kernel(*a2)
         for j, (v1, v2, v0) in enumerate(zip(a1, a2, args)):
-            if isinstance(v0, np.ndarray):
-                np.testing.assert_array_equal(v1, v2)  # deterministic
+            f1, f2, f0 = _flat(v1), _flat(v2), _flat(v0)
+            if f0 is not None:
+                np.testing.assert_array_equal(f1, f2)  # deterministic
                 if j not in outs:
-                    np.testing.assert_array_equal(v1, v0)  # inputs and parameters untouched
-                assert np.all(np.isfinite(v1))
+                    np.testing.assert_array_equal(f1, f0)  # inputs and parameters untouched
+                assert np.all(np.isfinite(f1))
 
 
 @pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)

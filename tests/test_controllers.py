@@ -182,7 +182,8 @@ def test_qc_block_layout_and_validation():
 @given(s=st.floats(-10, 10), v=st.floats(-10, 10), c=st.floats(0.01, 100.0))
 def test_super_twisting_homogeneity(s, v, c):
     """u(c² s, c v) = c u(s, v) for the super-twisting law (STYLE P11)."""
-    p = np.array([1.3, 2.0, 1.0, 0.0])
+    p = SuperTwistingController("st", SuperTwistingControllerParams(k1=1.3, k2=2.0),
+                                sample_period=1e-3).kernel_params()
     y1, y2 = np.zeros(1), np.zeros(1)
     sta_update_euler(np.array([v]), np.array([s]), p, 1e-3, y1)
     sta_update_euler(np.array([c * v]), np.array([c * c * s]), p, 1e-3, y2)
@@ -367,7 +368,7 @@ def test_twisting_params_order():
 def test_examples_are_consistent(block):
     b = block.example()
     assert isinstance(b, block)
-    p = b.pack(b.params)
+    p = b.kernel_params()
     x, y = np.zeros(len(b.states)), np.zeros(b.outputs["u"])
     for name, kernel in b.kernels.items():
         u = np.linspace(0.3, -0.2, sum(b.inputs.values()))
@@ -381,9 +382,11 @@ def test_order_specialised_qc_kernel_equals_generic(r):
     from slidingmode.algorithms import qc_kernel, qc_update
 
     rng = np.random.default_rng(r)
+    block = QuasiContinuous("qc", r, QuasiContinuousParams(beta=np.ones(r - 1)), sample_period=1e-3)
     for _ in range(25):
         u = rng.standard_normal(r) * rng.choice([1e-6, 1.0, 1e3])
-        p = np.concatenate([[3.0, -1.0, 0.5], rng.uniform(0.3, 4.0, r - 1)])
+        p = block.kernel_params(QuasiContinuousParams(alpha=3.0, direction=-1.0, u_ff=0.5,
+                                                      beta=rng.uniform(0.3, 4.0, r - 1)))
         y1, y2 = np.zeros(1), np.zeros(1)
         qc_kernel(r)(np.zeros(0), u, p, 1e-3, y1)
         qc_update(np.zeros(0), u, p, 1e-3, y2)

@@ -224,21 +224,23 @@ def test_implicit_kernel_satisfies_implicit_euler(n):
     lam = default_lam(n)
     for _ in range(200):
         L, h = 10.0 ** rng.uniform(-1, 3), 10.0 ** rng.uniform(-4, -1)
-        p = nonrecursive_coefficients(lam, L)
+        p = Levant("d", n, LevantParams(L=L, lam=lam), sample_period=h, discretization="implicit").kernel_params()
+        k = p.k
+        assert_array_equal(k, nonrecursive_coefficients(lam, L))
         x = rng.normal(size=n + 1) * 10.0 ** rng.uniform(-6, 1)
         f = rng.normal() * 10.0 ** rng.uniform(-6, 1)
         old, xn, y = x.copy(), x.copy(), np.empty(n + 1)
         red_implicit(xn, np.array([f]), p, h, y)
         assert_array_equal(xn, y)
         e = xn[0] - f
-        s = (old[n] - xn[n]) / (h * p[n])
+        s = (old[n] - xn[n]) / (h * k[n])
         if e != 0.0:
             assert abs(s - np.sign(e)) < 1e-9
         else:
             assert abs(s) <= 1 + 1e-12
         for j in range(n):
             term = math.copysign(abs(e) ** ((n - j) / (n + 1)), e)
-            want = old[j] + h * (-p[j] * term + xn[j + 1])
+            want = old[j] + h * (-k[j] * term + xn[j + 1])
             assert abs(xn[j] - want) <= 1e-9 * (np.abs(old).max() + abs(f) + np.abs(xn).max())
 
 
@@ -368,7 +370,7 @@ def test_differentiate_rejects_nonpositive_or_nonfinite(bad, which):
 
 def _step_block(block, samples, x0):
     x, y = np.array(x0, dtype=float), np.empty(len(x0))
-    p, u, out = block.pack(block.params), np.empty(1), []
+    p, u, out = block.kernel_params(), np.empty(1), []
     for f in samples:
         u[0] = f
         block.update(x, u, p, block.sample_period, y)
@@ -412,10 +414,11 @@ def test_order_specialised_kernels_equal_the_generic_ones(n, recursive, taylor, 
     """The blocks' kernels (order fixed at compile time) give the generic kernels' bits."""
     rng = np.random.default_rng(n)
     special = explicit_kernel(n, recursive, taylor)
+    P = Levant("d", n, sample_period=1e-2, form="recursive" if recursive else "nonrecursive").kernel_type
     for _ in range(20):
         x = rng.standard_normal(n + 1)
         u = rng.standard_normal(1)
-        p = rng.uniform(0.5, 5.0, n + 1)
+        p = P(k=rng.uniform(0.5, 5.0, n + 1))
         x1, x2, y1, y2 = x.copy(), x.copy(), np.zeros(n + 1), np.zeros(n + 1)
         special(x1, u, p, 1e-2, y1)
         generic(x2, u, p, 1e-2, y2)

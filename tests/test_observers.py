@@ -185,7 +185,9 @@ def test_step_by_step_automatic_switching():
 def test_step_by_step_kernel_conventions():
     """Outputs come from the pre-update state; x̂2 frozen while E1 = 0 (automatic flags);
     acceleration = Θ̃ while E2 = 1."""
-    p = np.array([2.0, 2.0, 3.0, 3.0, 0.0, 0.0, 1e-3, 1e-3, 1.0, 0.0])
+    gains = StepByStepObserverParams(alpha1=2.0, lam1=2.0, alpha2=3.0, lam2=3.0, eps1=1e-3, eps2=1e-3)
+    p = StepByStepObserver("obs", gains, sample_period=1e-2, switching="auto").kernel_params()
+    assert p.auto == 1.0 and p.velocity_hat == 0.0
     x = np.array([0.0, 0.7, 0.2, 0.4])
     y = np.zeros(2)
     sbs_update_euler(x, np.array([0.5]), p, 1e-2, y)  # |e1| = 0.5 > eps1: E1 = 0
@@ -194,7 +196,7 @@ def test_step_by_step_kernel_conventions():
     x = np.array([0.5, 0.7, 0.7, 0.4])
     sbs_update_euler(x, np.array([0.5]), p, 1e-2, y)  # e1 = e2 = 0: E1 = E2 = 1, a = Θ̃
     assert y[1] == 0.4 and x[2] == pytest.approx(0.7 + 1e-2 * 0.4)
-    p[9] = 1.0  # velocity output x̂2
+    p = p._replace(velocity_hat=1.0)  # velocity output x̂2
     x = np.array([0.0, 0.7, 0.2, 0.4])
     sbs_update_euler(x, np.array([0.0]), p, 1e-2, y)
     assert y[0] == 0.2
@@ -238,10 +240,11 @@ def test_observer_block_layouts():
     np.testing.assert_array_equal(p, [100.0, 10.0, 200.0, 750.0, 1.0, 0.0, 1e-3, 1e-3, 0.0, 0.0])
     hat = StepByStepObserver("o", sample_period=1e-4, velocity="hat", switching="auto")
     assert hat.pack(hat.params)[-2:].tolist() == [1.0, 1.0]
+    assert (hat.kernel_params().auto, hat.kernel_params().velocity_hat) == (1.0, 1.0)
     for b in (sto, sbs):
         x, y = np.zeros(len(b.states)), np.zeros(sum(b.outputs.values()))
         for kernel in b.kernels.values():
-            kernel(x, np.ones(sum(b.inputs.values())), b.pack(b.params), b.sample_period, y)
+            kernel(x, np.ones(sum(b.inputs.values())), b.kernel_params(), b.sample_period, y)
             assert np.isfinite(y).all() and np.isfinite(x).all()
 
 

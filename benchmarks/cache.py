@@ -12,7 +12,8 @@ start-up, not simulation. Times, import excluded:
 
 "cold" starts from empty cache directories (``NUMBA_CACHE_DIR`` and ``SLIDINGMODE_CACHE_DIR`` in a
 temporary folder, so it compiles everything); "warm" repeats in the same directories (the loop
-and its kernels come from the disk cache).
+and its kernels come from the disk cache); "no-loop" is the behaviour before the loop cache
+(``SLIDINGMODE_NO_CACHE=1``: kernels from Numba's cache, the fused loop compiled in every process).
 
 Run: python benchmarks/cache.py [--repeat N]
 """
@@ -49,10 +50,12 @@ print(json.dumps({"import": t1 - t0, "numba init": t2 - t1, "loop": t3 - t2, "re
 KEYS = ("import", "numba init", "loop", "ready")
 
 
-def measure(cache_root: str) -> dict:
+def measure(cache_root: str, loop_cache: bool = True) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(cache_root, "numba"),
                SLIDINGMODE_CACHE_DIR=os.path.join(cache_root, "slidingmode"))
     env.pop("SLIDINGMODE_NO_CACHE", None)
+    if not loop_cache:
+        env["SLIDINGMODE_NO_CACHE"] = "1"
     out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -61,17 +64,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="cold and warm processes each (median reported)")
     args = ap.parse_args()
-    cold, warm = [], []
+    cold, warm, noloop = [], [], []
     for _ in range(args.repeat):
         with tempfile.TemporaryDirectory(prefix="slidingmode-bench-cache-") as root:
             cold.append(measure(root))
             warm.append(measure(root))
             warm.append(measure(root))
+            noloop.append(measure(root, loop_cache=False))
     assert all(r["cache"]["written"] == 1 for r in cold) and all(r["cache"]["reused"] == 1 for r in warm)
     print(f"smib3-cl, fresh process, median of {len(cold)} cold and {len(warm)} warm runs [s]")
-    print(f"{'':6s}" + "".join(f"{k:>12s}" for k in KEYS))
-    for name, runs in (("cold", cold), ("warm", warm)):
-        print(f"{name:6s}" + "".join(f"{statistics.median(r[k] for r in runs):12.3f}" for k in KEYS))
+    print(f"{'':8s}" + "".join(f"{k:>12s}" for k in KEYS))
+    for name, runs in (("cold", cold), ("warm", warm), ("no-loop", noloop)):
+        print(f"{name:8s}" + "".join(f"{statistics.median(r[k] for r in runs):12.3f}" for k in KEYS))
     w = statistics.median(r["ready"] for r in warm)
     c = statistics.median(r["ready"] for r in cold)
     print(f"warm start {c / w:.0f}x faster than cold; warm ready {w:.3f} s "

@@ -1,0 +1,42 @@
+"""Power networks beneath the machine models: data, power flow, faults and Kron reduction (MODELS.md §3.3, §3.5).
+
+Plain NumPy/SciPy (and PYPOWER for the admittance matrix and the Newton power
+flow), below the plants in the house (STYLE §1): a MATPOWER-format
+:class:`PowerCase` with its :class:`MachineTable`, :func:`power_flow`, and the
+reduced networks the multi-machine models read as matrix parameters
+(:func:`reduced_admittance`, :func:`fault_sequence`), plus the SMIB stages'
+Thevenin equivalents (:func:`smib_thevenin`).
+
+The critical-clearing-time search runs scenarios, so it lives upstairs:
+:func:`slidingmode.analysis.critical_clearing_time`.
+
+Examples
+--------
+>>> from slidingmode.power import load_case, fault_sequence
+>>> seq = fault_sequence(load_case("wscc9"), fault_bus=7, trip_line="5-7")
+>>> seq.prefault.shape
+(3, 3)
+"""
+
+from slidingmode.power._case import TYPICAL_MACHINE, MachineTable, PowerCase, case_from_ppc, load_case
+from slidingmode.power._flow import PowerFlow, bus_admittance, power_flow
+from slidingmode.power._reduce import (
+    TRIP_MODES,
+    FaultSequence,
+    Thevenin,
+    classical_equilibrium,
+    electrical_power,
+    fault_sequence,
+    internal_emfs,
+    kron_reduce,
+    load_admittances,
+    machine_currents,
+    one_axis_equilibrium,
+    reduced_admittance,
+    smib_thevenin,
+)
+
+__all__ = ["PowerCase", "MachineTable", "TYPICAL_MACHINE", "load_case", "case_from_ppc", "PowerFlow", "power_flow",
+           "bus_admittance", "internal_emfs", "load_admittances", "kron_reduce", "reduced_admittance",
+           "FaultSequence", "fault_sequence", "machine_currents", "electrical_power", "classical_equilibrium",
+           "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES"]

@@ -1,0 +1,367 @@
+"""Network data: a MATPOWER-format case plus a machine table (MODELS.md §3.5).
+
+The network is held in the field's lingua franca, the MATPOWER case format
+(version 2: ``bus``, ``branch`` and ``gen`` arrays with MATPOWER's columns, as
+PYPOWER and pandapower read them, powers in MW/Mvar, impedances in per unit on
+``baseMVA``). The dynamic data MATPOWER does not carry sit in a
+:class:`MachineTable`, one row per in-service generator in ``gen`` order, on
+the system base.
+
+Built-in cases: ``"wscc9"`` (Anderson & Fouad's WSCC 3-machine 9-bus system in
+their numbering, shipped with the package, ``slidingmode/data/wscc9.json``) and
+any case PYPOWER bundles (``"case14"``, ``"case39"``, ...), the latter with
+typical machine data (:meth:`MachineTable.typical`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+__all__ = ["MachineTable", "PowerCase", "load_case", "case_from_ppc", "TYPICAL_MACHINE"]
+
+# MATPOWER column indices (caseformat; the same as pypower.idx_bus / idx_brch / idx_gen)
+BUS_I, BUS_TYPE, PD, QD, GS, BS, VM, VA, BASE_KV = 0, 1, 2, 3, 4, 5, 7, 8, 9
+F_BUS, T_BUS, BR_R, BR_X, BR_B, TAP, SHIFT, BR_STATUS = 0, 1, 2, 3, 4, 8, 9, 10
+GEN_BUS, PG, QG, VG, MBASE, GEN_STATUS, PMAX = 0, 1, 2, 5, 6, 7, 8
+REF, PV, PQ, ISOLATED = 3, 2, 1, 4
+
+#: Machine-table fields: (name, unit, doc, lower bound, strict)
+_FIELDS = (
+    ("H", "s", "inertia constant", 0.0, True),
+    ("D", "pu/(rad/s)", "damping on ω − ω_s", 0.0, False),
+    ("X_d", "pu", "d-axis synchronous reactance", 0.0, True),
+    ("X_dp", "pu", "d-axis transient reactance X'_d", 0.0, True),
+    ("X_q", "pu", "q-axis synchronous reactance", 0.0, True),
+    ("X_qp", "pu", "q-axis transient reactance X'_q", 0.0, True),
+    ("T_do", "s", "d-axis transient open-circuit time constant T'_do", 0.0, True),
+    ("T_qo", "s", "q-axis transient open-circuit time constant T'_qo (0: no q-axis transient)", 0.0, False),
+    ("X_ls", "pu", "stator leakage reactance", 0.0, False),
+)
+
+#: Typical machine data on the machine's own base [lit: Kundur, *Power System Stability and Control*, 1994,
+#: Table 4.2 (thermal units, round rotor) for the reactances and time constants; H = 5 s, D = 0]
+TYPICAL_MACHINE = {"H": 5.0, "D": 0.0, "X_d": 1.8, "X_dp": 0.3, "X_q": 1.7, "X_qp": 0.55, "T_do": 8.0,
+                   "T_qo": 0.4, "X_ls": 0.15}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class MachineTable:
+    """Dynamic data of the generators, one entry per in-service generator, on the system base.
+
+    Attributes
+    ----------
+    H : ndarray, shape (n,)
+        Inertia constant [s] on the system base.
+    D : ndarray
+        Damping [pu per rad/s] multiplying ω − ω_s in the swing equation (MODELS.md §1).
+    X_d, X_dp, X_q, X_qp : ndarray
+        Synchronous and transient reactances [pu] (X'_d, X'_q as ``X_dp``, ``X_qp``).
+    T_do, T_qo : ndarray
+        Transient open-circuit time constants T'_do, T'_qo [s] (T'_qo = 0: none).
+    X_ls : ndarray
+        Stator leakage reactance [pu].
+    names : tuple of str
+        Machine names, for reports.
+
+    Examples
+    --------
+    >>> m = MachineTable.typical([247.5, 192.0], base_MVA=100.0)
+    >>> m.n, m.H.round(3).tolist(), m.X_dp.round(4).tolist()
+    (2, [12.375, 9.6], [0.1212, 0.1562])
+    >>> MachineTable(H=[1.0], D=[0.0], X_d=[0.1], X_dp=[0.2], X_q=[0.1], X_qp=[0.1], T_do=[5.0], T_qo=[0.0],
+    ...              X_ls=[0.0])
+    Traceback (most recent call last):
+    ...
+    ValueError: MachineTable.X_dp[0]=0.2 [pu] must be < X_d[0]=0.1 [pu]
+    """
+
+    H: np.ndarray
+    D: np.ndarray
+    X_d: np.ndarray
+    X_dp: np.ndarray
+    X_q: np.ndarray
+    X_qp: np.ndarray
+    T_do: np.ndarray
+    T_qo: np.ndarray
+    X_ls: np.ndarray
+    names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        n = None
+        for name, unit, _, lo, strict in _FIELDS:
+            try:
+                a = np.array(getattr(self, name), dtype=float).ravel()
+            except (TypeError, ValueError):
+                raise TypeError(f"MachineTable.{name}: expected numbers [{unit}], "
+                                f"got {getattr(self, name)!r}") from None
+            if n is None:
+                n = a.size
+                if n == 0:
+                    raise ValueError("MachineTable: no machines (H is empty)")
+            if a.size != n:
+                raise ValueError(f"MachineTable.{name}: {a.size} entries; every field needs one per machine "
+                                 f"({n} from H)")
+            bad = ~np.isfinite(a) | ((a <= lo) if strict else (a < lo))
+            if np.any(bad):
+                k = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"MachineTable.{name}[{k}]={float(a[k])!r} [{unit}] must be {'>' if strict else '>='} "
+                                 f"{lo:g} and finite")
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+        bad = np.flatnonzero(self.X_dp >= self.X_d)
+        if bad.size:
+            k = int(bad[0])
+            raise ValueError(f"MachineTable.X_dp[{k}]={float(self.X_dp[k])!r} [pu] must be < "
+                             f"X_d[{k}]={float(self.X_d[k])!r} [pu]")
+        names = tuple(str(s) for s in self.names) or tuple(f"G{i + 1}" for i in range(n))
+        if len(names) != n:
+            raise ValueError(f"MachineTable.names: {len(names)} names for {n} machines")
+        object.__setattr__(self, "names", names)
+
+    @property
+    def n(self) -> int:
+        """Number of machines."""
+        return int(self.H.size)
+
+    @classmethod
+    def typical(cls, ratings_MVA: Sequence[float], *, base_MVA: float = 100.0,
+                values: Mapping[str, float] | None = None) -> MachineTable:
+        """Typical data (:data:`TYPICAL_MACHINE`, or ``values``) on each machine's rating, converted to the system base.
+
+        H scales with S_n / S_base, reactances with S_base / S_n.
+        """
+        s = np.asarray(ratings_MVA, dtype=float)
+        if s.ndim != 1 or not np.all(np.isfinite(s) & (s > 0)):
+            raise ValueError(f"MachineTable.typical: ratings_MVA={ratings_MVA!r} [MVA] must be finite numbers > 0")
+        v = {**TYPICAL_MACHINE, **dict(values or {})}
+        unknown = sorted(set(v) - {f[0] for f in _FIELDS})
+        if unknown:
+            raise KeyError(f"MachineTable.typical: unknown fields {unknown}; known: {[f[0] for f in _FIELDS]}")
+        k = s / float(base_MVA)
+        out = {name: np.full(s.size, float(v[name])) for name, *_ in _FIELDS}
+        out["H"] = out["H"] * k
+        for name in ("X_d", "X_dp", "X_q", "X_qp", "X_ls"):
+            out[name] = out[name] / k
+        return cls(**out)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The table as plain lists (JSON-ready)."""
+        return {**{name: getattr(self, name).tolist() for name, *_ in _FIELDS}, "names": list(self.names)}
+
+
+def _array(value: Any, name: str, min_cols: int) -> np.ndarray:
+    a = np.array(value, dtype=float)
+    if a.ndim != 2 or a.shape[1] < min_cols or a.shape[0] == 0:
+        raise ValueError(f"PowerCase.{name}: expected a MATPOWER {name} array with >= {min_cols} columns, "
+                         f"got shape {a.shape}")
+    if not np.all(np.isfinite(a[:, :min_cols])):
+        raise ValueError(f"PowerCase.{name}: non-finite entries")
+    a.setflags(write=False)
+    return a
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PowerCase:
+    """A MATPOWER-format network with a machine table.
+
+    Attributes
+    ----------
+    name : str
+    base_MVA : float
+        System base [MVA].
+    f_Hz : float
+        Nominal frequency [Hz]; ω_s = 2π f.
+    bus, branch, gen : ndarray
+        MATPOWER arrays (external bus numbers; powers in MW/Mvar, impedances in pu).
+    machines : MachineTable
+        One row per in-service generator (``gen[:, GEN_STATUS] > 0``), in ``gen`` order.
+    source : str
+        Where the data come from.
+    """
+
+    name: str
+    base_MVA: float
+    f_Hz: float
+    bus: np.ndarray
+    branch: np.ndarray
+    gen: np.ndarray
+    machines: MachineTable
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        for f, lo in (("base_MVA", 0.0), ("f_Hz", 0.0)):
+            v = float(getattr(self, f))
+            if not (math.isfinite(v) and v > lo):
+                raise ValueError(f"PowerCase.{f}={v!r} must be > 0 and finite")
+            object.__setattr__(self, f, v)
+        object.__setattr__(self, "bus", _array(self.bus, "bus", 13))
+        object.__setattr__(self, "branch", _array(self.branch, "branch", 11))
+        object.__setattr__(self, "gen", _array(self.gen, "gen", 10))
+        numbers = self.bus[:, BUS_I]
+        if len(set(numbers.tolist())) != numbers.size:
+            raise ValueError(f"PowerCase {self.name!r}: bus numbers are not unique")
+        if np.any(self.bus[:, BUS_TYPE] == ISOLATED):
+            raise ValueError(f"PowerCase {self.name!r}: isolated buses (type 4) are not supported; remove them")
+        known = set(numbers.tolist())
+        for arr, cols, what in ((self.branch, (F_BUS, T_BUS), "branch"), (self.gen, (GEN_BUS,), "gen")):
+            for c in cols:
+                bad = [b for b in arr[:, c].tolist() if b not in known]
+                if bad:
+                    raise ValueError(f"PowerCase {self.name!r}: {what} refers to unknown bus {bad[0]:g}")
+        if not isinstance(self.machines, MachineTable):
+            raise TypeError(f"PowerCase.machines must be a MachineTable, got {type(self.machines).__name__}")
+        if self.machines.n != self.gen_rows.size:
+            raise ValueError(f"PowerCase {self.name!r}: the machine table has {self.machines.n} rows, the case "
+                             f"{self.gen_rows.size} in-service generators")
+        if np.sum(self.bus[:, BUS_TYPE] == REF) < 1:
+            raise ValueError(f"PowerCase {self.name!r}: no reference (slack) bus, type 3")
+
+    # -- structure ---------------------------------------------------------------
+    @property
+    def omega_s(self) -> float:
+        """Synchronous electrical speed 2π f [rad/s]."""
+        return 2.0 * math.pi * self.f_Hz
+
+    @property
+    def n_bus(self) -> int:
+        return int(self.bus.shape[0])
+
+    @property
+    def gen_rows(self) -> np.ndarray:
+        """Rows of ``gen`` that are in service (one machine each, in order)."""
+        return np.flatnonzero(self.gen[:, GEN_STATUS] > 0)
+
+    @property
+    def n_machines(self) -> int:
+        return int(self.gen_rows.size)
+
+    def bus_position(self, number: float) -> int:
+        """Row of bus ``number`` (external numbering) in :attr:`bus`.
+
+        >>> load_case("wscc9").bus_position(7)
+        6
+        """
+        hits = np.flatnonzero(self.bus[:, BUS_I] == float(number))
+        if hits.size == 0:
+            raise ValueError(f"PowerCase {self.name!r}: no bus {number!r}; buses are "
+                             f"{self.bus[:, BUS_I].astype(int).tolist()}")
+        return int(hits[0])
+
+    def machine_buses(self) -> np.ndarray:
+        """Row in :attr:`bus` of each machine's terminal bus."""
+        return np.array([self.bus_position(b) for b in self.gen[self.gen_rows, GEN_BUS]], dtype=int)
+
+    def branch_position(self, line: Any) -> int:
+        """Row of an in-service branch in :attr:`branch`.
+
+        ``line`` is a row index (int), a ``(from_bus, to_bus)`` pair in either
+        direction, or a string ``"5-7"``; a pair that matches parallel
+        branches names the first in-service one.
+
+        >>> load_case("wscc9").branch_position("7-5"), load_case("wscc9").branch_position((5, 7))
+        (5, 5)
+        """
+        if isinstance(line, (int, np.integer)) and not isinstance(line, bool):
+            k = int(line)
+            if not 0 <= k < self.branch.shape[0]:
+                raise ValueError(f"PowerCase {self.name!r}: branch row {k} out of range 0..{self.branch.shape[0] - 1}")
+            return k
+        pair = _pair(line)
+        f, t = self.branch[:, F_BUS], self.branch[:, T_BUS]
+        on = self.branch[:, BR_STATUS] > 0
+        hits = np.flatnonzero(on & (((f == pair[0]) & (t == pair[1])) | ((f == pair[1]) & (t == pair[0]))))
+        if hits.size == 0:
+            lines = [f"{a:g}-{b:g}" for a, b in self.branch[on][:, [F_BUS, T_BUS]]]
+            raise ValueError(f"PowerCase {self.name!r}: no in-service branch {pair[0]:g}-{pair[1]:g}; "
+                             f"branches are {lines}")
+        return int(hits[0])
+
+    def ppc(self) -> dict[str, Any]:
+        """The case as a PYPOWER/MATPOWER dict (fresh writable copies)."""
+        return {"version": "2", "baseMVA": self.base_MVA, "bus": np.array(self.bus), "branch": np.array(self.branch),
+                "gen": np.array(self.gen)}
+
+    def with_machines(self, machines: MachineTable) -> PowerCase:
+        """The same network with another machine table."""
+        return dataclasses.replace(self, machines=machines)
+
+    def __repr__(self) -> str:
+        return (f"PowerCase({self.name!r}, {self.n_bus} buses, {self.branch.shape[0]} branches, "
+                f"{self.n_machines} machines, {self.base_MVA:g} MVA, {self.f_Hz:g} Hz)")
+
+
+def _pair(line: Any) -> tuple[float, float]:
+    if isinstance(line, str):
+        parts = line.replace(" ", "").split("-")
+        try:
+            a, b = (float(p) for p in parts)
+        except ValueError:
+            raise ValueError(f"line={line!r} must look like '5-7' (from and to bus numbers)") from None
+        return a, b
+    try:
+        a, b = line
+        return float(a), float(b)
+    except (TypeError, ValueError):
+        raise ValueError(f"line={line!r} must be a branch row (int), a (from_bus, to_bus) pair or '5-7'") from None
+
+
+def case_from_ppc(ppc: Mapping[str, Any], *, name: str = "case", machines: MachineTable | None = None,
+                  f_Hz: float = 60.0, source: str = "") -> PowerCase:
+    """A :class:`PowerCase` from a MATPOWER/PYPOWER case dict.
+
+    Without ``machines``, every in-service generator gets :meth:`MachineTable.typical`
+    data on the rating ``max(MBASE, PMAX)`` MVA.
+    """
+    gen = np.asarray(ppc["gen"], dtype=float)
+    base = float(ppc["baseMVA"])
+    if machines is None:
+        rows = gen[gen[:, GEN_STATUS] > 0]
+        ratings = np.maximum(np.where(rows[:, MBASE] > 0, rows[:, MBASE], base), rows[:, PMAX])
+        machines = MachineTable.typical(ratings, base_MVA=base)
+        source = source or (f"{name}: network from PYPOWER; machines: typical data (Kundur Table 4.2) on "
+                            "max(MBASE, PMAX)")
+    return PowerCase(name, base, f_Hz, ppc["bus"], ppc["branch"], gen, machines, source)
+
+
+def _wscc9() -> PowerCase:
+    text = resources.files("slidingmode").joinpath("data/wscc9.json").read_text()
+    d = json.loads(text)
+    m = d["machines"]
+    machines = MachineTable(**{k: m[k] for k, *_ in _FIELDS}, names=tuple(m["names"]))
+    src = "; ".join(f"{k}: {v}" for k, v in d["sources"].items())
+    return PowerCase(d["name"], d["baseMVA"], d["f_Hz"], d["bus"], d["branch"], d["gen"], machines, src)
+
+
+_BUILTIN = {"wscc9": _wscc9}
+
+
+def load_case(name: str) -> PowerCase:
+    """A built-in case: ``"wscc9"`` (shipped) or a PYPOWER case name (``"case14"``, ``"case39"``, ...).
+
+    Examples
+    --------
+    >>> load_case("wscc9")
+    PowerCase('wscc9', 9 buses, 9 branches, 3 machines, 100 MVA, 60 Hz)
+    >>> load_case("case39").n_machines
+    10
+    """
+    if not isinstance(name, str):
+        raise TypeError(f"load_case: name must be a string, got {name!r}")
+    if name in _BUILTIN:
+        return _BUILTIN[name]()
+    import importlib
+
+    pypower_cases = ("case4gs", "case6ww", "case9", "case9Q", "case14", "case24_ieee_rts", "case30", "case30Q",
+                     "case39", "case57", "case118", "case300")
+    if name not in pypower_cases:
+        raise ValueError(f"load_case: unknown case {name!r}; built in: {sorted(_BUILTIN)}, from PYPOWER: "
+                         f"{list(pypower_cases)}")
+    mod = importlib.import_module(f"pypower.{name}")
+    return case_from_ppc(getattr(mod, name)(), name=name)

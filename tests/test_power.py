@@ -1,0 +1,206 @@
+"""The network layer (MODELS.md §3.3, §3.5): power flow, internal nodes, faults, trips and Kron reduction."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slidingmode.power import (
+    MachineTable,
+    PowerCase,
+    classical_equilibrium,
+    electrical_power,
+    fault_sequence,
+    internal_emfs,
+    kron_reduce,
+    load_admittances,
+    load_case,
+    one_axis_equilibrium,
+    power_flow,
+    reduced_admittance,
+    smib_thevenin,
+)
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "wscc9.json"
+REF = json.loads(SHARED.read_text()) if SHARED.exists() else None
+needs_shared = pytest.mark.skipif(REF is None, reason="../shared/data/wscc9.json not present")
+
+
+@pytest.fixture(scope="module")
+def wscc9():
+    case = load_case("wscc9")
+    return case, power_flow(case)
+
+
+def _Y(entry):
+    return np.array(entry["G"]) + 1j * np.array(entry["B"])
+
+
+@needs_shared
+def test_power_flow_reproduces_the_published_9_bus_solution(wscc9):
+    case, pf = wscc9
+    net = REF["network"]
+    np.testing.assert_allclose(pf.vm, net["powerflow_V"], atol=6e-5)  # published to 4 decimals
+    np.testing.assert_allclose(np.degrees(pf.va), net["powerflow_theta_deg"], atol=6e-3)  # 3 decimals
+    assert abs(pf.S_gen[0].real - 0.71641) < 1e-5 and pf.mismatch < 1e-10
+    np.testing.assert_allclose(pf.S_gen.real[1:], [1.63, 0.85], atol=1e-12)  # the PV set points are met
+
+
+@needs_shared
+def test_internal_emfs_and_load_admittances(wscc9):
+    _, pf = wscc9
+    E = internal_emfs(pf)
+    own = REF["equilibrium"]["own_full_precision"]
+    np.testing.assert_allclose(np.abs(E), own["Eq_prime"], atol=1e-6)
+    np.testing.assert_allclose(np.angle(E), own["delta_rad"], atol=1e-6)
+    y = load_admittances(pf)
+    for bus, (g, b) in REF["network"]["load_admittance_constZ"]["value"].items():
+        assert abs(y[int(bus) - 1] - (g + 1j * b)) < 1e-4, bus
+    assert np.all(y[[0, 1, 2, 3, 6, 8]] == 0)
+
+
+@needs_shared
+def test_reduced_matrices_reproduce_anderson_fouad_within_1e_3(wscc9):
+    _, pf = wscc9
+    red = REF["reduced_Y_internal_nodes"]
+    seq = fault_sequence(pf, fault_bus=7, trip_line="5-7")
+    assert np.max(np.abs(seq.prefault - _Y(red["prefault"]["AF_table_2_7"]))) < 1e-3
+    assert np.max(np.abs(seq.fault - _Y(red["fault_bus7"]["AF_table_2_7"]))) < 1e-3
+    # A&F's printed post-fault table keeps line 5-7's charging ('AF'); a breaker removes all of it ('full')
+    af = reduced_admittance(pf, trip="5-7", trip_mode="AF")
+    assert np.max(np.abs(af - _Y(red["postfault_line57_removed"]["AF_table_2_7"]))) < 1e-3
+    full = _Y(red["postfault_line57_removed"]["own_computed_full_removal"])
+    assert np.max(np.abs(seq.postfault - full)) < 6e-5  # MODELS.md's 4-decimal values
+    assert np.max(np.abs(seq.postfault - af)) > 0.05  # the two conventions really differ
+    for Y in (seq.prefault, seq.fault, seq.postfault, af):
+        np.testing.assert_allclose(Y, Y.T, atol=1e-13)
+    # a bolted fault at G2's terminal-side bus 7 decouples G2 completely (its row is only 1/(jX'_d) in series
+    # with T2 to ground)
+    np.testing.assert_allclose(seq.fault[1, [0, 2]], 0.0, atol=1e-14)
+    assert abs(seq.fault[1, 1] - 1.0 / (1j * (0.1198 + 0.0625))) < 1e-12
+
+
+def _own_augmented(case, pf):
+    """An independent construction of the 12-node network from the raw branch list (no PYPOWER)."""
+    nb, ng = case.n_bus, case.n_machines
+    Y = np.zeros((nb + ng, nb + ng), dtype=complex)
+    for f, t, r, x, b, *_ in case.branch:
+        i, j = int(f) - 1, int(t) - 1
+        ys = 1.0 / (r + 1j * x)
+        Y[i, i] += ys + 0.5j * b
+        Y[j, j] += ys + 0.5j * b
+        Y[i, j] -= ys
+        Y[j, i] -= ys
+    V = pf.V
+    for k in range(nb):
+        Y[k, k] += (case.bus[k, 2] - 1j * case.bus[k, 3]) / 100.0 / abs(V[k]) ** 2
+    for g in range(ng):
+        y = 1.0 / (1j * case.machines.X_dp[g])
+        a, b = nb + g, int(case.gen[g, 0]) - 1
+        Y[a, a] += y
+        Y[b, b] += y
+        Y[a, b] -= y
+        Y[b, a] -= y
+    return Y
+
+
+def test_kron_reduction_agrees_with_solving_the_whole_network(wscc9):
+    case, pf = wscc9
+    Y = _own_augmented(case, pf)
+    nb = case.n_bus
+    Yred = reduced_admittance(pf)
+    # the same currents drawn from the internal EMFs: solve the 12-node network with the EMFs imposed
+    E = internal_emfs(pf)
+    Vb = np.linalg.solve(Y[:nb, :nb], -Y[:nb, nb:] @ E)
+    I_full = Y[nb:, :nb] @ Vb + Y[nb:, nb:] @ E
+    np.testing.assert_allclose(Yred @ E, I_full, atol=1e-12)
+    np.testing.assert_allclose(Vb, pf.V, atol=1e-10)  # and the bus voltages are the power flow's
+    # P_e at the power-flow EMFs is the generators' P (the loads' admittances reproduce the flow exactly)
+    np.testing.assert_allclose(electrical_power(Yred, np.angle(E), np.abs(E)), pf.S_gen.real, atol=1e-12)
+
+
+def test_impedance_fault_interpolates_between_bolted_and_no_fault(wscc9):
+    _, pf = wscc9
+    bolted = reduced_admittance(pf, fault_bus=7)
+    pre = reduced_admittance(pf)
+    near = reduced_admittance(pf, fault_bus=7, fault_impedance=1e-9j)
+    far = reduced_admittance(pf, fault_bus=7, fault_impedance=1e9)
+    assert np.max(np.abs(near - bolted)) < 1e-6 and np.max(np.abs(far - pre)) < 1e-6
+    mid = reduced_admittance(pf, fault_bus=7, fault_impedance=0.05 + 0.02j)
+    assert np.max(np.abs(mid - bolted)) > 0.1 and np.max(np.abs(mid - pre)) > 0.1
+
+
+def test_faults_anywhere_and_trips_of_any_line(wscc9):
+    case, pf = wscc9
+    pre = reduced_admittance(pf)
+    for bus in case.bus[:, 0]:
+        Yf = reduced_admittance(pf, fault_bus=int(bus))
+        assert np.all(np.isfinite(Yf)) and np.max(np.abs(Yf - pre)) > 0.05
+    for f, t in case.branch[3:, :2]:  # the six lines (tripping a generator transformer islands its machine)
+        Yt = reduced_admittance(pf, trip=(int(f), int(t)))
+        assert np.all(np.isfinite(Yt)) and np.max(np.abs(Yt - pre)) > 1e-3
+    with pytest.raises(ValueError, match=r"no bus 10; buses are \[1, 2"):
+        reduced_admittance(pf, fault_bus=10)
+    with pytest.raises(ValueError, match=r"no in-service branch 5-9"):
+        reduced_admittance(pf, trip="5-9")
+    with pytest.raises(ValueError, match=r"trip_mode='half' must be one of \['full', 'AF'\]"):
+        reduced_admittance(pf, trip="5-7", trip_mode="half")
+    with pytest.raises(ValueError, match=r"fault_impedance=\(-1\+0j\) \[pu\] must be finite with a real part >= 0"):
+        reduced_admittance(pf, fault_bus=7, fault_impedance=-1 + 0j)
+    # tripping G1's step-up transformer islands G1: its row of the reduced network vanishes
+    np.testing.assert_allclose(reduced_admittance(pf, trip="1-4")[0], 0.0, atol=1e-12)
+    floating = np.array([[-2j, 2j, 0], [2j, -2j, 0], [0, 0, 0]])  # node 2 is connected to nothing
+    with pytest.raises(ValueError, match=r"kron_reduce: the eliminated nodes form a singular"):
+        kron_reduce(floating, [0])
+
+
+@pytest.mark.parametrize("name", ["case14", "case39"])
+def test_other_networks_reduce_and_their_equilibrium_balances(name):
+    case = load_case(name)
+    pf = power_flow(case)
+    delta, E, Pm = classical_equilibrium(pf)
+    assert delta.shape == (case.n_machines,) and np.all(E > 0.5)
+    np.testing.assert_allclose(Pm, pf.S_gen.real, atol=1e-9)
+    Y = reduced_admittance(pf)
+    np.testing.assert_allclose(Y, Y.T, atol=1e-10)
+    eq = one_axis_equilibrium(Y, delta, E, case.machines.X_d, case.machines.X_dp)
+    np.testing.assert_allclose(eq["P_m"], Pm, atol=1e-12)
+    assert np.all(eq["E_fd"] > 0)
+
+
+def test_smib_stages_by_nodal_reduction():
+    # MODELS.md §3.3: (1, 0, 0, 0.65), (0, 0, 0, 0.47), (1, 0, 0, 0.92)
+    for stage, (v, x) in {"prefault": (1.0, 0.65), "fault": (0.0, 0.47), "postfault": (1.0, 0.92)}.items():
+        th = smib_thevenin(stage)
+        assert abs(th.V_th - v) < 1e-12 and abs(th.X_th - x) < 1e-12 and th.R_th == 0 and th.theta_th == 0
+    # fault in the middle of line 2: the HV bus sees 0.15 to ground and 0.45 to the infinite bus
+    th = smib_thevenin("fault", fault_at=0.5)
+    assert abs(th.V_th - 0.15 / 0.60) < 1e-12 and abs(th.X_th - (0.47 + 0.15 * 0.45 / 0.60)) < 1e-12
+    # a resistive fault at the HV bus leaves a voltage and a resistive part
+    th = smib_thevenin("fault", fault_impedance=0.1)
+    v, z = 0.1 / (0.1 + 0.18j), 0.47j + 0.1 * 0.18j / (0.1 + 0.18j)  # divider and 0.1 || j0.18, by hand
+    assert abs(th.V_th * np.exp(1j * th.theta_th) - v) < 1e-12 and abs(th.R_th + 1j * th.X_th - z) < 1e-12
+    assert abs(smib_thevenin("postfault", trip="line1").X_th - 0.77) < 1e-12
+    with pytest.raises(ValueError, match=r"fault_at=1.0 must be in \[0, 1\)"):
+        smib_thevenin("fault", fault_at=1.0)
+
+
+def test_case_and_machine_table_validation():
+    case = load_case("wscc9")
+    assert case.machines.names[0] == "G1 (hydro)" and abs(case.omega_s - 376.99111843077515) < 1e-12
+    with pytest.raises(ValueError, match=r"MachineTable.H\[1\]=-1.0 \[s\] must be > 0"):
+        MachineTable(H=[1.0, -1.0], D=[0, 0], X_d=[1, 1], X_dp=[0.2, 0.2], X_q=[1, 1], X_qp=[0.5, 0.5],
+                     T_do=[5, 5], T_qo=[0, 0], X_ls=[0, 0])
+    with pytest.raises(ValueError, match=r"MachineTable.X_d: 1 entries; every field needs one per machine \(2"):
+        MachineTable(H=[1.0, 1.0], D=[0, 0], X_d=[1], X_dp=[0.2, 0.2], X_q=[1, 1], X_qp=[0.5, 0.5],
+                     T_do=[5, 5], T_qo=[0, 0], X_ls=[0, 0])
+    with pytest.raises(ValueError, match=r"machine table has 2 rows, the case 3 in-service generators"):
+        case.with_machines(MachineTable.typical([100.0, 100.0]))
+    with pytest.raises(ValueError, match=r"gen refers to unknown bus 12"):
+        PowerCase("bad", 100.0, 60.0, case.bus, case.branch, np.vstack([case.gen[:2], [12] + [0] * 9]),
+                  case.machines)
+    with pytest.raises(ValueError, match=r"load_case: unknown case 'case99'"):
+        load_case("case99")

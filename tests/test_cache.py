@@ -244,6 +244,40 @@ def test_editing_an_inlined_kernel_module_changes_the_dependent_function(tmp_pat
     assert _python(RUN_LAW, tmp_path)["law"] == 2.0
 
 
+TUPLES = '''
+import collections
+from slidingmode._jit import njit
+
+Named = collections.namedtuple("Named", ["a", "b"])  # found by name in every process
+
+
+def made():
+    return collections.namedtuple("Made", ["a", "b"])  # made at run time, like a block's kernel tuple
+
+
+@njit(cache=True)
+def total(p):
+    return p.a + 2.0 * p.b
+'''
+
+RUN_TUPLES = '''
+import json, pathlib
+from tuples import Named, made, total
+v = total(Named(1.0, 2.0)), total(made()(1.0, 2.0))
+print(json.dumps({"values": v, "hits": sum(total.stats.cache_hits.values()),
+                  "entries": len(list(pathlib.Path("numba").rglob("tuples.total*.nbc")))}))
+'''
+
+
+def test_named_tuple_arguments_cached_only_when_their_class_is_found_again(tmp_path):
+    (tmp_path / "tuples.py").write_text(TUPLES)
+    first = _python(RUN_TUPLES, tmp_path)
+    second = _python(RUN_TUPLES, tmp_path)
+    assert first["values"] == second["values"] == [5.0, 5.0]
+    assert second["hits"] == 1  # the module's class: loaded
+    assert first["entries"] == second["entries"] == 1  # the run-time class: compiled, never a new entry per process
+
+
 def _library_dispatchers():
     for info in pkgutil.walk_packages(slidingmode.__path__, "slidingmode."):
         mod = importlib.import_module(info.name)

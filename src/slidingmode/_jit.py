@@ -245,9 +245,37 @@ def protect(*objs: Any) -> None:
         pass
 
 
+def _importable(cls: type) -> bool:
+    obj: Any = sys.modules.get(cls.__module__)
+    for part in cls.__qualname__.split("."):
+        obj = getattr(obj, part, None)
+    return obj is cls
+
+
+def _portable(sig: Any) -> bool:
+    """Whether every class in the Numba types of ``sig`` is found again by name in another process.
+
+    A named tuple made at run time and reachable by no module attribute is
+    pickled by value: the copy read back in the next process is another
+    class, so the entry would never match, and each process would add one.
+    """
+    todo = list(sig.args if hasattr(sig, "args") else sig if isinstance(sig, (tuple, list)) else (sig,))
+    while todo:
+        t = todo.pop()
+        cls = getattr(t, "instance_class", None)
+        if isinstance(cls, type) and cls is not tuple and not _importable(cls):
+            return False
+        todo.extend(getattr(t, "types", ()) or ())
+        if getattr(t, "dtype", None) is not None and not isinstance(t.dtype, np.dtype):
+            todo.append(t.dtype)
+    return True
+
+
 class DependencyCache(FunctionCache):
     """Numba's function cache with the :func:`fingerprint` of the function in its index key.
 
+    A signature holding a class that another process cannot find by name (a
+    named tuple made at run time) is compiled, not cached (see ``_portable``).
     Loading or saving never fails the compilation: an unreadable entry or an
     unwritable directory gives a :class:`CacheWarning` and the function is
     compiled (and not saved); a function with an unfingerprintable dependency
@@ -258,6 +286,8 @@ class DependencyCache(FunctionCache):
         return super()._index_key(sig, codegen) + (fingerprint(self._py_func),)
 
     def load_overload(self, sig, target_context):
+        if not _portable(sig):
+            return None
         try:
             return super().load_overload(sig, target_context)
         except Unfingerprintable:
@@ -273,6 +303,8 @@ class DependencyCache(FunctionCache):
             return None
 
     def save_overload(self, sig, data):
+        if not _portable(sig):
+            return
         try:
             super().save_overload(sig, data)
         except Unfingerprintable:

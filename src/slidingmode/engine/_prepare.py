@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._paths import split_path
 from slidingmode.blocks._base import Block
 from slidingmode.diagram import Diagram, DiagramParams
 from slidingmode.engine._grid import Grid, multiple_of
@@ -155,13 +156,15 @@ def _state_keys(plan: Plan, x0: Mapping[str, Any]) -> tuple[dict[str, Any], dict
         if key in by_name:
             whole[key] = v
             continue
-        bname, sep, st = key.rpartition(".x.")
-        if sep and bname in by_name and st in by_name[bname][1].states:
-            single[(by_name[bname][0].index, by_name[bname][1].states.index(st))] = v
+        hit = split_path(key, by_name)  # (block path, "x.<state>"), cut at the longest block path
+        bname, st = hit if hit and hit[1].startswith("x.") else (None, "")
+        if bname is not None and st[2:] in by_name[bname][1].states:
+            single[(by_name[bname][0].index, by_name[bname][1].states.index(st[2:]))] = v
         else:
             unknown.append(key)
     if unknown:
-        raise KeyError(f"simulate: x0 names unknown blocks or states {sorted(unknown)}")
+        raise KeyError(f"simulate: x0 names unknown blocks or states {sorted(unknown)}; keys are block paths "
+                       "('plant', 'g2.exc.diff') or states ('g2.exc.diff.x.z0')")
     return whole, single
 
 

@@ -56,7 +56,8 @@ class Event:
         Event time in s (an integer multiple of the engine step); an array of
         length B gives one time per batch run.
     set : mapping
-        ``{"block.field": value}``: the values the fields take from ``at`` on.
+        ``{"block.field": value}``: the values the fields take from ``at`` on
+        (``block`` by its path inside subsystems, ``"g2.exc.ctrl.alpha"``).
         A value may carry a leading batch axis.
 
     Notes

@@ -145,8 +145,8 @@ class Network:
     def owner(self, name: str, text: str, what: str) -> tuple[str, str]:
         """``name`` -> (block or subsystem path, rest) by the longest known prefix; else a ValueError."""
         hit = split_path(name, self._owners)
-        if hit is None or not hit[1]:
-            cand = name.rsplit(".", 1)[0] if hit is None else name
+        if hit is None or not hit[1] or "." in hit[1]:  # a port is one identifier after its owner's path
+            cand = name if hit is not None and not hit[1] else name.rsplit(".", 1)[0]
             raise ValueError(f"{self.where}: {what} {text!r} names unknown block {cand!r}; " + self.holding(cand))
         return hit
 
@@ -221,11 +221,9 @@ class Network:
                     return f"{g}.{port}"
         return None
 
-    def unfed(self, exempt: Iterable[Target] = ()) -> list[Target]:
-        """Leaf inputs neither connected nor in ``exempt``, in member order."""
-        exempt = set(exempt)
-        return [(p, port) for p, b in self.blocks.items() for port in b.inputs
-                if (p, port) not in self.connections and (p, port) not in exempt]
+    def unfed(self) -> list[Target]:
+        """Leaf inputs not connected, in member order."""
+        return [(p, port) for p, b in self.blocks.items() for port in b.inputs if (p, port) not in self.connections]
 
 
 class Subsystem:

@@ -571,8 +571,8 @@ def main() -> None:
           "(target before <= 50 us)")
     print(f"  (iii) fresh process, empty caches (cold compile): {cold[0][1]:.2f} s; again with the same cache "
           f"directories: {cold[1][1]:.2f} s (import excluded, {cold[0][0]:.2f} s; wall; target <= 0.5 s)")
-    print(f"        first call in this process {t_first:.2f} s, warm start (same structure, new diagram) "
-          f"{t_warm * 1e3:.1f} ms (wall)")
+    print(f"        first call in this process {t_first:.2f} s (compiles, or loads what the user cache holds), "
+          f"warm start (same structure, new diagram) {t_warm * 1e3:.1f} ms (wall)")
 
 
 if __name__ == "__main__":

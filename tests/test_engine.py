@@ -347,12 +347,22 @@ def test_compiled_loop_is_reused_across_parameter_values():
     from slidingmode.engine._codegen import _CACHE
 
     loop, x_eq = _smib_loop()
-    simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-3, T=0.01))
+    simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-4, T=0.01))
     n = len(_CACHE)
     simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-4, T=0.02), params=loop.params.with_values({"plant.H": 4.0}))
     loop2, _ = _smib_loop()  # a new but structurally identical diagram
-    simulate(loop2, {"plant": x_eq}, grid=Grid(dt=1e-3, T=0.01), seed=3)
+    simulate(loop2, {"plant": x_eq}, grid=Grid(dt=2e-4, T=0.01), seed=3)
     assert len(_CACHE) == n
+    # a discrete block sampled at every step is a specialised loop (its sample flag a constant), and so is
+    # another selection of recorded signals (written with literal indices)
+    def loop_of(grid, config=SimConfig()):
+        before = set(_CACHE)
+        simulate(loop, {"plant": x_eq}, grid=grid, config=config)
+        return set(_CACHE) - before
+
+    every_step = {key[1] for key in _CACHE} | {key[1] for key in loop_of(Grid(dt=1e-3, T=0.01))}
+    assert len(every_step) == 2  # the sampler's flag: counted (dt = 1e-4) or constant (dt = Ts = 1e-3)
+    assert len(loop_of(Grid(dt=1e-4, T=0.01), SimConfig(record=["plant.delta", "zoh.y"]))) == 1
 
 
 # --------------------------------------------------------------------------- array parameters

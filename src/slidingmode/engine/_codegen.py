@@ -38,6 +38,7 @@ from numba import prange
 from slidingmode._jit import njit
 from slidingmode.engine._cache import load_loop
 from slidingmode.engine._plan import Plan, Slot
+from slidingmode.engine._prepare import RUN_ARGS
 from slidingmode.engine._stack import STACK_BUDGET, stack_array
 
 __all__ = ["compiled_runner", "generate_source"]
@@ -100,16 +101,19 @@ def _algebraic(s: Slot, tname: str, xname: str, ind: str) -> list[str]:
     return out + [f"{ind}K{i}_0({tname}, u{i}, p{i}, y{i})"]
 
 
-def _sample_pass(plan: Plan) -> list[str]:
+def _sample_pass(plan: Plan, every: frozenset[int]) -> list[str]:
     ind = "        "
     out: list[str] = []
     for s in plan.slots:  # sample-instant flags from countdown counters (no integer division)
         if s.kind == "discrete":
             i = s.index
-            out += [f"{ind}s{i} = c{i} == 0", f"{ind}c{i} += 1", f"{ind}if c{i} == m{i}:", f"{ind}    c{i} = 0"]
+            if i in every:  # sampled at every step: a constant the compiler folds
+                out.append(f"{ind}s{i} = True")
+            else:
+                out += [f"{ind}s{i} = c{i} == 0", f"{ind}c{i} += 1", f"{ind}if c{i} == m{i}:", f"{ind}    c{i} = 0"]
     for s in plan.slots:
         i = s.index
-        if s.kind != "discrete" and s.when is None:
+        if s.kind != "discrete" and (s.when is None or every.intersection(s.when)):
             out += _algebraic(s, "t", "x", ind)
         elif s.kind != "discrete":  # read only by discrete blocks: refresh at their instants and when recording
             out.append(f"{ind}if {' or '.join(['rec'] + [f's{j}' for j in s.when])}:")
@@ -134,7 +138,7 @@ def _checked_ranges(plan: Plan) -> list[tuple[int, str, tuple[int, int]]]:
     """(block index, array, range) of every value the divergence check watches (not delay buffers)."""
     out = []
     for s in plan.slots:
-        if s.x[1] > s.x[0] and (s.kind == "continuous" or getattr(plan.blocks[s.index], "record_states", True)):
+        if s.x[1] > s.x[0] and s.watched:
             out.append((s.index, "xc" if s.kind == "continuous" else "xd", s.x))
         if s.y[1] > s.y[0]:
             out.append((s.index, "sig", s.y))
@@ -189,13 +193,35 @@ def _derivs(plan: Plan, st: int, tname: str, xname: str) -> list[str]:
     return out
 
 
-def generate_source(plan: Plan) -> str:
-    """Python source of ``run_one`` and ``run_batch`` for ``plan`` (readable, for inspection)."""
+def _record_lines(record: tuple[tuple[str, int], ...] | None) -> list[str]:
+    """Copy the recorded values into ``REC[i, r]``: literal indices if the selection is known, else the index arrays.
+
+    Literal indices keep the work arrays free of run-time indexing, so the
+    compiler can hold them in registers.
+    """
+    ind = "            "
+    if record is not None:
+        return [f"{ind}REC[i, r, {j}] = {arr}[{q}]" for j, (arr, q) in enumerate(record)]
+    return [f"{ind}for j in range(nrs):", f"{ind}    REC[i, r, j] = sig[RSIG[j]]",
+            f"{ind}for j in range(nrc):", f"{ind}    REC[i, r, nrs + j] = xc[RXC[j]]",
+            f"{ind}for j in range(nrd):", f"{ind}    REC[i, r, nrs + nrc + j] = xd[RXD[j]]"]
+
+
+def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
+                    record: tuple[tuple[str, int], ...] | None = None) -> str:
+    """Python source of ``run_one`` and ``run_batch`` for ``plan`` (readable, for inspection).
+
+    ``every``: the discrete slots sampled at every engine step (their sample
+    flag becomes a constant). ``record``: the recorded values as
+    ``(array, index)`` in column order, written with literal indices
+    (``None``: read the index arrays ``RSIG``, ``RXC``, ``RXD`` at run time).
+    """
     tab = plan.tableau
     ns = tab.stages if plan.nxc else 0
-    L = ["def run_one(i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
-         "            RSIG, RXC, RXD, REC, STAT):",
-         "    p = P[i].copy()"]
+    args = ", ".join(RUN_ARGS)
+    L = [f"def run_one(i, {args}):",
+         f"    p = {_alloc(plan.npar, big=True)}",
+         f"    for q in range({plan.npar}):", "        p[q] = P[i, q]"]
     for name, size, src in (("xc", plan.nxc, "X0C"), ("xd", plan.nxd, "X0D")):
         L += [f"    {name} = {_alloc(size, big=True)}",
               f"    for q in range({size}):", f"        {name}[q] = {src}[i, q]"]
@@ -220,17 +246,12 @@ def generate_source(plan: Plan) -> str:
           "        rc += 1",
           "        if rc == dec:",
           "            rc = 0"]
-    L += _sample_pass(plan)
+    L += _sample_pass(plan, every)
     L += _checks(plan)
     L += ["        if rec:",
-          "            r += 1",
-          "            for j in range(nrs):",
-          "                REC[i, r, j] = sig[RSIG[j]]",
-          "            for j in range(nrc):",
-          "                REC[i, r, nrs + j] = xc[RXC[j]]",
-          "            for j in range(nrd):",
-          "                REC[i, r, nrs + nrc + j] = xd[RXD[j]]",
-          "        if bad >= 0:",
+          "            r += 1"]
+    L += _record_lines(record)
+    L += ["        if bad >= 0:",
           "            STAT[i, 0] = 1.0",
           "            STAT[i, 1] = k",
           "            STAT[i, 2] = bad",
@@ -247,16 +268,12 @@ def generate_source(plan: Plan) -> str:
         upd = " + ".join(f"{b!r} * k{j}[q]" for j, b in enumerate(tab.b) if b != 0.0)
         L += [f"        for q in range({plan.nxc}):", f"            xc[q] += dt * ({upd})"]
     L += ["    STAT[i, 0] = 0.0", "",
-          "def run_batch(P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
-          "              RSIG, RXC, RXD, REC, STAT):",
+          f"def run_batch({args}):",
           "    for i in prange(P.shape[0]):",
-          "        run_one(i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
-          "                RSIG, RXC, RXD, REC, STAT)", "",
-          "def run_serial(P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
-          "               RSIG, RXC, RXD, REC, STAT):",
+          f"        run_one(i, {args})", "",
+          f"def run_serial({args}):",
           "    for i in range(P.shape[0]):",
-          "        run_one(i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,",
-          "                RSIG, RXC, RXD, REC, STAT)", ""]
+          f"        run_one(i, {args})", ""]
     return "\n".join(L)
 
 
@@ -285,19 +302,38 @@ class CompiledLoop:
             self._serial(*args)
 
 
-def compiled_runner(plan: Plan) -> CompiledLoop:
-    """The compiled loop for ``plan`` (compiled lazily, once per structure and machine: :mod:`._cache`)."""
-    key = plan.structure_key()
+def _inline(kernel):
+    """The kernel as a Numba function inlined into the loop at the IR level (same operations, same bits).
+
+    Inlined, the compiler sees through the kernel calls: it keeps the work
+    arrays in registers and shares what an output and a derivative both
+    compute at the same state (the currents of a plant, say).
+    """
+    fn = _INLINE.get(kernel)
+    if fn is None:
+        fn = _INLINE[kernel] = njit(inline="always", error_model="numpy")(getattr(kernel, "py_func", kernel))
+    return fn
+
+
+_INLINE: dict = {}
+
+
+def compiled_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
+                    record: tuple[tuple[str, int], ...] | None = None) -> CompiledLoop:
+    """The compiled loop for ``plan`` (compiled lazily, once per structure and machine: :mod:`._cache`).
+
+    ``every`` and ``record`` as in :func:`generate_source`; each combination is its own loop.
+    """
+    key = (plan.structure_key(), every, record)
     fn = _CACHE.get(key)
     if fn is None:
-        src = generate_source(plan)
+        src = generate_source(plan, every=every, record=record)
         ns: dict = {"np": np, "prange": prange, "_finite": _finite, "stack_array": stack_array}
         for s in plan.slots:
             ns[f"KT{s.index}"] = s.ktype
             for j, kern in enumerate(s.kernels):
-                ns[f"K{s.index}_{j}"] = kern
+                ns[f"K{s.index}_{j}"] = _inline(kern)
         ns, cached = load_loop(src, ns)
         ns["run_one"] = njit(error_model="numpy", cache=cached)(ns["run_one"])
         fn = _CACHE[key] = CompiledLoop(ns, src, cached)
     return fn
-

@@ -107,7 +107,8 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
     plan = _cached_plan(diagram, config.integrator)
     x0 = dict(x0 or {})
     seeds = np.asarray(seed)
-    if seeds.ndim > 1 or not np.issubdtype(seeds.dtype, np.integer) or np.any(seeds < 0):
+    if not (type(seed) is int and seed >= 0) and (  # noqa: E721 - the common case, checked without NumPy
+            seeds.ndim > 1 or not np.issubdtype(seeds.dtype, np.integer) or np.any(seeds < 0)):
         raise ValueError(f"simulate: seed={seed!r} must be a non-negative integer or a 1-D array of them")
     B, batched = _batch_size(plan, params, x0, seeds)
     MS, TAU = _sample_periods(plan, grid.dt)
@@ -119,7 +120,7 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
     STAT[:, 0] = -1.0
     arrays = RunArrays(P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, grid.n, grid.dt, MS, TAU,
                        config.decimation, rec.rsig, rec.rxc, rec.rxd, np.zeros((B, nlog, rec.ncol)), STAT)
-    run_seeds = np.broadcast_to(seeds, (B,)).astype(np.int64)
+    run_seeds = np.full(B, int(seeds), dtype=np.int64) if seeds.ndim == 0 else seeds.astype(np.int64)
     return Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
 
 
@@ -129,7 +130,13 @@ def execute(prepared: Prepared) -> None:
     if prepared.backend == "numpy":
         run_reference(prepared.plan, *args)
         return
-    runner = compiled_runner(prepared.plan)
+    a, rec = prepared.arrays, prepared.record
+    every = frozenset(int(j) for j in np.flatnonzero(a.MS == 1) if prepared.plan.slots[j].kind == "discrete")
+    runners = prepared.plan.__dict__.setdefault("_runners", {})
+    key = (every, id(rec))
+    runner = runners.get(key)
+    if runner is None:  # looked up once per plan, sampling and recording (the structure key is costly to hash)
+        runner = runners[key] = compiled_runner(prepared.plan, every=every, record=rec.columns)
     B = prepared.arrays.P.shape[0]
     threads = min(prepared.config.threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
     if B == 1 or threads == 1:
@@ -268,12 +275,35 @@ class _Recording:
     def ncol(self) -> int:
         return len(self.rsig) + len(self.rxc) + len(self.rxd)
 
+    @property
+    def columns(self) -> tuple[tuple[str, int], ...]:
+        """``(array, index)`` of every recorded column, in order (the loop writes them with literal indices)."""
+        return tuple([("sig", int(q)) for q in self.rsig] + [("xc", int(q)) for q in self.rxc]
+                     + [("xd", int(q)) for q in self.rxd])
+
 
 def assemble(prepared: Prepared) -> SimResult:
     """Step 3 of :func:`simulate`: the :class:`SimResult` of an executed batch."""
     p, a = prepared, prepared.arrays
     return _result(p.plan, p.diagram, p.grid, p.config, p.backend, p.batched, p.record.names, p.record.widths,
                    a.REC, a.STAT, p.params, p.seeds, a.REC.shape[1])
+
+
+def _structure_meta(plan: Plan, diagram: Diagram) -> dict:
+    """The result metadata that depends only on the diagram (built once per plan; copied per result)."""
+    memo = plan.__dict__.setdefault("_memo", {})
+    if "meta" not in memo:
+        discrete = [b for b in plan.blocks if b.kind == "discrete"]
+        memo["meta"] = {
+            "sample_periods": {b.name: b.sample_period for b in discrete},
+            "discretizations": {b.name: b.discretization for b in discrete},
+            "label_offsets": {b.name: b.label_offset for b in discrete if b.label_offset},
+            "blocks": {b.name: b.label() for b in plan.blocks},
+            "connections": {f"{d}.{p}": str(s) for (d, p), s in diagram.connections.items()},
+            "aliases": {k: str(s) for k, s in diagram.aliases.items()},
+            "versions": {"slidingmode": __version__, "numpy": np.__version__, "numba": numba.__version__},
+        }
+    return {k: dict(v) for k, v in memo["meta"].items()}  # each result owns its dicts
 
 
 def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, STAT, used, seeds, nlog):
@@ -283,29 +313,19 @@ def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, S
         v = REC[:, :, col:col + w]
         signals[name] = v[..., 0] if w == 1 else v
         col += w
-    status = np.array([STATUS_MESSAGES[int(c)] for c in STAT[:, 0]])
-    messages = []
-    for c, k, b in STAT:
-        if int(c) == 1:
-            messages.append(f"diverged: non-finite value in block '{plan.blocks[int(b)].name}' at "
-                            f"t = {int(k) * grid.dt:.10g} s (step {int(k)})")
-        else:
-            messages.append("ok")
-    messages = np.array(messages)
+    codes = STAT[:, 0].astype(np.int64)
+    status = np.array([STATUS_MESSAGES[c] for c in range(len(STATUS_MESSAGES))])[codes]
+    messages = status.astype(object)
+    for i in np.flatnonzero(codes == 1):
+        k, b = int(STAT[i, 1]), int(STAT[i, 2])
+        messages[i] = (f"diverged: non-finite value in block '{plan.blocks[b].name}' at "
+                       f"t = {k * grid.dt:.10g} s (step {k})")
+    messages = messages.astype(str)
     if not batched:
         signals = {k: v[0] for k, v in signals.items()}
         status, messages = status[0], messages[0]
-    meta = {
-        "dt": grid.dt, "T": grid.T, "n": grid.n, "decimation": config.decimation,
-        "integrator": config.integrator, "backend": backend,
-        "sample_periods": {b.name: b.sample_period for b in plan.blocks if b.kind == "discrete"},
-        "discretizations": {b.name: b.discretization for b in plan.blocks if b.kind == "discrete"},
-        "label_offsets": {b.name: b.label_offset for b in plan.blocks if b.kind == "discrete" and b.label_offset},
-        "blocks": {b.name: b.label() for b in plan.blocks},
-        "connections": {f"{d}.{p}": str(s) for (d, p), s in diagram.connections.items()},
-        "aliases": {k: str(s) for k, s in diagram.aliases.items()},
-        "seeds": seeds.tolist(),
-        "versions": {"slidingmode": __version__, "numpy": np.__version__, "numba": numba.__version__},
-    }
+    meta = {"dt": grid.dt, "T": grid.T, "n": grid.n, "decimation": config.decimation,
+            "integrator": config.integrator, "backend": backend, **_structure_meta(plan, diagram),
+            "seeds": seeds.tolist()}
     time = np.arange(nlog) * config.decimation * grid.dt
     return SimResult(time, signals, status, messages, used, meta)

@@ -1,6 +1,27 @@
 """Plants: continuous blocks of the chapter's electromechanical systems."""
 
 from slidingmode.plants._chain import IntegratorChain
+from slidingmode.plants._excitation import (
+    AVRPSS,
+    AVRPSSParams,
+    ExciterLag,
+    ExciterLagParams,
+    FieldCeiling,
+    FieldCeilingParams,
+)
+from slidingmode.plants._multimachine import (
+    WSCC9_EP1,
+    Classical,
+    ClassicalParams,
+    MultiMachine,
+    MultiMachineParams,
+    classical_model,
+    one_axis_model,
+)
 from slidingmode.plants._smib3 import SMIB3, SMIB3Params, smib3_equilibrium
+from slidingmode.plants._smib6 import CHAPTER_STATE, SMIB6, SMIB6Params, smib6_equilibrium
 
 __all__ = ["IntegratorChain", "SMIB3", "SMIB3Params", "smib3_equilibrium"]
+__all__ += ["SMIB6", "SMIB6Params", "smib6_equilibrium", "CHAPTER_STATE", "MultiMachine", "MultiMachineParams",
+            "Classical", "ClassicalParams", "one_axis_model", "classical_model", "WSCC9_EP1", "FieldCeiling",
+            "FieldCeilingParams", "ExciterLag", "ExciterLagParams", "AVRPSS", "AVRPSSParams"]

@@ -232,7 +232,7 @@ def test_first_order_implicit_vs_sign(k):
     h = 1e-2
     p = FirstOrderSMCParams(k=k)
     res_i = run_loop(FirstOrderSMC("ctrl", p, sample_period=h, discretization="implicit"), 1, T=20.0)
-    res_s = run_loop(FirstOrderSMC("ctrl", p, sample_period=h, discretization="sign"), 1, T=20.0)
+    res_s = run_loop(FirstOrderSMC("ctrl", p, sample_period=h, law="sign", discretization="euler"), 1, T=20.0)
     t0 = 2.0
     xmax_i = float(tail_sup(res_i, 1, t0)[0])
     assert 0.45 * h <= xmax_i <= 0.5 * h * 1.01
@@ -253,11 +253,15 @@ def test_first_order_implicit_vs_sign(k):
 def test_first_order_boundary_layer_and_validation():
     h = 1e-3
     res = run_loop(FirstOrderSMC("ctrl", FirstOrderSMCParams(k=2.0, phi=0.05), sample_period=h,
-                                 discretization="boundary_layer"), 1, T=10.0)
+                                 law="boundary_layer"), 1, T=10.0)
+    assert res.meta["laws"]["ctrl"] == "boundary_layer" and res.meta["discretizations"]["ctrl"] == "euler"
     # inside the layer u ≈ -d, so |σ| ≈ phi |d| / k
     assert float(tail_sup(res, 1, 5.0)[0]) <= 0.05 * AMP / 2.0 * 1.1
-    with pytest.raises(ValueError, match="discretization"):
-        FirstOrderSMC("ctrl", sample_period=h, discretization="euler")
+    with pytest.raises(ValueError, match=r"law='boundary_layer', discretization='implicit'.* valid \(law, "
+                                         r"discretization\) pairs: .*\(law='sign', discretization='implicit'\)"):
+        FirstOrderSMC("ctrl", sample_period=h, law="boundary_layer", discretization="implicit")
+    with pytest.raises(ValueError, match="discretization='taylor'"):
+        FirstOrderSMC("ctrl", sample_period=h, discretization="taylor")
 
 
 # ----------------------------------------------------------------------------- twisting, nested

@@ -139,8 +139,8 @@ class SimResult:
         Per run, the parameter field values used: ``{"block.field": value}`` at t = 0,
         ``{"event.at": time}`` and ``{"event.set.block.field": value}`` for the events.
     meta : dict
-        Engine step, duration, integrator, sample periods, discretizations,
-        seeds, backend and versions.
+        Engine step, duration, integrator, sample periods, discretizations and
+        law variants of the discrete blocks, seeds, backend and versions.
     """
 
     time: np.ndarray
@@ -251,7 +251,8 @@ class SimResult:
             if list(r.signals) != list(first.signals):
                 raise ValueError(f"SimResult.concat: result {j} records {sorted(r.signals)}, result 0 records "
                                  f"{sorted(first.signals)}")
-            for key in ("dt", "T", "decimation", "integrator", "backend", "sample_periods", "discretizations"):
+            for key in ("dt", "T", "decimation", "integrator", "backend", "sample_periods", "discretizations",
+                        "laws"):
                 if r.meta.get(key) != first.meta.get(key):
                     raise ValueError(f"SimResult.concat: result {j} has meta[{key!r}]={r.meta.get(key)!r}, "
                                      f"result 0 has {first.meta.get(key)!r}")

@@ -238,42 +238,115 @@ class ContinuousBlock(Block):
     output: ClassVar[Callable]
 
 
+def _variant(key: Any, owner: str = "DiscreteBlock") -> tuple[str | None, str | None]:
+    """The ``(law, discretization)`` pair a key of :attr:`DiscreteBlock.kernels` stands for."""
+    if key is None:
+        return (None, None)
+    if isinstance(key, str):
+        return (None, key)
+    if (isinstance(key, tuple) and len(key) == 2
+            and all(v is None or isinstance(v, str) for v in key)):
+        return key
+    raise TypeError(f"{owner}.kernels key {key!r}: expected a discretization name, None, or a pair "
+                    "(law, discretization) of names or None")
+
+
+def _pair(law: str | None, discretization: str | None) -> str:
+    return f"(law={law!r}, discretization={discretization!r})"
+
+
 class DiscreteBlock(Block):
     """A sampled block with an explicit sample period (an integer multiple of ``dt``).
 
-    ``kernels`` maps a discretization name to its update kernel; the block's
-    ``discretization`` selects one and is recorded in the result. Between
-    sample instants the outputs are held (zero-order hold).
+    ``kernels`` maps a *variant* to its update kernel. A variant has two parts,
+    kept apart because they answer different questions:
+
+    ``law``
+        which law the block computes, where it offers several: a first-order
+        SMC's ``"sign"`` or ``"boundary_layer"``, a noise's ``"uniform"`` or
+        ``"gaussian"`` distribution; ``None`` for a block with one law;
+    ``discretization``
+        how the sampled update approximates the continuous law (``"euler"``,
+        ``"taylor"``, ``"implicit"``, MODELS.md §1); ``None`` where the notion
+        does not apply (a noise, a delay).
+
+    A key is a discretization name (``"euler"`` stands for ``(None, "euler")``:
+    one law, several discretizations), a pair ``(law, discretization)``, or
+    ``None`` (one kernel, no variants). The constructor's ``law`` and
+    ``discretization`` select the kernel: an argument left ``None`` takes the
+    first declared variant that matches the other. Results record
+    ``meta["discretizations"]`` for blocks that have one and ``meta["laws"]``
+    for blocks with law variants. Between sample instants the outputs are held
+    (zero-order hold).
+
+    Examples
+    --------
+    >>> from slidingmode.blocks import FirstOrderSMC
+    >>> FirstOrderSMC("smc", sample_period=1e-3).variants
+    (('sign', 'euler'), ('boundary_layer', 'euler'), ('sign', 'implicit'))
+    >>> smc = FirstOrderSMC("smc", sample_period=1e-3, discretization="implicit")
+    >>> smc.law, smc.discretization
+    ('sign', 'implicit')
     """
 
     kind = BlockKind.DISCRETE
-    kernels: ClassVar[dict[str, Callable]] = {}
+    kernels: ClassVar[dict[str | tuple[str | None, str | None] | None, Callable]] = {}
     output_kernel: ClassVar[Callable | None] = None  # only for feedthrough = False
     #: discretizations whose outputs at t_k are predictions for t_(k+1) (MODELS.md §1)
     predicting: ClassVar[frozenset[str]] = frozenset()
 
     def __init__(self, name: str, params: Any = None, *, sample_period: float,
-                 discretization: str | None = None) -> None:
+                 discretization: str | None = None, law: str | None = None) -> None:
+        sample_period = self._checked_period(name, sample_period)
+        self._kernel_key = self._select(name, law, discretization)
+        self.law, self.discretization = _variant(self._kernel_key)
+        self.sample_period = sample_period
+        super().__init__(name, params)
+
+    @classmethod
+    def _checked_period(cls, name: str, sample_period: Any) -> float:
+        """``sample_period`` as a float, or the error naming the block (for constructors that need it early)."""
         try:
             sample_period = float(sample_period)
         except (TypeError, ValueError):
-            raise TypeError(f"{type(self).__name__} '{name}': sample_period must be a number "
+            raise TypeError(f"{cls.__name__} '{name}': sample_period must be a number "
                             f"[s], got {sample_period!r}") from None
         if not (np.isfinite(sample_period) and sample_period > 0):
-            raise ValueError(f"{type(self).__name__} '{name}': sample_period={sample_period!r} "
+            raise ValueError(f"{cls.__name__} '{name}': sample_period={sample_period!r} "
                              "[s] must be > 0 and finite")
-        if discretization is None:
-            discretization = next(iter(self.kernels))
-        if discretization not in self.kernels:
-            raise ValueError(f"{type(self).__name__} '{name}': discretization={discretization!r}; "
-                             f"expected one of {sorted(self.kernels)}")
-        self.sample_period = sample_period
-        self.discretization = discretization
-        super().__init__(name, params)
+        return sample_period
+
+    def _select(self, name: str, law: str | None, discretization: str | None) -> Any:
+        """The key of :attr:`kernels` that ``law`` and ``discretization`` select (``None``: any)."""
+        if not self.kernels:
+            raise TypeError(f"{type(self).__name__} '{name}': the class declares no update kernels "
+                            "(set kernels = {None: update} or {discretization: update, ...})")
+        for key, (lw, d) in zip(self.kernels, self.variants):
+            if (law is None or lw == law) and (discretization is None or d == discretization):
+                return key
+        cls = type(self).__name__
+        laws = list(dict.fromkeys(lw for lw, _ in self.variants))
+        discs = list(dict.fromkeys(d for _, d in self.variants))
+        if laws == [None] and law is None:
+            if discs == [None]:
+                raise ValueError(f"{cls} '{name}': discretization={discretization!r}; the block has no "
+                                 "discretization (leave it None)")
+            raise ValueError(f"{cls} '{name}': discretization={discretization!r}; expected one of "
+                             f"{sorted(d for d in discs if d is not None)}")
+        if laws == [None]:
+            raise ValueError(f"{cls} '{name}': law={law!r}; the block has no law variants (leave it None)")
+        raise ValueError(f"{cls} '{name}': {_pair(law, discretization)} is not a variant of the block; valid "
+                         "(law, discretization) pairs: " + ", ".join(_pair(*v) for v in self.variants))
+
+    @property
+    def variants(self) -> tuple[tuple[str | None, str | None], ...]:
+        """The ``(law, discretization)`` pairs of :attr:`kernels`, in declaration order (the first is the default)."""
+        return tuple(_variant(k, type(self).__name__) for k in self.kernels)
 
     @property
     def update(self) -> Callable:
-        return self.kernels[self.discretization]
+        """The update kernel of the block's ``(law, discretization)``."""
+        return self.kernels[self._kernel_key]
 
     @property
     def label_offset(self) -> float:

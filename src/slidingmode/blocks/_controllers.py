@@ -154,11 +154,12 @@ class _SlidingLaw(DiscreteBlock):
     law_states: tuple[str, ...] = ()
     feedthrough = True
 
-    def __init__(self, name: str, params=None, *, sample_period: float, discretization: str | None = None) -> None:
+    def __init__(self, name: str, params=None, *, sample_period: float, discretization: str | None = None,
+                 law: str | None = None) -> None:
         self.inputs = {"sigma": self.sigma_width}
         self.outputs = {"u": 1}
         self.states = self.law_states
-        super().__init__(name, params, sample_period=sample_period, discretization=discretization)
+        super().__init__(name, params, sample_period=sample_period, discretization=discretization, law=law)
 
 
 # --------------------------------------------------------------------------- super-twisting
@@ -358,7 +359,7 @@ class FirstOrderSMCParams:
 
     k: float = param(1.0, unit="[u]", doc="switching gain k > 0", gt=0)
     phi: float = param(0.01, unit="[σ]", doc="boundary-layer width (boundary_layer law only)", gt=0)
-    g: float = param(1.0, unit="[σ]/(s [u])", doc="nominal |dσ̇/du| used by the implicit law", gt=0)
+    g: float = param(1.0, unit="[σ]/(s [u])", doc="nominal |dσ̇/du| used by the implicit discretization", gt=0)
     direction: float = param(1.0, unit="-", doc=_DIRECTION_DOC, ge=-1, le=1)
     u_ff: float = param(0.0, unit="[u]", doc="equilibrium feed-forward added to the law")
 
@@ -367,41 +368,74 @@ class FirstOrderSMCParams:
 
 
 class FirstOrderSMC(_SlidingLaw):
-    """First-order sliding-mode control: explicit sign, boundary layer, or implicit.
+    """First-order sliding-mode control: the sign law or its boundary layer, sampled or implicit.
 
-    Input ``sigma`` (width 1); output ``u``; no state. Selected by ``discretization``
-    (MODELS.md §2.7):
+    Input ``sigma`` (width 1); output ``u``; no state (MODELS.md §2.7). The ``law``:
 
     ``sign``
-        ``u = u_ff - direction·k·sign σ``.
+        ``u = u_ff - direction·k·sign σ``;
     ``boundary_layer``
-        ``u = u_ff - direction·k·sat(σ/phi)``.
-    ``implicit`` [Acary & Brogliato, SCL 59, 2010]
-        ``u = u_ff - direction·k·sat(σ_k/(tau g k))``: on the sliding set ``u`` reproduces
-        minus the disturbance, whatever k and tau.
+        ``u = u_ff - direction·k·sat(σ/phi)``;
 
+    and its ``discretization``:
+
+    ``euler``
+        the law evaluated at the sample σ_k (either law);
+    ``implicit`` [Acary & Brogliato, SCL 59, 2010], sign law only
+        ``u = u_ff - direction·k·sat(σ_k/(tau g k))``: the set-valued sign law solved
+        against the one-step prediction ``σ_(k+1) = σ_k + tau g·direction·(u - u_ff)``; on
+        the sliding set ``u`` reproduces minus the disturbance, whatever k and tau.
+
+    Parameters
+    ----------
+    name : str
+        Block name.
+    params : FirstOrderSMCParams, optional
+    sample_period : float
+        Sample period tau [s].
+    law : {"sign", "boundary_layer"}, optional
+        Default ``"sign"``.
+    discretization : {"euler", "implicit"}, optional
+        Default ``"euler"``. A law name given here (``discretization="sign"`` or
+        ``"boundary_layer"``, the spelling from before ``law`` had its own argument)
+        selects that law, sampled with ``"euler"``.
+
+    Notes
+    -----
     Kernel parameters ``p.k``, ``p.phi``, ``p.g``, ``p.direction``, ``p.u_ff``.
 
     Examples
     --------
     >>> smc = FirstOrderSMC("smc", FirstOrderSMCParams(k=1000.0), sample_period=1e-2,
     ...                     discretization="implicit")
+    >>> smc.law, smc.discretization
+    ('sign', 'implicit')
     >>> y = np.zeros(1)
     >>> smc.update(np.zeros(0), np.array([2e-3]), smc.kernel_params(), 1e-2, y)
     >>> round(float(y[0]), 6)
     -0.2
+    >>> FirstOrderSMC("smc", sample_period=1e-2, law="boundary_layer", discretization="implicit")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: FirstOrderSMC 'smc': (law='boundary_layer', discretization='implicit') is not a variant of the ...
     """
 
     Params = FirstOrderSMCParams
-    kernels = {"sign": smc_sign_update, "boundary_layer": smc_boundary_layer_update,
-               "implicit": smc_implicit_update}
+    kernels = {("sign", "euler"): smc_sign_update, ("boundary_layer", "euler"): smc_boundary_layer_update,
+               ("sign", "implicit"): smc_implicit_update}
     feedthrough = True
 
     sigma_width = 1
     law_states = ()
 
+    def __init__(self, name: str, params: FirstOrderSMCParams | None = None, *, sample_period: float,
+                 law: str | None = None, discretization: str | None = None) -> None:
+        if law is None and discretization in {lw for lw, _ in self.variants}:
+            law, discretization = discretization, "euler"
+        super().__init__(name, params, sample_period=sample_period, discretization=discretization, law=law)
+
     def label(self) -> str:
-        return f"FirstOrderSMC({self.discretization})"
+        return f"FirstOrderSMC({self.law}, {self.discretization})"
 
     @classmethod
     def example(cls) -> FirstOrderSMC:

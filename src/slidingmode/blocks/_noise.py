@@ -39,21 +39,27 @@ def noise_gaussian(x, u, p, tau, y):
 class Noise(DiscreteBlock):
     """Additive sampled noise ``y_k = u_k + n_k``, held between samples.
 
-    ``n_k`` is i.i.d. uniform on ``[-amplitude, amplitude]`` (``discretization="uniform"``)
+    ``n_k`` is i.i.d. uniform on ``[-amplitude, amplitude]`` (``distribution="uniform"``)
     or Gaussian with standard deviation ``amplitude`` (``"gaussian"``). The
-    generator is counter-based: its key (from the run's seed and the block
-    name) and the sample counter are the block's state, so every run is
-    reproducible and a batch run equals the single run.
+    distribution is the block's :attr:`law` (a noise has no discretization:
+    ``discretization`` is ``None``). The generator is counter-based: its key
+    (from the run's seed and the block name) and the sample counter are the
+    block's state, so every run is reproducible and a batch run equals the
+    single run.
 
     Examples
     --------
-    >>> n = Noise("meas", NoiseParams(amplitude=1e-3), sample_period=1e-3)
-    >>> n.states
-    ('key_hi', 'key_lo', 'count')
+    >>> n = Noise("meas", NoiseParams(amplitude=1e-3), sample_period=1e-3, distribution="gaussian")
+    >>> n.states, n.law, n.discretization
+    (('key_hi', 'key_lo', 'count'), 'gaussian', None)
+    >>> Noise("meas", sample_period=1e-3, distribution="cauchy")
+    Traceback (most recent call last):
+    ...
+    ValueError: Noise 'meas': distribution='cauchy'; expected one of ['uniform', 'gaussian']
     """
 
     Params = NoiseParams
-    kernels = {"uniform": noise_uniform, "gaussian": noise_gaussian}
+    kernels = {("uniform", None): noise_uniform, ("gaussian", None): noise_gaussian}
     feedthrough = True
     uses_seed = True
 
@@ -61,9 +67,15 @@ class Noise(DiscreteBlock):
                  distribution: str = "uniform", width: int = 1) -> None:
         if not isinstance(width, int) or width < 1:
             raise ValueError(f"Noise '{name}': width={width!r} must be an integer >= 1")
+        laws = [law for law, _ in self.variants]
+        if distribution not in laws:
+            raise ValueError(f"Noise '{name}': distribution={distribution!r}; expected one of {laws}")
         self.inputs, self.outputs = {"u": width}, {"y": width}
         self.states = ("key_hi", "key_lo", "count")
-        super().__init__(name, params, sample_period=sample_period, discretization=distribution)
+        super().__init__(name, params, sample_period=sample_period, law=distribution)
+
+    def label(self) -> str:
+        return f"Noise({self.law})"
 
     def seeded_state(self, seed: int) -> np.ndarray:
         """Initial state for a run with ``seed`` (key from seed and block name, counter 0)."""

@@ -296,7 +296,8 @@ def _structure_meta(plan: Plan, diagram: Diagram) -> dict:
         discrete = [b for b in plan.blocks if b.kind == "discrete"]
         memo["meta"] = {
             "sample_periods": {b.name: b.sample_period for b in discrete},
-            "discretizations": {b.name: b.discretization for b in discrete},
+            "discretizations": {b.name: b.discretization for b in discrete if b.discretization is not None},
+            "laws": {b.name: b.law for b in discrete if b.law is not None},
             "label_offsets": {b.name: b.label_offset for b in discrete if b.label_offset},
             "blocks": {b.name: b.label() for b in plan.blocks},
             "connections": {f"{d}.{p}": str(s) for (d, p), s in diagram.connections.items()},

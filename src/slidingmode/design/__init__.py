@@ -3,9 +3,24 @@
 :func:`symbolic_model` turns a plant's compiled kernels into SymPy expressions
 f(t, x, u, p) and h(t, x, u, p) by running the *same* Python source on symbols,
 so the equations are written once: the engine compiles them, the design tools
-(relative degree, Lie derivatives, bounds) differentiate them.
+differentiate them.
+
+From a model ``x' = f(x) + g(x) u`` and a sliding variable σ (eq. 18.6):
+:func:`relative_degree` and :func:`sliding_dynamics` give r, σ..σ^(r-1) and
+``σ^(r) = h + m u`` (eq. 18.7); :func:`from_plant` does the same for a library
+plant.
 """
 
+from slidingmode.design._dynamics import (
+    DesignWarning,
+    SlidingDynamics,
+    SlidingFunctions,
+    from_plant,
+    lie_derivative,
+    relative_degree,
+    sliding_dynamics,
+)
 from slidingmode.design._symbolic import SymbolicModel, symbolic_model
 
-__all__ = ["SymbolicModel", "symbolic_model"]
+__all__ = ["SymbolicModel", "symbolic_model", "DesignWarning", "lie_derivative", "relative_degree",
+           "SlidingDynamics", "SlidingFunctions", "sliding_dynamics", "from_plant"]

@@ -18,6 +18,12 @@ from slidingmode.algorithms._gains import (
     suggest_gains,
     super_twisting_gains,
 )
+from slidingmode.algorithms._impedance import (
+    master_impedance_update,
+    slave_impedance_acc_update,
+    slave_impedance_update,
+    slave_pd_update,
+)
 from slidingmode.algorithms._levant import (
     LEVANT_2003_SEQUENCE,
     MAX_TABULATED_ORDER,
@@ -85,3 +91,5 @@ __all__ = [
     "QC_ALPHA_FACTOR", "GainSuggestion", "suggest_gains", "SuperTwistingGains", "super_twisting_gains",
     "TwistingCheck", "check_twisting_gains",
 ]
+# teleoperation (18.30-18.36)
+__all__ += ["master_impedance_update", "slave_impedance_update", "slave_impedance_acc_update", "slave_pd_update"]

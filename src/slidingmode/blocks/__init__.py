@@ -23,6 +23,14 @@ from slidingmode.blocks._differentiators import (
     SuperTwistingDifferentiator,
     SuperTwistingDifferentiatorParams,
 )
+from slidingmode.blocks._impedance import (
+    MasterImpedance,
+    MasterImpedanceParams,
+    SlaveImpedanceSMC,
+    SlaveImpedanceSMCParams,
+    SlavePD,
+    SlavePDParams,
+)
 from slidingmode.blocks._integrator import Integrator
 from slidingmode.blocks._noise import Noise, NoiseParams
 from slidingmode.blocks._observers import (
@@ -52,6 +60,7 @@ from slidingmode.blocks._static import (
     SaturationParams,
     Sum,
 )
+from slidingmode.blocks._teleop import TELEOP_BACKWARD, TELEOP_ECHO, TELEOP_FORWARD, Channel, channel
 
 __all__ = [
     "Block", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams",
@@ -65,3 +74,5 @@ __all__ = [
     "OutputFeedback", "output_feedback",
     "SuperTwistingObserver", "SuperTwistingObserverParams", "StepByStepObserver", "StepByStepObserverParams",
 ]
+__all__ += ["MasterImpedance", "MasterImpedanceParams", "SlaveImpedanceSMC", "SlaveImpedanceSMCParams", "SlavePD",
+            "SlavePDParams", "Channel", "channel", "TELEOP_FORWARD", "TELEOP_BACKWARD", "TELEOP_ECHO"]

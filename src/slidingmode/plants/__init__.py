@@ -20,8 +20,21 @@ from slidingmode.plants._multimachine import (
 )
 from slidingmode.plants._smib3 import SMIB3, SMIB3Params, smib3_equilibrium
 from slidingmode.plants._smib6 import CHAPTER_STATE, SMIB6, SMIB6Params, smib6_equilibrium
+from slidingmode.plants._teleop import (
+    ENVIRONMENTS,
+    FORCES,
+    Environment,
+    EnvironmentParams,
+    HumanOperator,
+    HumanOperatorParams,
+    MassDamper,
+    MassDamperParams,
+    MassDamperSemiImplicit,
+)
 
 __all__ = ["IntegratorChain", "SMIB3", "SMIB3Params", "smib3_equilibrium"]
 __all__ += ["SMIB6", "SMIB6Params", "smib6_equilibrium", "CHAPTER_STATE", "MultiMachine", "MultiMachineParams",
             "Classical", "ClassicalParams", "one_axis_model", "classical_model", "WSCC9_EP1", "FieldCeiling",
             "FieldCeilingParams", "ExciterLag", "ExciterLagParams", "AVRPSS", "AVRPSSParams"]
+__all__ += ["MassDamper", "MassDamperParams", "MassDamperSemiImplicit", "HumanOperator", "HumanOperatorParams",
+            "Environment", "EnvironmentParams", "FORCES", "ENVIRONMENTS"]

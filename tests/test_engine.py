@@ -360,7 +360,8 @@ def test_compiled_loop_is_reused_across_parameter_values():
         simulate(loop, {"plant": x_eq}, grid=grid, config=config)
         return set(_CACHE) - before
 
-    every_step = {key[1] for key in _CACHE} | {key[1] for key in loop_of(Grid(dt=1e-3, T=0.01))}
+    mine = make_plan(loop, "rk4").structure_key()
+    every_step = {key[1] for key in set(_CACHE) | loop_of(Grid(dt=1e-3, T=0.01)) if key[0] == mine}
     assert len(every_step) == 2  # the sampler's flag: counted (dt = 1e-4) or constant (dt = Ts = 1e-3)
     assert len(loop_of(Grid(dt=1e-4, T=0.01), SimConfig(record=["plant.delta", "zoh.y"]))) == 1
 

@@ -17,6 +17,8 @@ from slidingmode.scenarios._registry import (
     run_scenario,
 )
 from slidingmode.scenarios._smib3 import build_smib3_cl
+from slidingmode.scenarios._teleop import build_teleop, master_side, slave_side, teleop_metrics
 
 __all__ = ["ScenarioSpec", "ScenarioResult", "Check", "register", "get_scenario", "list_scenarios", "run_scenario",
            "build_defaults", "Panel", "compare_cases", "build_smib3_cl"]
+__all__ += ["build_teleop", "master_side", "slave_side", "teleop_metrics"]

@@ -8,17 +8,22 @@ cases with validated overrides and returns a :class:`ScenarioResult`.
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._registry import (
     Check,
+    PreparedScenario,
     ScenarioResult,
     ScenarioSpec,
     build_defaults,
+    case_checks,
     get_scenario,
     list_scenarios,
+    prepare_scenario,
     register,
     run_scenario,
+    split_overrides,
 )
 from slidingmode.scenarios._smib3 import build_smib3_cl
 from slidingmode.scenarios._teleop import build_teleop, master_side, slave_side, teleop_metrics
 
 __all__ = ["ScenarioSpec", "ScenarioResult", "Check", "register", "get_scenario", "list_scenarios", "run_scenario",
-           "build_defaults", "Panel", "compare_cases", "build_smib3_cl"]
+           "prepare_scenario", "PreparedScenario", "split_overrides", "case_checks", "build_defaults", "Panel",
+           "compare_cases", "build_smib3_cl"]
 __all__ += ["build_teleop", "master_side", "slave_side", "teleop_metrics"]

@@ -26,14 +26,15 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._paths import split_path
 from slidingmode.blocks import DiscreteBlock
 from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig, simulate
 from slidingmode.engine._grid import multiple_of
 from slidingmode.results import SimResult
 
-__all__ = ["Check", "ScenarioSpec", "ScenarioResult", "register", "get_scenario", "list_scenarios",
-           "run_scenario", "build_defaults"]
+__all__ = ["Check", "ScenarioSpec", "ScenarioResult", "PreparedScenario", "register", "get_scenario",
+           "list_scenarios", "run_scenario", "prepare_scenario", "split_overrides", "case_checks", "build_defaults"]
 
 _CASE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
 
@@ -253,6 +254,8 @@ class ScenarioResult:
         Seconds for the whole call (building, compiling, simulating, checking).
     case_wall_times : dict of str to float
         Seconds per case (simulation and checks; compilation included where it happened).
+    overrides : dict of str to dict
+        Per case, the diagram parameters set by dotted path (empty: as built).
     """
 
     spec: ScenarioSpec
@@ -262,6 +265,7 @@ class ScenarioResult:
     checks: Mapping[str, Mapping[str, Check]]
     wall_time: float
     case_wall_times: Mapping[str, float]
+    overrides: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
 
     @property
     def id(self) -> str:
@@ -316,6 +320,7 @@ class ScenarioResult:
             "scenario": self.spec.id, "title": self.spec.title, "figure": self.spec.figure, "quick": self.quick,
             "passed": self.passed, "wall_time_s": round(self.wall_time, 3),
             "cases": {c: {"params": {k: _plain(v) for k, v in self.params[c].items()},
+                          "overrides": {k: _plain(v) for k, v in self.overrides.get(c, {}).items()},
                           "status": [str(s) for s in np.atleast_1d(r.status)],
                           "checks": {n: ch.to_dict() for n, ch in self.checks[c].items()},
                           "wall_time_s": round(self.case_wall_times[c], 3)}
@@ -359,50 +364,129 @@ def get_scenario(name: str) -> ScenarioSpec:
     return max(versions, key=lambda s: int(s.id.split("@v")[1]))
 
 
-def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None = None, *,
-                 cases: Sequence[str] | None = None, quick: bool = False, backend: str = "numba",
-                 grid: Grid | None = None, seed: int | None = None) -> ScenarioResult:
-    """Build and simulate the cases of a scenario; evaluate each case's checks.
+def split_overrides(params: Mapping[str, Any] | None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split overrides into build parameters (plain names) and diagram parameters (dotted paths).
 
-    Parameters
+    A plain name (``"clear_after"``) is a keyword of the scenario's ``build``
+    function; a dotted path (``"exc.ctrl.alpha"``, ``"g2.exc.diff.L"``,
+    ``"fault.at"``) names a parameter of a block (or an event time) of the
+    built diagram.
+
+    Examples
+    --------
+    >>> split_overrides({"Ts": 1e-4, "exc.ctrl.alpha": 8.0})
+    ({'Ts': 0.0001}, {'exc.ctrl.alpha': 8.0})
+    """
+    build, diagram = {}, {}
+    for k, v in dict(params or {}).items():
+        if not isinstance(k, str) or not k:
+            raise KeyError(f"parameter name {k!r} must be a non-empty string")
+        (diagram if "." in k else build)[k] = v
+    return build, diagram
+
+
+def _has_owner(diagram: Diagram, key: str) -> bool:
+    """Whether ``key`` starts with the path of one of ``diagram``'s blocks or events."""
+    for owners in (diagram.blocks, {e.name for e in diagram.events}):
+        hit = split_path(key, owners)
+        if hit is not None and hit[1]:
+            return True
+    return False
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PreparedScenario:
+    """A scenario whose every case is built and validated, ready to :meth:`run` (from :func:`prepare_scenario`).
+
+    Attributes
     ----------
-    scenario : str or ScenarioSpec
-        A registered id (``"smib3-cl"`` or ``"smib3-cl@v1"``) or a spec.
-    params : mapping, optional
-        Overrides of the build parameters, applied to every case after the
-        case's own settings. Names are checked against the build signature
-        before anything is built; values are validated by the blocks'
-        parameter metadata when the diagrams are built, and sample periods
-        against the grid, for every case before the first simulation starts.
-    cases : sequence of str, optional
-        The cases to run, in this order (default: every case of the spec).
+    spec : ScenarioSpec
     quick : bool
-        Run on the spec's quick grid.
+    params : dict of str to dict
+        Per case, the full build parameters.
+    overrides : dict of str to dict
+        Per case, the diagram-parameter overrides applied to it (dotted path -> value;
+        a case without the block a path names is left as built).
+    diagrams : dict of str to tuple
+        Per case, ``(Diagram, x0, DiagramParams)``.
+    grid : Grid
+    seed : int
     backend : str
-        ``"numba"`` (compiled) or ``"numpy"`` (reference).
-    grid : Grid, optional
-        Replaces the full or quick grid.
-    seed : int, optional
-        Replaces the spec's seed.
+    prepare_time : float
+        Seconds spent building and validating.
+    """
 
-    Returns
-    -------
-    ScenarioResult
-        Each case's result carries ``meta["scenario"]``, ``meta["scenario_case"]``
-        and ``meta["scenario_params"]`` (the full build parameters).
+    spec: ScenarioSpec
+    quick: bool
+    params: Mapping[str, Mapping[str, Any]]
+    overrides: Mapping[str, Mapping[str, Any]]
+    diagrams: Mapping[str, tuple[Diagram, dict[str, Any], Any]]
+    grid: Grid
+    seed: Any
+    backend: str
+    prepare_time: float
 
-    Raises
-    ------
-    KeyError
-        Unknown scenario, case or parameter name (the message lists the known ones).
-    ValueError, TypeError
-        A parameter value the build function or a block rejects (the message
-        names the case and the parameter).
+    @property
+    def cases(self) -> tuple[str, ...]:
+        return tuple(self.diagrams)
+
+    def run(self, progress: Callable[[str], None] | None = None) -> ScenarioResult:
+        """Simulate every case and evaluate its checks.
+
+        Parameters
+        ----------
+        progress : callable, optional
+            Called with each case name right before that case is simulated
+            (compilation, where it happens, is part of its first run).
+        """
+        t_start = time.perf_counter()
+        spec = self.spec
+        results, checks, walls = {}, {}, {}
+        for c, (diagram, x0, dparams) in self.diagrams.items():
+            if progress is not None:
+                progress(c)
+            t0 = time.perf_counter()
+            res = simulate(diagram, x0, grid=self.grid, params=dparams, config=spec.config, seed=self.seed,
+                           backend=self.backend)
+            res.meta["scenario"] = spec.id
+            res.meta["scenario_case"] = c
+            res.meta["scenario_params"] = dict(self.params[c])
+            res.meta["scenario_overrides"] = {k: _plain(v) for k, v in self.overrides[c].items()}
+            results[c], checks[c], walls[c] = res, case_checks(spec, res), time.perf_counter() - t0
+        return ScenarioResult(spec, bool(self.quick), results, dict(self.params), checks,
+                              self.prepare_time + time.perf_counter() - t_start, walls,
+                              overrides={c: dict(v) for c, v in self.overrides.items()})
+
+
+def case_checks(spec: ScenarioSpec, res: SimResult) -> dict[str, Check]:
+    """The checks of ``spec`` on one (unbatched) case result, keyed by name (duplicates refused)."""
+    found: dict[str, Check] = {}
+    for chk in spec.checks(res):
+        if not isinstance(chk, Check):
+            raise TypeError(f"scenario {spec.id}: checks must yield Check objects, got {chk!r}")
+        if chk.name in found:
+            raise ValueError(f"scenario {spec.id}: two checks are named {chk.name!r}")
+        found[chk.name] = chk
+    return found
+
+
+def prepare_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None = None, *,
+                     cases: Sequence[str] | None = None, quick: bool = False, backend: str = "numba",
+                     grid: Grid | None = None, seed: Any = None) -> PreparedScenario:
+    """Resolve, build and validate the cases of a scenario without simulating any (see :func:`run_scenario`).
+
+    Every user mistake (unknown scenario, case or parameter, a value the
+    parameter metadata or the build function rejects, a sample period that is
+    not a multiple of the grid's step) raises here, before the first run.
+    Dotted-path overrides may carry a leading batch axis (a sweep); they are
+    validated by :meth:`~slidingmode.diagram.DiagramParams.with_values`.
     """
     t_start = time.perf_counter()
     spec = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(spec, ScenarioSpec):
         raise TypeError(f"run_scenario: scenario={scenario!r} must be a scenario id or a ScenarioSpec")
+    if backend not in ("numba", "numpy"):
+        raise ValueError(f"run_scenario: backend={backend!r}; expected one of ['numba', 'numpy']")
     if cases is None:
         chosen = list(spec.cases)
     else:
@@ -413,7 +497,8 @@ def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None 
         if unknown or not chosen:
             raise KeyError(f"scenario {spec.id} has no case {unknown[0] if unknown else '(none given)'!r}; "
                            f"cases: {list(spec.cases)}")
-    case_params = {c: spec.case_params(c, params) for c in chosen}  # names first, for every case
+    build_over, diagram_over = split_overrides(params)
+    case_params = {c: spec.case_params(c, build_over) for c in chosen}  # names first, for every case
     built = {}
     for c, p in case_params.items():
         try:
@@ -421,8 +506,32 @@ def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None 
         except (ValueError, TypeError) as err:
             msg = err.args[0] if err.args else str(err)
             raise type(err)(f"scenario {spec.id}, case {c!r}: {msg}") from err
+    # diagram parameters by dotted path: each applies to the cases whose diagram has the block it names
+    applied: dict[str, dict[str, Any]] = {c: {} for c in chosen}
+    for key, value in diagram_over.items():
+        holders = [c for c, (d, _) in built.items() if _has_owner(d, key)]
+        if not holders:
+            d = built[chosen[0]][0]
+            try:
+                d.params.split(key)
+            except KeyError as err:
+                msg = err.args[0] if err.args else str(err)
+                raise KeyError(f"scenario {spec.id}: {msg}"
+                               + (f" (no case of {chosen} has it)" if len(chosen) > 1 else "")) from None
+        for c in holders:
+            applied[c][key] = value
+    diagrams = {}
+    for c, (d, x0) in built.items():
+        try:
+            dparams = d.params.with_values(applied[c]) if applied[c] else d.params
+        except (KeyError, ValueError, TypeError) as err:
+            msg = err.args[0] if err.args else str(err)
+            raise type(err)(f"scenario {spec.id}, case {c!r}: {msg}") from None
+        diagrams[c] = (d, x0, dparams)
     run_grid = grid if grid is not None else (spec.quick_grid if quick else spec.grid)
-    for c, (diagram, _) in built.items():  # sample periods against the grid, also before any run
+    if not isinstance(run_grid, Grid):
+        raise TypeError(f"run_scenario: grid must be a Grid, got {type(run_grid).__name__}")
+    for c, (diagram, _, _) in diagrams.items():  # sample periods against the grid, also before any run
         for path, block in diagram.blocks.items():
             if isinstance(block, DiscreteBlock):
                 try:
@@ -430,19 +539,55 @@ def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None 
                 except ValueError as err:
                     raise ValueError(f"scenario {spec.id}, case {c!r}: {err} (the grid's step)") from err
     run_seed = spec.seed if seed is None else seed
-    results, checks, walls = {}, {}, {}
-    for c, (diagram, x0) in built.items():
-        t0 = time.perf_counter()
-        res = simulate(diagram, x0, grid=run_grid, config=spec.config, seed=run_seed, backend=backend)
-        res.meta["scenario"] = spec.id
-        res.meta["scenario_case"] = c
-        res.meta["scenario_params"] = dict(case_params[c])
-        found: dict[str, Check] = {}
-        for chk in spec.checks(res):
-            if not isinstance(chk, Check):
-                raise TypeError(f"scenario {spec.id}: checks must yield Check objects, got {chk!r}")
-            if chk.name in found:
-                raise ValueError(f"scenario {spec.id}: two checks are named {chk.name!r}")
-            found[chk.name] = chk
-        results[c], checks[c], walls[c] = res, found, time.perf_counter() - t0
-    return ScenarioResult(spec, bool(quick), results, case_params, checks, time.perf_counter() - t_start, walls)
+    return PreparedScenario(spec, bool(quick), case_params, applied, diagrams, run_grid, run_seed, backend,
+                            time.perf_counter() - t_start)
+
+
+def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None = None, *,
+                 cases: Sequence[str] | None = None, quick: bool = False, backend: str = "numba",
+                 grid: Grid | None = None, seed: int | None = None,
+                 progress: Callable[[str], None] | None = None) -> ScenarioResult:
+    """Build and simulate the cases of a scenario; evaluate each case's checks.
+
+    Parameters
+    ----------
+    scenario : str or ScenarioSpec
+        A registered id (``"smib3-cl"`` or ``"smib3-cl@v1"``) or a spec.
+    params : mapping, optional
+        Overrides applied to every case after the case's own settings.
+        A plain name (``"Ts"``) is a build parameter, checked against the
+        build signature before anything is built; a dotted path
+        (``"exc.ctrl.alpha"``) is a diagram parameter, applied to every case
+        whose diagram has that block (an error if none has it) and validated
+        by the parameter metadata (``DiagramParams.with_values``). Values are
+        validated for every case before the first simulation starts.
+    cases : sequence of str, optional
+        The cases to run, in this order (default: every case of the spec).
+    quick : bool
+        Run on the spec's quick grid.
+    backend : str
+        ``"numba"`` (compiled) or ``"numpy"`` (reference).
+    grid : Grid, optional
+        Replaces the full or quick grid.
+    seed : int, optional
+        Replaces the spec's seed.
+    progress : callable, optional
+        Called with each case name right before it is simulated.
+
+    Returns
+    -------
+    ScenarioResult
+        Each case's result carries ``meta["scenario"]``, ``meta["scenario_case"]``,
+        ``meta["scenario_params"]`` (the full build parameters) and
+        ``meta["scenario_overrides"]`` (the diagram parameters set on it).
+
+    Raises
+    ------
+    KeyError
+        Unknown scenario, case or parameter name (the message lists the known ones).
+    ValueError, TypeError
+        A parameter value the build function or a block rejects (the message
+        names the case and the parameter).
+    """
+    return prepare_scenario(scenario, params, cases=cases, quick=quick, backend=backend, grid=grid,
+                            seed=seed).run(progress)

@@ -196,29 +196,29 @@ def test_cli_run_writes_one_figure_the_case_results_and_the_metrics(tmp_path, ca
 
     assert main(["list"]) == 0
     assert "smib3-cl@v1" in capsys.readouterr().out
-    assert main(["run", "smib3-cl", "--quick", "--out", str(tmp_path)]) == 0
-    names = sorted(p.name for p in tmp_path.iterdir())
+    assert main(["run", "smib3-cl", "--quick", "--save", "npz", "--out", str(tmp_path)]) == 0
+    quick = tmp_path / "quick"  # quick results in their own folder (tests/test_cli.py has the rest of the CLI)
+    names = sorted(p.name for p in quick.iterdir())
     assert names == ["smib3-cl_v1.json", "smib3-cl_v1.png", "smib3-cl_v1_hosm-fast.npz", "smib3-cl_v1_hosm.npz",
                      "smib3-cl_v1_open-loop.npz"]
-    summary = json.loads((tmp_path / "smib3-cl_v1.json").read_text())
+    summary = json.loads((quick / "smib3-cl_v1.json").read_text())
     assert list(summary["cases"]) == ["hosm", "hosm-fast", "open-loop"] and summary["passed"]
     chk = summary["cases"]["hosm"]["checks"]["peak-to-peak E_fd"]
     assert chk["hi"] == pytest.approx(40.0) and chk["passed"]
-    img = matplotlib.image.imread(tmp_path / "smib3-cl_v1.png")
+    img = matplotlib.image.imread(quick / "smib3-cl_v1.png")
     assert img.shape[0] > 600 and img.shape[1] > 600 and img[..., :3].std() > 0.05  # a drawn figure, not blank
 
     one = tmp_path / "one"
-    assert main(["run", "smib3-cl", "--quick", "--case", "open-loop", "--out", str(one)]) == 0
-    assert sorted(p.name for p in one.iterdir()) == ["smib3-cl_v1.json", "smib3-cl_v1.png",
-                                                     "smib3-cl_v1_open-loop.npz"]
+    assert main(["run", "smib3-cl", "--quick", "--case", "open-loop", "--save", "npz", "--out", str(one)]) == 0
+    assert sorted(p.name for p in (one / "quick").iterdir()) == ["smib3-cl_v1.json", "smib3-cl_v1.png",
+                                                                 "smib3-cl_v1_open-loop.npz"]
     capsys.readouterr()
     assert main(["run", "smib3-cl", "--quick", "--case", "nope", "--out", str(one)]) == 2
     assert "error: scenario smib3-cl@v1 has no case 'nope'" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
     assert exc.value.code == 0
-    with pytest.raises(SystemExit):
-        main(["run"])
+    assert main(["run"]) == 2
     assert main(["run", "nope"]) == 2
     assert "error: unknown scenario 'nope'" in capsys.readouterr().err
 

@@ -1,64 +1,375 @@
-"""Command-line interface: ``slidingmode list`` and ``slidingmode run <scenario>``."""
+"""Command-line interface: ``slidingmode list | run | reproduce | sweep``.
+
+Exit codes: 0 everything ran and every check passed; 1 it ran and a check
+failed (or a run diverged); 2 a user mistake (unknown scenario or case, bad
+``--set`` key or value, bad grid syntax, an output folder that cannot be
+written), reported as one line on stderr before any simulation starts; 3 an
+unexpected internal error, one line (``--debug`` prints the traceback).
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
+import ast
+import contextlib
+import math
+import os
 import sys
-from pathlib import Path
+import traceback
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 from slidingmode._version import __version__
 
-__all__ = ["main"]
+__all__ = ["main", "parse_value", "parse_assignments", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL"]
 
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
+
+
+class UsageError(Exception):
+    """A user mistake: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit code 2 via :class:`UsageError`, not a usage dump)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse hook
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# -- values ------------------------------------------------------------------------------------------------------
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: a number, a list (``[1, 2]`` or ``1,2``), ``true``/``false``, or else a word.
+
+    Examples
+    --------
+    >>> parse_value("8"), parse_value("1e-4"), parse_value("2,1.5,1.1"), parse_value("[1, 2]")
+    (8, 0.0001, [2, 1.5, 1.1], [1, 2])
+    >>> parse_value("taylor"), parse_value("true"), parse_value("inf")
+    ('taylor', True, inf)
+    """
+    t = text.strip()
+    if t.lower() in ("true", "false"):
+        return t.lower() == "true"
+    with contextlib.suppress(ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+        v = ast.literal_eval(t)
+        if isinstance(v, (bool, int, float, str)):
+            return v
+        if isinstance(v, (list, tuple)) and all(isinstance(x, (bool, int, float, list, tuple)) for x in v):
+            return [list(x) if isinstance(x, tuple) else x for x in v]
+    with contextlib.suppress(ValueError):
+        return float(t)  # inf, nan
+    if "," in t:
+        return [parse_value(p) for p in t.split(",")]
+    return t
+
+
+def parse_assignments(items: Sequence[str] | None, what: str = "--set") -> dict[str, Any]:
+    """``["a=1", "g.k=2,3"]`` -> ``{"a": 1, "g.k": [2, 3]}``; a malformed item raises :class:`UsageError`."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not value.strip():
+            raise UsageError(f"{what} expects KEY=VALUE, got {item!r}")
+        if key in out:
+            raise UsageError(f"{what} sets {key!r} twice")
+        out[key] = parse_value(value)
+    return out
+
+
+def _msg(err: BaseException) -> str:
+    text = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
+    return str(text).splitlines()[0] if str(text) else type(err).__name__
+
+
+# -- progress ----------------------------------------------------------------------------------------------------
+
+def _interactive() -> bool:
+    return sys.stdout.isatty() and sys.stderr.isatty()
+
+
+@contextlib.contextmanager
+def progress_bar(total: int, desc: str, unit: str = "case") -> Iterator[Any]:
+    """A tqdm bar on stderr, disabled when stdout is not a terminal (``bar.set_postfix_str``, ``bar.update``)."""
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit=unit, disable=not _interactive(), leave=False, file=sys.stderr,
+               dynamic_ncols=True)
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
+class _Steps:
+    """Advance a bar by one step each time a new step starts; the label says what runs now."""
+
+    def __init__(self, bar: Any) -> None:
+        self.bar, self.started = bar, 0
+
+    def __call__(self, label: str) -> None:
+        if self.started:
+            self.bar.update(1)
+        self.started += 1
+        self.bar.set_postfix_str(label + (" (compiles on first use)" if self.started == 1 else ""))
+
+    def done(self) -> None:
+        if self.started:
+            self.bar.update(1)
+
+
+# -- list --------------------------------------------------------------------------------------------------------
 
 def _cmd_list(args: argparse.Namespace) -> int:
     from slidingmode.scenarios import list_scenarios
 
-    for s in list_scenarios():
-        print(f"{s.id:24s} Fig. {s.figure:10s} {s.title}")
-    return 0
+    specs = list_scenarios()
+    rows = [(s.id, f"Fig. {s.figure}", ", ".join(s.cases), s.title) for s in specs]
+    widths = [max((len(r[i]) for r in rows), default=0) for i in range(3)]
+    for r in rows:
+        print("  ".join(x.ljust(w) for x, w in zip(r[:3], widths)) + "  " + r[3])
+    return EXIT_OK
+
+
+# -- run ---------------------------------------------------------------------------------------------------------
+
+def _grid(spec, *, quick: bool, duration: float | None, dt: float | None):
+    from slidingmode.engine import Grid
+
+    base = spec.quick_grid if quick else spec.grid
+    if duration is None and dt is None:
+        return None
+    try:
+        return Grid(dt=base.dt if dt is None else dt, T=base.T if duration is None else duration)
+    except ValueError as err:
+        raise UsageError(f"--duration/--dt: {_msg(err)}") from None
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from slidingmode.scenarios import get_scenario, run_scenario
+    from slidingmode.report import check_save_formats, metrics_table, output_dir, save_outputs
+    from slidingmode.scenarios import get_scenario, prepare_scenario
 
-    spec = get_scenario(args.scenario)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)  # before simulating: a bad --out fails at once
-    sres = run_scenario(spec, cases=args.case, quick=args.quick)
-    stem = spec.id.replace("@", "_")
-    files = [sres.save_figure(out / f"{stem}.png")]
-    files += [res.to_npz(out / f"{stem}_{case}.npz") for case, res in sres.results.items()]
-    summary = sres.summary()
-    summary["files"] = [str(f) for f in files] + [str(out / f"{stem}.json")]
-    (out / f"{stem}.json").write_text(json.dumps(summary, indent=1))
-    print(json.dumps(summary, indent=1))
-    return 0 if sres.passed else 1
+    overrides = parse_assignments(args.set)
+    try:
+        save = check_save_formats(args.save or ())
+        spec = get_scenario(args.scenario)
+        grid = _grid(spec, quick=args.quick, duration=args.duration, dt=args.dt)
+        prep = prepare_scenario(spec, overrides, cases=args.case, quick=args.quick, grid=grid, seed=args.seed)
+        out = output_dir(args.out, quick=args.quick)
+    except (KeyError, ValueError, TypeError, ImportError, OSError) as err:
+        raise UsageError(_msg(err)) from None
+    # from here on the inputs are valid: an exception is an internal error
+    with progress_bar(len(prep.cases), spec.id) as bar:
+        steps = _Steps(bar)
+        sres = prep.run(steps)
+        steps.done()
+        summary = save_outputs(sres, out, fmt=args.format, save=save)
+    grid_text = f"dt = {summary['grid']['dt']:g} s, T = {summary['grid']['T']:g} s"
+    verdict = "passed" if sres.passed else "FAILED"
+    print(f"{spec.id}{' (quick)' if args.quick else ''}, {grid_text}: {verdict} in {sres.wall_time:.2f} s")
+    print(metrics_table(summary))
+    print("wrote " + ", ".join(summary["files"]))
+    return EXIT_OK if sres.passed else EXIT_FAILED
+
+
+# -- reproduce ---------------------------------------------------------------------------------------------------
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from slidingmode.report import output_dir, reproduce, require_jinja2
+    from slidingmode.scenarios import get_scenario, list_scenarios, prepare_scenario
+
+    try:
+        require_jinja2()
+        specs = [get_scenario(n) for n in args.names] if args.names else list_scenarios()
+        output_dir(args.out, quick=args.quick)
+        for s in specs:  # every scenario resolves and builds before the first one runs
+            prepare_scenario(s, quick=args.quick)
+    except (KeyError, ValueError, TypeError, ImportError, OSError) as err:
+        raise UsageError(_msg(err)) from None
+    n_cases = sum(len(s.cases) for s in specs)
+    with progress_bar(n_cases, "reproduce") as bar:
+        steps = _Steps(bar)
+        index, entries = reproduce([s.id for s in specs], quick=args.quick, out=args.out,
+                                   progress=lambda scenario, case: steps(f"{scenario}: {case}"))
+        steps.done()
+    width = max(len(e.spec.id) for e in entries)
+    for e in entries:
+        if e.error:
+            print(f"{e.spec.id.ljust(width)}  ERROR  {e.error}")
+            continue
+        s = e.summary
+        n = sum(len(c["checks"]) for c in s["cases"].values())
+        ok = sum(ch["passed"] for c in s["cases"].values() for ch in c["checks"].values())
+        print(f"{e.spec.id.ljust(width)}  {'pass' if e.passed else 'FAIL'}  {ok}/{n} checks  "
+              f"{s['wall_time_s']:.2f} s")
+    print(f"report: {index}")
+    if args.open:
+        import webbrowser
+
+        webbrowser.open(index.resolve().as_uri())
+    if any(e.error for e in entries):
+        return EXIT_INTERNAL
+    return EXIT_OK if all(e.passed for e in entries) else EXIT_FAILED
+
+
+# -- sweep -------------------------------------------------------------------------------------------------------
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from slidingmode import sweep as sw
+
+    try:
+        grid = sw.parse_grid(args.grid or [])
+        perturb = sw.parse_perturb(args.perturb or [])
+        overrides = parse_assignments(args.set)
+        metrics = [m.strip() for m in args.metrics.split(",") if m.strip()] if args.metrics else None
+        if args.scheduler and args.workers:
+            raise UsageError("give either --scheduler or --workers, not both")
+        plan = sw.plan_sweep(args.scenario, grid=grid, monte_carlo=args.monte_carlo, perturb=perturb,
+                             params=overrides, case=args.case, metrics=metrics, seed=args.seed, quick=args.quick,
+                             duration=args.duration, dt=args.dt, chunk=args.chunk)
+        store = sw.SweepStore.open(args.out, plan, resume=args.resume)
+        client, cluster = sw.connect(scheduler=args.scheduler, workers=args.workers)
+    except (KeyError, ValueError, TypeError, ImportError, OSError, sw.SweepError) as err:
+        raise UsageError(_msg(err)) from None
+    try:
+        todo = store.missing()
+        with progress_bar(len(plan.chunks), f"sweep {plan.spec.id}", unit="chunk") as bar:
+            bar.update(len(plan.chunks) - len(todo))
+            sw.run_chunks(plan, store, todo, client=client, on_chunk=lambda i: bar.update(1))
+        ds = store.load()
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    n_ok = int((ds["status"].values == 0).sum())
+    print(f"{plan.spec.id}: {plan.n_runs} runs in {len(plan.chunks)} chunks ({len(todo)} computed now), "
+          f"{n_ok} ok; store {store.path}")
+    print(sw.describe(ds))
+    return EXIT_OK if n_ok == plan.n_runs else EXIT_FAILED
+
+
+# -- main --------------------------------------------------------------------------------------------------------
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    v = _nonneg_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``slidingmode`` argument parser."""
+    common = _Parser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="print the full traceback of an internal error")
+    parser = _Parser(prog="slidingmode", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                     parents=[common])
+    parser.add_argument("--version", action="version", version=f"slidingmode {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{list,run,reproduce,sweep}")
+
+    sub.add_parser("list", parents=[common], help="the registered scenarios: id, figure, cases, what it shows") \
+        .set_defaults(func=_cmd_list)
+
+    run = sub.add_parser("run", parents=[common],
+                         help="simulate a scenario's cases; save its figure, metrics (.json) and, if asked, signals")
+    run.add_argument("scenario", help="scenario id, e.g. smib3-cl or smib3-cl@v1 (see 'slidingmode list')")
+    run.add_argument("--case", action="append", metavar="C",
+                     help="run only case C (repeatable; default: every case of the scenario)")
+    run.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a build parameter (Ts=1e-4) or a diagram parameter by dotted path "
+                          "(exc.ctrl.alpha=8); values are numbers, lists (1,2 or [1,2]) or words; repeatable")
+    run.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
+    run.add_argument("--dt", type=_positive_float, metavar="S", help="engine step [s]")
+    run.add_argument("--seed", type=_nonneg_int, metavar="N", help="noise seed (default: the scenario's)")
+    run.add_argument("--quick", action="store_true",
+                     help="short grid (CI); results go to OUT/quick; checks the short run does not cover are left out")
+    run.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    run.add_argument("--format", default="png", choices=["png", "svg", "pdf"], help="figure format (default: png)")
+    run.add_argument("--save", action="append", choices=["npz", "nc", "csv"],
+                     help="also write every case's signals (repeatable; nc needs the io extra)")
+    run.set_defaults(func=_cmd_run)
+
+    rep = sub.add_parser("reproduce", parents=[common],
+                         help="run every scenario (or those named): figures and an index.html report")
+    rep.add_argument("names", nargs="*", metavar="NAME", help="scenario ids (default: every registered one)")
+    rep.add_argument("--quick", action="store_true", help="quick grids (about a minute); results go to OUT/quick")
+    rep.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    rep.add_argument("--open", action="store_true", help="open the report in a web browser")
+    rep.set_defaults(func=_cmd_reproduce)
+
+    sw = sub.add_parser("sweep", parents=[common],
+                        help="a parameter grid and/or Monte-Carlo sweep of one scenario case, into a store")
+    sw.add_argument("scenario", help="scenario id")
+    sw.add_argument("--case", metavar="C", help="the case to sweep (default: the scenario's first)")
+    sw.add_argument("--grid", action="append", metavar="KEY=START:STOP:NUM",
+                    help="a swept parameter: NUM values from START to STOP, or KEY=v1,v2,...; repeatable")
+    sw.add_argument("--monte-carlo", type=_positive_int, metavar="N", help="N random samples per grid point")
+    sw.add_argument("--perturb", action="append", metavar="KEY=10%%",
+                    help="perturb KEY uniformly by +-10%% of its value (or +-an absolute amount: KEY=0.05)")
+    sw.add_argument("--set", action="append", metavar="KEY=VALUE", help="fixed overrides, as for run")
+    sw.add_argument("--seed", type=_nonneg_int, default=0, metavar="N",
+                    help="seed of the perturbations and noise (default 0)")
+    sw.add_argument("--metrics", metavar="a,b",
+                    help="metrics to keep: check keys (see the store) and FUNC:SIGNAL with FUNC in "
+                         "max, min, maxabs, rms, mean, final, ptp (default: every check)")
+    sw.add_argument("--quick", action="store_true", help="the scenario's quick grid")
+    sw.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
+    sw.add_argument("--dt", type=_positive_float, metavar="S", help="engine step [s]")
+    sw.add_argument("--chunk", type=_positive_int, metavar="K", help="runs per chunk (default: 64)")
+    sw.add_argument("--out", required=True, metavar="STORE", help="the store folder (index.json + one file per chunk)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
+    sw.add_argument("--workers", type=_positive_int, metavar="K", help="start a local Dask cluster of K processes")
+    sw.add_argument("--resume", action="store_true", help="continue an interrupted sweep: run only missing chunks")
+    sw.set_defaults(func=_cmd_sweep)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``slidingmode`` console script."""
-    parser = argparse.ArgumentParser(prog="slidingmode", description=__doc__)
-    parser.add_argument("--version", action="version", version=f"slidingmode {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="list the registered scenarios").set_defaults(func=_cmd_list)
-    run = sub.add_parser("run", help="simulate a scenario's cases, save one figure (.png), the results (.npz per "
-                         "case) and the metrics with their checks (.json)")
-    run.add_argument("scenario", help="scenario id, e.g. smib3-cl or smib3-cl@v1")
-    run.add_argument("--case", action="append", metavar="C",
-                     help="run only case C (repeatable; default: every case of the scenario)")
-    run.add_argument("--quick", action="store_true",
-                     help="short grid (for CI); checks whose horizon the short run does not cover are left out")
-    run.add_argument("--out", default="out", help="output folder (default: out)")
-    run.set_defaults(func=_cmd_run)
-    args = parser.parse_args(argv)
+    """Entry point of the ``slidingmode`` console script; returns the exit code (see the module docstring)."""
+    parser = build_parser()
+    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
+        args = parser.parse_args(argv)
         return args.func(args)
-    except (KeyError, ValueError) as err:  # bad scenario name or parameters: a message, not a traceback
-        msg = err.args[0] if err.args else str(err)
-        print(f"slidingmode: error: {msg}", file=sys.stderr)
-        return 2
+    except UsageError as err:
+        print(f"slidingmode: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("slidingmode: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # `slidingmode run ... | head`: the reader left; stay quiet as other tools do
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except Exception as err:  # an internal error: one line, or the traceback with --debug
+        if debug:
+            traceback.print_exc()
+        else:
+            print(f"slidingmode: internal error: {type(err).__name__}: {_msg(err)} (run with --debug for the "
+                  "traceback)", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

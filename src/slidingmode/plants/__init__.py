@@ -31,10 +31,23 @@ from slidingmode.plants._teleop import (
     MassDamperParams,
     MassDamperSemiImplicit,
 )
+from slidingmode.plants._tras import (
+    TRAS,
+    TRAS_CURVES,
+    TRAS_SETS,
+    TRASParams,
+    TRASSemiImplicit,
+    tras_hover,
+    tras_params,
+    tras_rest_pitch,
+    tras_rk4_stability_limit,
+)
 
 __all__ = ["IntegratorChain", "SMIB3", "SMIB3Params", "smib3_equilibrium"]
 __all__ += ["SMIB6", "SMIB6Params", "smib6_equilibrium", "CHAPTER_STATE", "MultiMachine", "MultiMachineParams",
             "Classical", "ClassicalParams", "one_axis_model", "classical_model", "WSCC9_EP1", "FieldCeiling",
             "FieldCeilingParams", "ExciterLag", "ExciterLagParams", "AVRPSS", "AVRPSSParams"]
+__all__ += ["TRAS", "TRASParams", "TRASSemiImplicit", "TRAS_CURVES", "TRAS_SETS", "tras_params", "tras_hover",
+            "tras_rest_pitch", "tras_rk4_stability_limit"]
 __all__ += ["MassDamper", "MassDamperParams", "MassDamperSemiImplicit", "HumanOperator", "HumanOperatorParams",
             "Environment", "EnvironmentParams", "FORCES", "ENVIRONMENTS"]

@@ -36,6 +36,7 @@ import numpy as np
 from numba import prange
 
 from slidingmode._jit import njit
+from slidingmode.blocks._base import BlockKind
 from slidingmode.engine._cache import load_loop
 from slidingmode.engine._plan import Plan, Slot
 from slidingmode.engine._prepare import RUN_ARGS
@@ -82,12 +83,12 @@ def _views(s: Slot, nstages: int) -> list[str]:
     i = s.index
     lines = [_kernel_tuple(s, "    "), f"    y{i} = sig[{s.y[0]}:{s.y[1]}]",
              f"    u{i} = {_alloc(len(s.u))}"]
-    arr = "xc" if s.kind == "continuous" else "xd"
+    arr = "xc" if s.kind == BlockKind.CONTINUOUS else "xd"
     lines.append(f"    x{i} = {arr}[{s.x[0]}:{s.x[1]}]")
-    if s.kind == "continuous":
+    if s.kind == BlockKind.CONTINUOUS:
         lines.append(f"    xs{i} = xs[{s.x[0]}:{s.x[1]}]")
         lines += [f"    k{st}_{i} = k{st}[{s.x[0]}:{s.x[1]}]" for st in range(nstages)]
-    if s.kind == "discrete":
+    if s.kind == BlockKind.DISCRETE:
         lines += [f"    m{i} = MS[{i}]", f"    tau{i} = TAU[{i}]", f"    c{i} = 0"]
     return lines
 
@@ -95,8 +96,8 @@ def _views(s: Slot, nstages: int) -> list[str]:
 def _algebraic(s: Slot, tname: str, xname: str, ind: str) -> list[str]:
     """Output call of a plant (at state ``xname``) or a static block, with its input gather."""
     i = s.index
-    out = _gather(s, ind) if (s.kind == "static" or s.feedthrough) else []
-    if s.kind == "continuous":
+    out = _gather(s, ind) if (s.kind == BlockKind.STATIC or s.feedthrough) else []
+    if s.kind == BlockKind.CONTINUOUS:
         return out + [f"{ind}K{i}_0({tname}, {xname}{i}, u{i}, p{i}, y{i})"]
     return out + [f"{ind}K{i}_0({tname}, u{i}, p{i}, y{i})"]
 
@@ -105,7 +106,7 @@ def _sample_pass(plan: Plan, every: frozenset[int]) -> list[str]:
     ind = "        "
     out: list[str] = []
     for s in plan.slots:  # sample-instant flags from countdown counters (no integer division)
-        if s.kind == "discrete":
+        if s.kind == BlockKind.DISCRETE:
             i = s.index
             if i in every:  # sampled at every step: a constant the compiler folds
                 out.append(f"{ind}s{i} = True")
@@ -113,9 +114,9 @@ def _sample_pass(plan: Plan, every: frozenset[int]) -> list[str]:
                 out += [f"{ind}s{i} = c{i} == 0", f"{ind}c{i} += 1", f"{ind}if c{i} == m{i}:", f"{ind}    c{i} = 0"]
     for s in plan.slots:
         i = s.index
-        if s.kind != "discrete" and (s.when is None or every.intersection(s.when)):
+        if s.kind != BlockKind.DISCRETE and (s.when is None or every.intersection(s.when)):
             out += _algebraic(s, "t", "x", ind)
-        elif s.kind != "discrete":  # read only by discrete blocks: refresh at their instants and when recording
+        elif s.kind != BlockKind.DISCRETE:  # read only by discrete blocks: refresh at their instants and when recording
             out.append(f"{ind}if {' or '.join(['rec'] + [f's{j}' for j in s.when])}:")
             out += _algebraic(s, "t", "x", ind + "    ")
         elif s.feedthrough:
@@ -126,7 +127,7 @@ def _sample_pass(plan: Plan, every: frozenset[int]) -> list[str]:
             out.append(f"{ind}if s{i}:")
             out.append(f"{ind}    K{i}_0(x{i}, p{i}, y{i})")
     for s in plan.slots:  # discrete blocks without feedthrough store their input last
-        if s.kind == "discrete" and not s.feedthrough:
+        if s.kind == BlockKind.DISCRETE and not s.feedthrough:
             i = s.index
             out.append(f"{ind}if s{i}:")
             out += _gather(s, ind + "    ")
@@ -139,7 +140,7 @@ def _checked_ranges(plan: Plan) -> list[tuple[int, str, tuple[int, int]]]:
     out = []
     for s in plan.slots:
         if s.x[1] > s.x[0] and s.watched:
-            out.append((s.index, "xc" if s.kind == "continuous" else "xd", s.x))
+            out.append((s.index, "xc" if s.kind == BlockKind.CONTINUOUS else "xd", s.x))
         if s.y[1] > s.y[0]:
             out.append((s.index, "sig", s.y))
     return out
@@ -186,7 +187,7 @@ def _derivs(plan: Plan, st: int, tname: str, xname: str) -> list[str]:
     ind = "        "
     out = []
     for s in plan.slots:
-        if s.kind == "continuous":
+        if s.kind == BlockKind.CONTINUOUS:
             i = s.index
             out += _gather(s, ind)
             out.append(f"{ind}K{i}_1({tname}, {xname}{i}, u{i}, p{i}, k{st}_{i})")

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from numba import njit
 from numba.extending import is_jitted
 
-from slidingmode.blocks._base import Block
+from slidingmode.blocks._base import Block, BlockKind
 from slidingmode.diagram import Diagram
 from slidingmode.engine._integrators import TABLEAUX, Tableau
 
@@ -28,7 +28,7 @@ class Slot:
 
     index: int
     name: str
-    kind: str                 # "continuous" | "discrete" | "static"
+    kind: BlockKind
     feedthrough: bool
     x: tuple[int, int]        # into xc (continuous) or xd (discrete)
     p: tuple[int, int]        # into the packed parameter vector
@@ -83,10 +83,20 @@ def _jit(fn: Callable) -> Callable:
     return _JITTED[fn]
 
 
+def _kind(block: Block) -> BlockKind:
+    """The block's kind as the enum (a user block may spell it as a string), or the error naming it."""
+    try:
+        return BlockKind(block.kind)
+    except ValueError:
+        raise ValueError(f"block '{block.name}' ({type(block).__name__}): kind={block.kind!r}; expected one of "
+                         f"{sorted(k.value for k in BlockKind)} (derive from ContinuousBlock, DiscreteBlock or "
+                         "StaticBlock)") from None
+
+
 def _kernels(block: Block) -> tuple[Callable, ...]:
-    if block.kind == "continuous":
+    if block.kind == BlockKind.CONTINUOUS:
         ks = (block.output, block.deriv)
-    elif block.kind == "static":
+    elif block.kind == BlockKind.STATIC:
         ks = (block.output,)
     elif block.feedthrough:
         ks = (block.update,)
@@ -109,9 +119,9 @@ def _stage_blocks(diagram: Diagram, blocks: list[Block]) -> dict[str, bool]:
     """
     varies: dict[str, bool] = {}
     for b in blocks:  # evaluation order: sources before consumers
-        if b.kind == "continuous":
+        if b.kind == BlockKind.CONTINUOUS:
             varies[b.name] = True
-        elif b.kind == "static":
+        elif b.kind == BlockKind.STATIC:
             varies[b.name] = b.time_dependent or any(
                 varies[diagram.connections[(b.name, port)].block] for port in b.inputs)
         else:
@@ -123,11 +133,11 @@ def _stage_blocks(diagram: Diagram, blocks: list[Block]) -> dict[str, bool]:
             src = diagram.blocks[diagram.connections[(name, port)].block]
             if varies[src.name] and src.name not in needed:
                 needed.add(src.name)
-                if src.kind == "static" or src.feedthrough:
+                if src.kind == BlockKind.STATIC or src.feedthrough:
                     feed(src.name)
 
     for b in blocks:
-        if b.kind == "continuous":
+        if b.kind == BlockKind.CONTINUOUS:
             feed(b.name)
     return {b.name: b.name in needed for b in blocks}
 
@@ -145,15 +155,15 @@ def _readers(diagram: Diagram, blocks: list[Block], index: dict[str, int]) -> di
         consumers[src.block].append(dest)
     when: dict[str, tuple[int, ...] | None] = {}
     for b in reversed(blocks):  # consumers of a static block come after it in evaluation order
-        if b.kind == "discrete":
+        if b.kind == BlockKind.DISCRETE:
             continue
         need: set[int] = set()
         for c in consumers[b.name]:
             kind = diagram.blocks[c].kind
-            if kind == "continuous" or (kind == "static" and when[c] is None):
+            if kind == BlockKind.CONTINUOUS or (kind == BlockKind.STATIC and when[c] is None):
                 need = None
                 break
-            need |= {index[c]} if kind == "discrete" else set(when[c])
+            need |= {index[c]} if kind == BlockKind.DISCRETE else set(when[c])
         when[b.name] = None if need is None else tuple(sorted(need))
     return when
 
@@ -163,6 +173,7 @@ def make_plan(diagram: Diagram, integrator: str) -> Plan:
     if not diagram.checked:
         raise ValueError("simulate: the diagram was built with check=False and cannot be simulated")
     blocks = [diagram.blocks[n] for n in diagram.order]
+    kinds = [_kind(b) for b in blocks]
     # signal offsets, in evaluation order
     sig_at: dict[str, int] = {}
     nsig = 0
@@ -176,7 +187,7 @@ def make_plan(diagram: Diagram, integrator: str) -> Plan:
     nxc = nxd = npar = 0
     for i, b in enumerate(blocks):
         nx = len(b.states)
-        if b.kind == "continuous":
+        if kinds[i] == BlockKind.CONTINUOUS:
             xr = (nxc, nxc + nx)
             nxc += nx
         else:
@@ -194,9 +205,9 @@ def make_plan(diagram: Diagram, integrator: str) -> Plan:
             u.extend(range(base + ref.start, base + ref.stop))
         yw = sum(b.outputs.values())
         y0 = sig_at[f"{b.name}.{next(iter(b.outputs))}"] if b.outputs else nsig
-        slots.append(Slot(i, b.name, b.kind, b.feedthrough, xr, (npar, npar + npk), (y0, y0 + yw),
+        slots.append(Slot(i, b.name, kinds[i], b.feedthrough, xr, (npar, npar + npk), (y0, y0 + yw),
                           tuple(u), live[b.name], _kernels(b), when.get(b.name), tuple(fields), b.kernel_type,
-                          b.kind == "continuous" or b.record_states))
+                          kinds[i] == BlockKind.CONTINUOUS or b.record_states))
         npar += npk
     switched = {key.rsplit(".", 1)[0] for ev in diagram.events for key in ev.set}
     event_slots = tuple(s.index for s in slots if s.name in switched)

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from slidingmode._paths import split_path
-from slidingmode.blocks._base import Block
+from slidingmode.blocks._base import Block, BlockKind
 from slidingmode.diagram import Diagram, DiagramParams
 from slidingmode.engine._grid import Grid, multiple_of
 from slidingmode.engine._plan import Plan, Slot
@@ -175,7 +175,7 @@ def _default_states(plan: Plan, runs: _Runs) -> tuple[np.ndarray, np.ndarray]:
         nx = len(b.states)
         if not nx or b.uses_seed:
             continue
-        out = (X0C if s.kind == "continuous" else X0D)[:, s.x[0]:s.x[1]]
+        out = (X0C if s.kind == BlockKind.CONTINUOUS else X0D)[:, s.x[0]:s.x[1]]
         if b.name in runs.varying and type(b).initial_state is not Block.initial_state:
             out[:] = [np.reshape(b.initial_state(runs.of(b.name, i)), nx) for i in range(runs.B)]
         else:
@@ -199,7 +199,7 @@ def _initial_states(plan: Plan, X0C: np.ndarray, X0D: np.ndarray, x0: Mapping[st
         nx = len(b.states)
         if not nx:
             continue
-        out = (X0C if s.kind == "continuous" else X0D)[:, s.x[0]:s.x[1]]
+        out = (X0C if s.kind == BlockKind.CONTINUOUS else X0D)[:, s.x[0]:s.x[1]]
         if b.uses_seed:
             if b.name in whole or s.index in touched:
                 given = [k for k in x0 if k == b.name or k.startswith(f"{b.name}.x.")]

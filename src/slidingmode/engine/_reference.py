@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from slidingmode.blocks._base import BlockKind
 from slidingmode.engine._plan import Plan
 
 __all__ = ["run_reference"]
@@ -39,7 +40,7 @@ def run_reference(plan: Plan, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n,
 def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
              RSIG, RXC, RXD, REC, STAT) -> None:
     tab = plan.tableau
-    cont = [s for s in plan.slots if s.kind == "continuous"]
+    cont = [s for s in plan.slots if s.kind == BlockKind.CONTINUOUS]
     p, xc, xd = P[i].copy(), X0C[i].copy(), X0D[i].copy()
     sig = np.zeros(plan.nsig)
     pt = {s.index: s.ktype(*s.kernel_args(p)) for s in plan.slots}  # named kernel parameters
@@ -53,9 +54,9 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
     def stage_outputs(t, x):
         """Every plant and static output at a stage state (discrete outputs held)."""
         for s in plan.slots:
-            if s.kind == "continuous":
+            if s.kind == BlockKind.CONTINUOUS:
                 kern[s.index][0](t, view(x, s.x), inputs(s), pt[s.index], view(sig, s.y))
-            elif s.kind == "static":
+            elif s.kind == BlockKind.STATIC:
                 kern[s.index][0](t, inputs(s), pt[s.index], view(sig, s.y))
 
     def derivatives(t, x, out):
@@ -69,8 +70,8 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
                 p[EVOFF[j]:EVOFF[j] + EVLEN[j]] = EVV[i, EVVOFF[j]:EVVOFF[j] + EVLEN[j]]
                 pt = {s.index: s.ktype(*s.kernel_args(p)) for s in plan.slots}
         for s in plan.slots:  # 2. evaluation pass
-            if s.kind in ("continuous", "static"):
-                args = (t, view(xc, s.x)) if s.kind == "continuous" else (t,)
+            if s.kind != BlockKind.DISCRETE:
+                args = (t, view(xc, s.x)) if s.kind == BlockKind.CONTINUOUS else (t,)
                 kern[s.index][0](*args, inputs(s), pt[s.index], view(sig, s.y))
             elif k % MS[s.index] == 0:
                 if s.feedthrough:
@@ -78,11 +79,11 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
                 else:
                     kern[s.index][0](view(xd, s.x), pt[s.index], view(sig, s.y))
         for s in plan.slots:
-            if s.kind == "discrete" and not s.feedthrough and k % MS[s.index] == 0:
+            if s.kind == BlockKind.DISCRETE and not s.feedthrough and k % MS[s.index] == 0:
                 kern[s.index][1](view(xd, s.x), inputs(s), pt[s.index], TAU[s.index])
         bad = -1  # 3. divergence check
         for s in plan.slots:
-            arr = xc if s.kind == "continuous" else xd
+            arr = xc if s.kind == BlockKind.CONTINUOUS else xd
             if (s.watched and not _finite(view(arr, s.x))) or not _finite(view(sig, s.y)):
                 bad = s.index
                 break

@@ -30,8 +30,8 @@ RNG = np.random.default_rng(10)
 
 
 # ----------------------------------------------------------------------------- channel
-def _channel_loop(T1: float, T2: float, Ts: float):
-    ch = channel(T1=T1, T2=T2, sample_period=Ts)
+def _channel_loop(T1: float, T2: float, Ts: float, **kw):
+    ch = channel(T1=T1, T2=T2, sample_period=Ts, **kw)
     freqs = {"x_m": 3.0, "v_m": 5.0, "a_m": 7.0, "f_h": 11.0, "f_e": 13.0}
     srcs = [Sine(f"s_{k}", SineParams(amplitude=1.0 + i, frequency=f, phase=0.3 * i, offset=0.5))
             for i, (k, f) in enumerate(freqs.items())]
@@ -52,6 +52,25 @@ def test_channel_delays_every_named_signal_by_its_direction_and_echoes_f_e_by_th
         np.testing.assert_array_equal(res[f"channel.{k}_d"], delayed(res[f"s_{k}.y"], n1), err_msg=k)
     np.testing.assert_array_equal(res["channel.f_e_d"], delayed(res["s_f_e.y"], n2))
     np.testing.assert_array_equal(res["channel.f_e_dd"], delayed(res["s_f_e.y"], n1 + n2))
+
+
+def test_channel_delays_are_parameters_so_a_sweep_from_zero_is_one_batch():
+    Ts = 1e-3
+    d, freqs = _channel_loop(0.0, 0.0, Ts, max_delay=10 * Ts, allow_zero=True)
+    n1, n2 = np.array([0, 3, 10]), np.array([5, 0, 10])
+    P = d.params.with_values({"channel.m2s.delay": n1 * Ts, "channel.s2m.delay": n2 * Ts})
+    res = simulate(d, grid=Grid(dt=Ts, T=0.1), params=P, config=SimConfig(record=(
+        "s_x_m.y", "s_f_e.y", "channel.x_m_d", "channel.f_e_d", "channel.f_e_dd")))
+    assert res.batch_shape == (3,)
+    for i in range(3):
+        def delayed(v, n):
+            return np.concatenate([np.zeros(n), v[:len(v) - n]])
+
+        np.testing.assert_array_equal(res["channel.x_m_d"][i], delayed(res["s_x_m.y"][i], n1[i]))
+        np.testing.assert_array_equal(res["channel.f_e_d"][i], delayed(res["s_f_e.y"][i], n2[i]))
+        np.testing.assert_array_equal(res["channel.f_e_dd"][i], delayed(res["s_f_e.y"][i], n1[i] + n2[i]))
+    with pytest.raises(ValueError, match="exceeds max_delay"):
+        simulate(d, grid=Grid(dt=Ts, T=0.01), params=d.params.with_values({"channel.m2s.delay": 11 * Ts}))
 
 
 def test_channel_names_its_ports_and_refuses_bad_signals_and_delays():

@@ -39,16 +39,20 @@ class Channel(Subsystem):
     forward, backward, echo : tuple of str
         Signal names of each direction and the backward names echoed forward.
     T1, T2 : float
-        Delays master → slave and slave → master [s].
+        Delays master → slave and slave → master [s] as built (parameters ``"<name>.m2s.delay"``,
+        ``"<name>.s2m.delay"`` of a diagram: a sweep over them is one batch).
+    max_delay : float
+        The longest delay either line holds [s] (structural: it sizes the buffers).
     """
 
     def __init__(self, name: str, *, forward: tuple[str, ...], backward: tuple[str, ...], echo: tuple[str, ...],
-                 T1: float, T2: float, sample_period: float) -> None:
+                 T1: float, T2: float, sample_period: float, max_delay: float, allow_zero: bool) -> None:
         self.forward, self.backward, self.echo = forward, backward, echo
-        self.T1, self.T2 = float(T1), float(T2)
+        self.T1, self.T2, self.max_delay = float(T1), float(T2), float(max_delay)
         members, connect, inputs, outputs = [], {}, {}, {}
         for line, delay, sent in (("m2s", T1, forward + echo), ("s2m", T2, backward)):
-            members.append(Delay(line, delay=delay, sample_period=sample_period, width=len(sent)))
+            members.append(Delay(line, delay=delay, max_delay=max_delay, allow_zero=allow_zero,
+                                 sample_period=sample_period, width=len(sent)))
             if len(sent) > 1:
                 members.append(Mux(f"{line}_tx", widths=(1,) * len(sent)))
                 connect[f"{line}.u"] = f"{line}_tx.y"
@@ -65,7 +69,7 @@ class Channel(Subsystem):
 
     def __repr__(self) -> str:
         return (f"Channel({self.name!r}, forward={list(self.forward)}, backward={list(self.backward)}, "
-                f"echo={list(self.echo)}, T1={self.T1:g} s, T2={self.T2:g} s)")
+                f"echo={list(self.echo)}, T1={self.T1:g} s, T2={self.T2:g} s, max_delay={self.max_delay:g} s)")
 
 
 def _names(what: str, names: Sequence[str], name: str) -> tuple[str, ...]:
@@ -82,8 +86,8 @@ def _names(what: str, names: Sequence[str], name: str) -> tuple[str, ...]:
 
 
 def channel(name: str = "channel", *, T1: float, T2: float | None = None, sample_period: float,
-            forward: Sequence[str] = TELEOP_FORWARD, backward: Sequence[str] = TELEOP_BACKWARD,
-            echo: Sequence[str] = TELEOP_ECHO) -> Channel:
+            max_delay: float | None = None, allow_zero: bool = False, forward: Sequence[str] = TELEOP_FORWARD,
+            backward: Sequence[str] = TELEOP_BACKWARD, echo: Sequence[str] = TELEOP_ECHO) -> Channel:
     """The bilateral channel of eq. (18.27): named signals, constant delays ``T1`` (m → s) and ``T2`` (s → m).
 
     Parameters
@@ -91,10 +95,18 @@ def channel(name: str = "channel", *, T1: float, T2: float | None = None, sample
     name : str
         Subsystem name (the prefix of its blocks' paths, ``"<name>.m2s"``).
     T1, T2 : float
-        Delays master → slave and slave → master [s], each a whole number (>= 1) of sample
-        periods; ``T2`` defaults to ``T1``. A signal is 0 until its first sample arrives.
+        Delays master → slave and slave → master [s], each a whole number of sample periods
+        (>= 1 unless ``allow_zero``); ``T2`` defaults to ``T1``. A signal is 0 until its first
+        sample arrives. They are parameters: ``"<name>.m2s.delay"`` and ``"<name>.s2m.delay"``.
     sample_period : float
         Sample period of both lines [s] (messages are pushed at every sample, MODELS.md §1).
+    max_delay : float, optional
+        The longest delay of any run [s], structural (it sizes both buffers; default: the larger of
+        ``T1`` and ``T2``). A sweep over delays up to ``max_delay`` is one batch with one compiled loop.
+    allow_zero : bool
+        Allow delays of 0 (the lines then pass the current sample through, which makes them
+        feedthrough blocks, see :class:`~slidingmode.blocks.Delay`); the teleoperator's loops are
+        still broken by the plants.
     forward, backward : sequence of str
         Signal names sent by the master and by the slave. Input port ``f`` arrives as output
         port ``f_d``, delayed by its direction's delay.
@@ -111,16 +123,16 @@ def channel(name: str = "channel", *, T1: float, T2: float | None = None, sample
     Raises
     ------
     ValueError
-        A delay that is not a whole number (>= 1) of sample periods (the Delay block's message),
-        a repeated or reserved signal name, an echo that is not a backward signal.
+        A delay that is not a whole number of sample periods or exceeds ``max_delay`` (the Delay
+        block's messages), a repeated or reserved signal name, an echo that is not a backward signal.
 
     Examples
     --------
-    >>> ch = channel(T1=0.5, sample_period=1e-4)
+    >>> ch = channel(T1=0.5, sample_period=1e-4, max_delay=1.5)
     >>> list(ch.inputs), list(ch.outputs)
     (['x_m', 'v_m', 'a_m', 'f_h', 'f_e'], ['x_m_d', 'v_m_d', 'a_m_d', 'f_h_d', 'f_e_dd', 'f_e_d'])
-    >>> ch
-    Channel('channel', forward=['x_m', 'v_m', 'a_m', 'f_h'], backward=['f_e'], echo=['f_e'], T1=0.5 s, T2=0.5 s)
+    >>> ch.T1, ch.T2, ch.max_delay, ch.block("m2s").max_samples
+    (0.5, 0.5, 1.5, 15000)
     """
     fwd, bwd, ech = _names("forward", forward, name), _names("backward", backward, name), _names("echo", echo, name)
     if not fwd and not ech or not bwd:
@@ -134,5 +146,6 @@ def channel(name: str = "channel", *, T1: float, T2: float | None = None, sample
     if clash:
         raise ValueError(f"channel '{name}': port names {clash} would stand for two signals "
                          f"(forward={list(fwd)}, backward={list(bwd)}, echo={list(ech)})")
-    return Channel(name, forward=fwd, backward=bwd, echo=ech, T1=T1, T2=T1 if T2 is None else T2,
-                   sample_period=sample_period)
+    T2 = T1 if T2 is None else T2
+    return Channel(name, forward=fwd, backward=bwd, echo=ech, T1=T1, T2=T2, sample_period=sample_period,
+                   max_delay=max(T1, T2) if max_delay is None else max_delay, allow_zero=allow_zero)

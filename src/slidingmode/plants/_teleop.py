@@ -65,6 +65,11 @@ def mass_damper_output(t, x, u, p, y):
     y[1] = x[1]
 
 
+def _with_sign(values: dict[str, float], force: str) -> dict[str, float]:
+    """The kernel values of both mass-damper blocks: the fields and ``f_sign`` (+1 applied, −1 reaction)."""
+    return {**values, "f_sign": 1.0 if force == "applied" else -1.0}
+
+
 class MassDamper(ContinuousBlock):
     """1-DOF master or slave manipulator ``M ẍ + C ẋ = u ± f``, eqs. (18.25)-(18.29).
 
@@ -107,7 +112,7 @@ class MassDamper(ContinuousBlock):
 
     def kernel_values(self, params: MassDamperParams) -> dict[str, float]:
         """The fields ``M``, ``C`` and the sign ``f_sign`` (+1 applied, −1 reaction) of the external force."""
-        return {**super().kernel_values(params), "f_sign": 1.0 if self.force == "applied" else -1.0}
+        return _with_sign(super().kernel_values(params), self.force)
 
     def label(self) -> str:
         return f"MassDamper({self.force})"
@@ -168,7 +173,7 @@ class MassDamperSemiImplicit(DiscreteBlock):
 
     def kernel_values(self, params: MassDamperParams) -> dict[str, float]:
         """As :meth:`MassDamper.kernel_values`: ``M``, ``C`` and ``f_sign``."""
-        return {**super().kernel_values(params), "f_sign": 1.0 if self.force == "applied" else -1.0}
+        return _with_sign(super().kernel_values(params), self.force)
 
     def label(self) -> str:
         return f"MassDamperSemiImplicit({self.force})"

@@ -45,12 +45,13 @@ from slidingmode.results import SimResult
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
 from slidingmode.subsystem import Subsystem
 
-__all__ = ["build_teleop", "master_side", "slave_side", "teleop_metrics", "TELEOP_FREE", "TELEOP_WALL",
-           "TELEOP_PD", "CONTROLLERS", "PLANTS", "METRICS_AFTER"]
+__all__ = ["build_teleop", "master_side", "slave_side", "teleop_metrics", "impedance_residual", "TELEOP_FREE",
+           "TELEOP_WALL", "TELEOP_PD", "CONTROLLERS", "PLANTS", "METRICS_AFTER", "MAX_DELAY"]
 
 CONTROLLERS = ("smc", "pd")
 PLANTS = ("semi_implicit", "continuous")
 METRICS_AFTER = 2.0  # s, metrics skip the start-up (observers converging, first message arriving)
+MAX_DELAY = 1.5  # s, the channel's buffer: the delay sweep's range (MODELS.md §4)
 
 # chapter parameters [ch] (MODELS.md §3.7)
 MASTER = MassDamperParams(M=1.9, C=0.9)
@@ -122,8 +123,8 @@ def slave_side(name: str = "slave", *, Ts: float = 1e-4, h: float = 1e-4, plant:
 
     Input ports ``f_e`` (the environment force, to the plant and, measured, to the controller) and
     the channel's ``x_m_d``, ``v_m_d`` (and, for ``"smc"``, ``a_m_d``, ``f_h_d``, ``f_e_dd``).
-    Output ports as :func:`master_side`. The PD baseline uses the default
-    :class:`~slidingmode.blocks.SlavePDParams` (``control`` is for the SMC).
+    Output ports as :func:`master_side`. ``control`` and ``law`` (``"model"`` or ``"acceleration"``
+    feed-forward) are the 2-SMC's; the PD baseline uses the default :class:`~slidingmode.blocks.SlavePDParams`.
 
     Examples
     --------
@@ -156,15 +157,16 @@ def slave_side(name: str = "slave", *, Ts: float = 1e-4, h: float = 1e-4, plant:
 def build_teleop(*, T: float = 0.5, T2: float | None = None, controller: str = "smc", environment: str = "free",
                  K_g: float = 500.0, Cbar_s: float = 0.5, slave_mass: float = 7.0, K_e: float = 1000.0,
                  B_e: float = 5.0, Ts: float = 1e-4, h: float = 1e-4, plant: str = "semi_implicit",
-                 feedforward: str = "model", switching: str = "fixed",
-                 position_noise: float = 0.0) -> tuple[Diagram, dict]:
+                 feedforward: str = "model", switching: str = "fixed", position_noise: float = 0.0,
+                 max_delay: float = MAX_DELAY) -> tuple[Diagram, dict]:
     """The teleoperator of MODELS.md §3.7 with the chapter's parameters (Figs. 18.9-18.11).
 
     Parameters
     ----------
     T, T2 : float
         Channel delays master → slave and slave → master [s] (``T2`` defaults to ``T``); whole
-        multiples of ``Ts``.
+        multiples of ``Ts`` in ``[0, max_delay]``. In the diagram they are the parameters
+        ``"channel.m2s.delay"`` and ``"channel.s2m.delay"``: a delay sweep is one batch.
     controller : {"smc", "pd"}
         The slave law: 2-SMC impedance control (18.36) or the delayed-position PD baseline.
     environment : {"free", "wall"}
@@ -183,11 +185,15 @@ def build_teleop(*, T: float = 0.5, T2: float | None = None, controller: str = "
     plant : {"semi_implicit", "continuous"}
         Plants stepped by semi-implicit Euler at ``h`` (MODELS.md), or integrated by the engine.
     feedforward : {"model", "acceleration"}
-        The slave's delayed master acceleration: from the delayed 18.31, or the observer's â_m^d.
+        The slave's delayed master acceleration (the law variant of
+        :class:`~slidingmode.blocks.SlaveImpedanceSMC`): from the delayed 18.31, or the observer's â_m^d.
     switching : {"fixed", "auto"}
         The observers' flags: the chapter's E1 = 1, E2 = 0, or automatic with ε = 1e-3.
     position_noise : float
         Bound of uniform noise on both measured positions [m] (0: none).
+    max_delay : float
+        The longest delay the channel holds [s] (structural: the buffers' length; the default, the
+        sweep range of MODELS.md §4, lets every run of the family share one compiled loop).
 
     Returns
     -------
@@ -209,7 +215,7 @@ def build_teleop(*, T: float = 0.5, T2: float | None = None, controller: str = "
     slave = slave_side(Ts=Ts, h=h, plant=plant, plant_params=MassDamperParams(M=slave_mass, C=SLAVE.C),
                        controller=controller, control=SlaveImpedanceSMCParams(K_g=K_g, Cbar_s=Cbar_s),
                        law=feedforward, switching=switching, position_noise=position_noise)
-    link = channel(T1=T, T2=T2, sample_period=Ts)
+    link = channel(T1=T, T2=T2, sample_period=Ts, max_delay=max_delay, allow_zero=True)
     env = Environment("env", EnvironmentParams(K_e=K_e, B_e=B_e), model=environment)
     connect = {"human.pos": "master.pos", "human.vel": "master.vel",
                "master.f_h": "human.f", "master.f_e_d": "channel.f_e_d",
@@ -234,10 +240,7 @@ def _param(res: SimResult, key: str) -> np.ndarray:
 def _delay_steps(res: SimResult) -> np.ndarray | None:
     """The master → slave delay T1 in recorded samples per run (None if it is not a whole number of them)."""
     step = res.meta["dt"] * res.meta["decimation"]
-    if "channel.m2s.delay" in res.params[0]:
-        T = _param(res, "channel.m2s.delay")
-    else:  # a Delay whose length is structural: the scenario's build parameter
-        T = np.asarray(res.meta.get("scenario_params", {}).get("T", np.nan), dtype=float)
+    T = _param(res, "channel.m2s.delay")
     n = np.rint(np.asarray(T) / step)
     return n.astype(int) if np.all(np.abs(n * step - T) < 1e-9) else None
 
@@ -246,7 +249,7 @@ def _shift(v: np.ndarray, n) -> np.ndarray:
     """``v(t − n)`` along the last axis (0 before the first value arrives), ``n`` per run."""
     out = np.zeros_like(v)
     for idx in np.ndindex(v.shape[:-1]):
-        k = int(np.asarray(n)[idx] if np.ndim(n) else n)
+        k = min(int(np.asarray(n)[idx] if np.ndim(n) else n), v.shape[-1])
         out[idx][k:] = v[idx][:v.shape[-1] - k]
     return out
 
@@ -284,11 +287,14 @@ def impedance_residual(res: SimResult, *, window: float = 1e-3) -> np.ndarray:
 def teleop_metrics(res: SimResult, *, after: float = METRICS_AFTER) -> dict[str, np.ndarray]:
     """MODELS.md §4's teleoperation metrics of a result (floats, or arrays over a batch), after ``after`` s.
 
-    Keys (SI units; ``None``-free: a metric whose signals were not recorded is left out):
-    ``master_rms``, ``master_max`` (x_m − x_d), ``slave_rms``, ``slave_max`` (x_s − K_p x_m^d),
-    ``undelayed_rms`` (x_s − x_m), ``pure_delay_rms`` (x_m − x_m^d), ``u_s_rms``, ``du_s_mean`` (mean
-    |Δu_s| per recorded step), ``f_e_max``, ``residual_rms`` (:func:`impedance_residual`, 1 ms mean),
-    ``residual_step_rms`` (per step).
+    Keys (SI units; a metric whose signals were not recorded is left out): ``master_rms``,
+    ``master_max`` (x_m − x_d), ``slave_rms``, ``slave_max`` (x_s − K_p x_m^d), ``undelayed_rms``
+    (x_s − x_m), ``pure_delay_rms`` (x_m − x_m^d), ``u_s_rms``, ``du_s_mean`` (mean |Δu_s| per
+    controller sample, from a recording at least that fine), ``f_e_max``, ``residual_rms``
+    (:func:`impedance_residual`, 1 ms mean), ``residual_step_rms`` (per step). x_m^d is the
+    channel's output where it was recorded, else the recorded master position shifted by the delay
+    T1 (the same values: the channel delays exactly, and the position it sends is the measured one,
+    noise-free unless ``position_noise``).
     """
     k = res.time >= after - 1e-12
     out: dict[str, np.ndarray] = {}
@@ -296,20 +302,28 @@ def teleop_metrics(res: SimResult, *, after: float = METRICS_AFTER) -> dict[str,
     def have(*names: str) -> bool:
         return all(n in res for n in names)
 
+    xmd = None
+    if X_M_D in res:
+        xmd = res[X_M_D]
+    elif X_M in res and _delay_steps(res) is not None:
+        xmd = _shift(res[X_M], _delay_steps(res))
     if have(X_M, X_D):
         e = (res[X_M] - res[X_D])[..., k]
         out["master_rms"], out["master_max"] = _rms(e), np.max(np.abs(e), axis=-1)
-    if have(X_S, X_M_D):
+    if X_S in res and xmd is not None:
         kp = _param(res, "slave.ctrl.K_p")
-        e = (res[X_S] - np.expand_dims(kp, -1) * res[X_M_D] if np.ndim(kp) else res[X_S] - kp * res[X_M_D])[..., k]
+        e = (res[X_S] - (np.expand_dims(kp, -1) if np.ndim(kp) else kp) * xmd)[..., k]
         out["slave_rms"], out["slave_max"] = _rms(e), np.max(np.abs(e), axis=-1)
     if have(X_S, X_M):
         out["undelayed_rms"] = _rms((res[X_S] - res[X_M])[..., k])
-    if have(X_M, X_M_D):
-        out["pure_delay_rms"] = _rms((res[X_M] - res[X_M_D])[..., k])
+    if X_M in res and xmd is not None:
+        out["pure_delay_rms"] = _rms((res[X_M] - xmd)[..., k])
     if have(U_S):
         u = res[U_S][..., k]
-        out["u_s_rms"], out["du_s_mean"] = _rms(u), np.mean(np.abs(np.diff(u, axis=-1)), axis=-1)
+        step = res.meta["dt"] * res.meta["decimation"]
+        every = max(1, int(round(res.meta["sample_periods"]["slave.ctrl"] / step)))  # one value per sample
+        out["u_s_rms"] = _rms(u)
+        out["du_s_mean"] = np.mean(np.abs(np.diff(u[..., ::every], axis=-1)), axis=-1)
     if have(F_E):
         out["f_e_max"] = np.max(res[F_E][..., k], axis=-1)
     if have(U_S, U_M, F_H, F_E, V_S, V_M, X_S, X_M) and "slave.ctrl.Mbar_s" in res.params[0]:
@@ -338,14 +352,15 @@ def _checks(res: SimResult) -> list[Check]:
     ctrl, env = sp.get("controller", "smc"), sp.get("environment", "free")
     full = res.time[-1] >= FULL_HORIZON
     chapter = (res.meta["sample_periods"]["slave.obs"] == 1e-4 and sp.get("position_noise", 0.0) == 0.0
-               and sp.get("slave_mass", 7.0) == 7.0)
+               and sp.get("slave_mass", 7.0) == 7.0 and sp.get("feedforward", "model") == "model")
     out = []
     if ctrl == "smc":
         kg, cbar = float(_param(res, "slave.ctrl.K_g")), float(_param(res, "slave.ctrl.Cbar_s"))
         quantum = kg * float(_param(res, "slave.obs.alpha1")) * res.meta["sample_periods"]["slave.obs"]
-        out.append(Check("mean |Δu_s| per step", m["du_s_mean"], lo=0.5 * quantum, hi=2.0 * quantum, unit="N",
-                         note=f"chattering: the observer's velocity quantum α1·Ts amplified by K_g, [0.5, 2]·"
-                              f"{quantum:g} N [ref 9.2 N at K_g = 500; measured 4.9-5.0 N]"))
+        if sp.get("feedforward", "model") == "model":
+            out.append(Check("mean |Δu_s| per sample", m["du_s_mean"], lo=0.5 * quantum, hi=2.0 * quantum,
+                             unit="N", note=f"chattering: the observers' velocity quantum α1·Ts amplified by K_g, "
+                                            f"[0.5, 2]·{quantum:g} N [ref 9.2 N at K_g = 500; measured 4.9-5.0 N]"))
     if env == "free" and ctrl == "smc":
         out.append(Check("slave vs undelayed master / pure delay (RMS ratio)",
                          m["undelayed_rms"] / m["pure_delay_rms"], lo=0.95, hi=1.05, unit="-",

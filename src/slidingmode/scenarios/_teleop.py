@@ -45,8 +45,9 @@ from slidingmode.results import SimResult
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
 from slidingmode.subsystem import Subsystem
 
-__all__ = ["build_teleop", "master_side", "slave_side", "teleop_metrics", "impedance_residual", "TELEOP_FREE",
-           "TELEOP_WALL", "TELEOP_PD", "CONTROLLERS", "PLANTS", "METRICS_AFTER", "MAX_DELAY"]
+__all__ = ["build_teleop", "master_side", "slave_side", "teleop_metrics", "impedance_residual", "run_values",
+           "TELEOP_FREE", "TELEOP_WALL", "TELEOP_PD", "CONTROLLERS", "PLANTS", "METRICS_AFTER", "MAX_DELAY",
+           "REFERENCE_ATOL"]
 
 CONTROLLERS = ("smc", "pd")
 PLANTS = ("semi_implicit", "continuous")
@@ -231,8 +232,8 @@ def _rms(v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean(np.square(v), axis=-1))
 
 
-def _param(res: SimResult, key: str) -> np.ndarray:
-    """A recorded parameter of every run (shape ``batch_shape``)."""
+def run_values(res: SimResult, key: str) -> np.ndarray:
+    """The recorded value of parameter ``key`` in every run: a float, or an array of shape ``batch_shape``."""
     vals = np.array([float(np.ravel(p[key])[0]) for p in res.params])
     return vals.reshape(res.batch_shape) if res.batch_shape else vals[0]
 
@@ -240,7 +241,7 @@ def _param(res: SimResult, key: str) -> np.ndarray:
 def _delay_steps(res: SimResult) -> np.ndarray | None:
     """The master → slave delay T1 in recorded samples per run (None if it is not a whole number of them)."""
     step = res.meta["dt"] * res.meta["decimation"]
-    T = _param(res, "channel.m2s.delay")
+    T = run_values(res, "channel.m2s.delay")
     n = np.rint(np.asarray(T) / step)
     return n.astype(int) if np.all(np.abs(n * step - T) < 1e-9) else None
 
@@ -266,7 +267,7 @@ def impedance_residual(res: SimResult, *, window: float = 1e-3) -> np.ndarray:
     n = _delay_steps(res)
     if n is None or res.meta["decimation"] != 1:
         raise ValueError("impedance_residual: needs every step recorded and a delay of whole steps")
-    p = {k: _param(res, k) for k in ("slave.ctrl.Mbar_s", "slave.ctrl.Cbar_s", "slave.ctrl.Kbar_s",
+    p = {k: run_values(res, k) for k in ("slave.ctrl.Mbar_s", "slave.ctrl.Cbar_s", "slave.ctrl.Kbar_s",
                                      "slave.ctrl.K_p", "slave.plant.M", "slave.plant.C", "master.plant.M",
                                      "master.plant.C")}
     e = lambda a: np.expand_dims(a, -1) if np.ndim(a) else a  # noqa: E731 - one value per run
@@ -311,7 +312,7 @@ def teleop_metrics(res: SimResult, *, after: float = METRICS_AFTER) -> dict[str,
         e = (res[X_M] - res[X_D])[..., k]
         out["master_rms"], out["master_max"] = _rms(e), np.max(np.abs(e), axis=-1)
     if X_S in res and xmd is not None:
-        kp = _param(res, "slave.ctrl.K_p")
+        kp = run_values(res, "slave.ctrl.K_p")
         e = (res[X_S] - (np.expand_dims(kp, -1) if np.ndim(kp) else kp) * xmd)[..., k]
         out["slave_rms"], out["slave_max"] = _rms(e), np.max(np.abs(e), axis=-1)
     if have(X_S, X_M):
@@ -355,8 +356,8 @@ def _checks(res: SimResult) -> list[Check]:
                and sp.get("slave_mass", 7.0) == 7.0 and sp.get("feedforward", "model") == "model")
     out = []
     if ctrl == "smc":
-        kg, cbar = float(_param(res, "slave.ctrl.K_g")), float(_param(res, "slave.ctrl.Cbar_s"))
-        quantum = kg * float(_param(res, "slave.obs.alpha1")) * res.meta["sample_periods"]["slave.obs"]
+        kg, cbar = float(run_values(res, "slave.ctrl.K_g")), float(run_values(res, "slave.ctrl.Cbar_s"))
+        quantum = kg * float(run_values(res, "slave.obs.alpha1")) * res.meta["sample_periods"]["slave.obs"]
         if sp.get("feedforward", "model") == "model":
             out.append(Check("mean |Δu_s| per sample", m["du_s_mean"], lo=0.5 * quantum, hi=2.0 * quantum,
                              unit="N", note=f"chattering: the observers' velocity quantum α1·Ts amplified by K_g, "
@@ -391,7 +392,7 @@ def _checks(res: SimResult) -> list[Check]:
         out.append(Check("x_m − x_d RMS", _mm(m["master_rms"]), lo=lo, hi=hi, unit="mm",
                          note=f"[ref] {ref} mm, set by the assumed operator (K_h = 200 N/m, B_h = 20 N·s/m)"))
     if env == "wall" and full:
-        ke = float(_param(res, "env.K_e"))
+        ke = float(run_values(res, "env.K_e"))
         if ctrl == "smc":
             band = {1000.0: (7.0, 8.8, 7.9), 1e4: (22.0, 27.0, 24.4)}.get(ke)
             if band is not None:
@@ -436,7 +437,7 @@ def _draw(results):
     ax.set_ylabel("velocity [m/s]", fontsize=9)
     ax.set_title(f"Fig. 18.11 ({first_case})", fontsize=9)
     for case, res in results.items():
-        kp = _param(res, "slave.ctrl.K_p")
+        kp = run_values(res, "slave.ctrl.K_p")
         axes[2].plot(res.time, 1e3 * (res[X_S] - kp * res[X_M_D]), lw=0.7, label=case)
         axes[3].plot(res.time, res[U_S], lw=0.4, alpha=0.8, label=case)
         if contact:
@@ -460,49 +461,25 @@ _GRID, _QUICK = Grid(dt=1e-4, T=30.0), Grid(dt=1e-4, T=2.5)  # quick: 0.5 s of m
 # The observers' sign terms switch at every step, so one ulp anywhere moves the chattering; the positions of
 # any two runs stay within what the tracking bands allow: |Δx_m| <= 1 mm (twice the quick-horizon master error
 # with margin), |Δx_s| <= |Δx_m^d| + 2 · 2.2 mm (twice the slave band). In practice both backends agree bitwise.
-_REFERENCE_ATOL = {X_M: 1e-3, X_S: 5e-3}
+REFERENCE_ATOL = {X_M: 1e-3, X_S: 5e-3}
 
-TELEOP_FREE = register(ScenarioSpec(
-    id="teleop-free@v1",
-    title="bilateral teleoperation in free space: master impedance + slave 2-SMC impedance, delay T = 0.5 s",
-    figure="18.10, 18.11",
-    equations=("18.25", "18.26", "18.27", "18.30", "18.31", "18.33", "18.35", "18.36", "18.38"),
-    build=build_teleop,
-    cases={"smc": {}, "smc-Kg50": {"K_g": 50.0}},
-    draw=_draw,
-    checks=_checks,
-    grid=_GRID,
-    quick_grid=_QUICK,
-    config=_CONFIG,
-    reference_atol=_REFERENCE_ATOL,
-))
+def _spec(id: str, title: str, figure: str, equations: tuple[str, ...], cases: dict) -> ScenarioSpec:
+    """A teleoperation scenario: cases of :func:`build_teleop`, the same figure, checks, grids and recording."""
+    return register(ScenarioSpec(id=id, title=title, figure=figure, equations=equations, build=build_teleop,
+                                 cases=cases, draw=_draw, checks=_checks, grid=_GRID, quick_grid=_QUICK,
+                                 config=_CONFIG, reference_atol=REFERENCE_ATOL))
 
-TELEOP_WALL = register(ScenarioSpec(
-    id="teleop-wall@v1",
-    title="bilateral teleoperation against a unilateral wall at 0.3 m: the slave realises its target impedance",
-    figure="contact",
-    equations=("18.32", "18.33", "18.36"),
-    build=build_teleop,
-    cases={"smc": {"environment": "wall"}, "smc-stiff": {"environment": "wall", "K_e": 1e4, "B_e": 20.0}},
-    draw=_draw,
-    checks=_checks,
-    grid=_GRID,
-    quick_grid=_QUICK,
-    config=_CONFIG,
-    reference_atol=_REFERENCE_ATOL,
-))
 
-TELEOP_PD = register(ScenarioSpec(
-    id="teleop-pd@v1",
-    title="baseline: delayed-position PD slave, free space and wall, beside the 2-SMC slave",
-    figure="baseline",
-    equations=("18.30",),
-    build=build_teleop,
-    cases={"pd-free": {"controller": "pd"}, "pd-wall": {"controller": "pd", "environment": "wall"}},
-    draw=_draw,
-    checks=_checks,
-    grid=_GRID,
-    quick_grid=_QUICK,
-    config=_CONFIG,
-    reference_atol=_REFERENCE_ATOL,
-))
+TELEOP_FREE = _spec(
+    "teleop-free@v1",
+    "bilateral teleoperation in free space: master impedance + slave 2-SMC impedance, delay T = 0.5 s",
+    "18.10, 18.11", ("18.25", "18.26", "18.27", "18.30", "18.31", "18.33", "18.35", "18.36", "18.38"),
+    {"smc": {}, "smc-Kg50": {"K_g": 50.0}})
+TELEOP_WALL = _spec(
+    "teleop-wall@v1",
+    "bilateral teleoperation against a unilateral wall at 0.3 m: the slave realises its target impedance",
+    "contact", ("18.32", "18.33", "18.36"),
+    {"smc": {"environment": "wall"}, "smc-stiff": {"environment": "wall", "K_e": 1e4, "B_e": 20.0}})
+TELEOP_PD = _spec(
+    "teleop-pd@v1", "baseline: the delayed-position PD slave in free space and against the wall", "baseline",
+    ("18.30",), {"pd-free": {"controller": "pd"}, "pd-wall": {"controller": "pd", "environment": "wall"}})

@@ -17,7 +17,17 @@ from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig, simulate
 from slidingmode.results import SimResult
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
-from slidingmode.scenarios._teleop import MAX_DELAY, U_S, X_D, X_M, X_S, _param, build_teleop, teleop_metrics
+from slidingmode.scenarios._teleop import (
+    MAX_DELAY,
+    REFERENCE_ATOL,
+    U_S,
+    X_D,
+    X_M,
+    X_S,
+    build_teleop,
+    run_values,
+    teleop_metrics,
+)
 
 __all__ = ["DELAYS", "SLAVE_MASSES", "SWEEP_CONFIG", "build_delay_sweep", "build_mass_sweep", "delay_sweep",
            "mass_sweep", "TELEOP_DELAY", "TELEOP_MASS"]
@@ -123,7 +133,7 @@ def _mass_checks(res: SimResult) -> list[Check]:
         return []
     m = teleop_metrics(res, after=SWEEP_AFTER)
     rms = 1e3 * np.asarray(m["slave_rms"])
-    ratio = _param(res, "slave.plant.M") / _param(res, "slave.ctrl.M_s")
+    ratio = run_values(res, "slave.plant.M") / run_values(res, "slave.ctrl.M_s")
     near = np.abs(ratio - 1.0) <= 0.2 + 1e-9
     out = [Check("runs that finished (of the sweep)", float(np.mean(res.status == "ok")), lo=1.0, unit="-",
                  note="no run diverges from half to twice the model's mass")]
@@ -142,7 +152,7 @@ def _draw_sweep(results, *, key: str, xlabel: str, scale: float):
     first = next(iter(results.values()))
     after = SWEEP_AFTER if first.time[-1] > SWEEP_AFTER + 1.0 else 0.0  # a quick run: its whole horizon
     for i, (case, res) in enumerate(results.items()):
-        x = _param(res, key) * scale
+        x = run_values(res, key) * scale
         m = teleop_metrics(res, after=after)
         axes[0].semilogy(x, 1e3 * np.asarray(m["slave_rms"]), "o-", ms=3, color=f"C{i}", label=f"{case}: RMS")
         axes[0].semilogy(x, 1e3 * np.asarray(m["slave_max"]), "--", lw=0.8, color=f"C{i}", label=f"{case}: max")
@@ -186,7 +196,7 @@ TELEOP_DELAY = register(ScenarioSpec(
     grid=Grid(dt=1e-4, T=30.0),
     quick_grid=_QUICK,
     config=SWEEP_CONFIG,
-    reference_atol={X_M: 1e-3, X_S: 5e-3},  # as teleop-free (chattering loops)
+    reference_atol=REFERENCE_ATOL,  # as teleop-free (chattering loops)
 ))
 
 TELEOP_MASS = register(ScenarioSpec(
@@ -201,5 +211,5 @@ TELEOP_MASS = register(ScenarioSpec(
     grid=Grid(dt=1e-4, T=30.0),
     quick_grid=_QUICK,
     config=SWEEP_CONFIG,
-    reference_atol={X_M: 1e-3, X_S: 5e-3},
+    reference_atol=REFERENCE_ATOL,
 ))

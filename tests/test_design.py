@@ -313,3 +313,45 @@ def test_missing_sympy_gives_a_helpful_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "sympy", None)
     with pytest.raises(ImportError, match=r"pip install 'slidingmode\[design\]'"):
         _sympy()
+
+
+# -- twin-rotor (MODELS.md §3.6, §5 item 6) -----------------------------------------------------------------------
+
+def _tras():
+    plants = pytest.importorskip("slidingmode.plants")
+    if not hasattr(plants, "TRAS"):
+        pytest.skip("the TRAS plant has not landed")
+    return plants
+
+
+def test_tras_pitch_relative_degree_3_with_rotor_lag_2_without():
+    plants = _tras()
+    tras = plants.TRAS("heli")
+    # physical pairing: the main rotor drives pitch through its lag ū_v -> ω_v -> F_v: r = 3; the tail rotor's
+    # direct cross torque k_hv u_h reaches σ'' first
+    with pytest.warns(DesignWarning, match="uh reaches σ after 2 derivatives, before uv"):
+        dyn = from_plant(tras, sigma="theta", input="uv")
+    assert dyn.r == 3 and dict(dyn.input_degrees) == {"uv": 3, "uh": 2}
+    p = tras.params
+    ubv = sp.Symbol("ubar_v", real=True)
+    hv = sum(c * ubv ** (5 - i) for i, c in enumerate(p.H_v))
+    fv_prime = sp.diff(sum(c * sp.Symbol("w") ** (5 - i) for i, c in enumerate(p.F_v)), "w")
+    # m = [l_m K_v F_v'(H_v(ū_v)) - 2 H_c Ω_h sin θ cos θ · k_vh c_θ/J_h(θ)]/J_v: the lag path, plus u_v's
+    # azimuth torque k_vh u_v cos θ acting on pitch through the centrifugal term H_c Ω_h² sin θ cos θ
+    fn = dyn.lambdify()
+    for th, om_h, u in ((0.1, -0.1, 0.3), (0.4, 0.8, 0.1), (-0.3, 0.5, 0.6)):
+        s_, c_ = math.sin(th), math.cos(th)
+        J_h = p.D * s_**2 + p.E * c_**2 + p.F
+        m_hand = (p.l_m * p.K_v * float(fv_prime.subs("w", hv.subs(ubv, u)))
+                  - 2 * p.H_c * om_h * s_ * c_ * p.k_vh * c_ / J_h) / p.J_v
+        x = np.array([th, 0.2, 0.0, om_h, u, 0.05])
+        assert float(fn.m(x, params={"uh": 0.0})) == pytest.approx(m_hand, rel=1e-10)
+    # the chapter's pairing u_h -> pitch: r = 2 through k_hv, m = k_hv/J_v
+    seed = from_plant(tras, sigma="theta", input="uh")
+    assert seed.r == 2 and float(seed.m.subs(dict(seed.values))) == pytest.approx(p.k_hv / p.J_v, rel=1e-14)
+    # without the lag (ū_v itself the input) pitch has r = 2: why the chapter's r = 2 gains fail on the rig
+    m = symbolic_model(tras)
+    keep = [0, 1, 2, 3, 5]  # drop ū_v's own equation; ū_v becomes the input
+    F = sp.Matrix([m.f[i] for i in keep])
+    xs = [m.x[i] for i in keep]
+    assert relative_degree(F, F.diff(m.x[4]), m.x[0], xs, at=dict(m.param_values())) == 2

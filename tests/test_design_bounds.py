@@ -148,13 +148,13 @@ def test_smib3_chapter_gains_meet_the_conditions_on_the_box(smib_bounds):
 def test_smib3_recommended_gains_stabilise_the_sampled_loop_across_the_box(smib_bounds):
     _, bd = smib_bounds
     rec = recommend(bd, alpha=20.0)
-    ver = verify("smib3-cl", BOX, gains=rec, n=12, quick=True, tol=1e-3)
-    assert ver.fraction == 1.0 and ver.worst_sigma < 1e-3
+    ver = verify("smib3-cl", BOX, gains=rec, n=12, tol=1e-4)
+    assert ver.fraction == 1.0 and ver.worst_sigma < 1e-4  # the τ³ law: ≈ 2e-5 rad at Ts = 1 ms
     assert ver.gains["exc.diff.L"] == rec.L and ver.gains["exc.ctrl.direction"] == -1.0
     d0 = ver.x0["plant.x.delta"]
     assert d0.shape == (12,) and np.all((d0 >= BOX["delta"][0]) & (d0 <= BOX["delta"][1]))
     # the check can fail: the wrong control direction does not converge
-    wrong = verify("smib3-cl", BOX, gains=dataclasses.replace(rec, direction=1.0), n=4, quick=True, tol=1e-3)
+    wrong = verify("smib3-cl", BOX, gains=dataclasses.replace(rec, direction=1.0), n=4, tol=1e-2)
     assert wrong.fraction == 0.0
 
 
@@ -202,8 +202,39 @@ def test_user_plant_design_and_verify_in_a_diagram():
     box_x0 = {"x": (-1.0, 1.0), "plant.x.v": (-1.0, 1.0)}
     ver = verify(loop, box_x0, gains=rec, n=16, grid=Grid(dt=1e-4, T=8.0), tol=1e-3)
     assert ver.fraction == 1.0, ver
-    assert ver.sigma == "s.y" and ver.worst_sigma < 1e-3
+    assert ver.sigma == ("s.y",) and ver.controllers == ("ctl",) and ver.worst_sigma < 1e-3
     with pytest.raises(ValueError, match="grid= is required"):
         verify(loop, box_x0, gains=rec)
     with pytest.raises(KeyError, match="no block"):
         verify(loop, {"w": (0, 1)}, gains=rec, grid=Grid(dt=1e-4, T=1.0))
+
+
+# -- machine i of the multi-machine model, local measurement σ_i = δ_i - δ_i* (MODELS.md §3.4) ----------------
+
+def test_multimachine_local_design_counts_the_other_fields_in_C():
+    from slidingmode.plants import MultiMachine
+
+    plant = MultiMachine("mm")
+    P = plant.params
+    x = plant.initial_state(P)
+    n, i = plant.n, 1
+    kp = plant.kernel_params()
+    y, dx = np.zeros(6 * n), np.zeros(3 * n)
+    plant.output(0.0, x, np.zeros(n), kp, y)
+    efd = x[2 * n:] + (P.X_d - P.X_dp) * y[3 * n:4 * n]  # E_fd* = E'_q + (X_d - X'_d) I_d
+    plant.deriv(0.0, x, efd, kp, dx)
+    assert np.max(np.abs(dx)) < 1e-12  # the default parameters hold EP1 exactly
+    dyn = from_plant(plant, sigma=f"delta{i + 1} - {float(x[i])!r}", input=f"Efd_{i}", u_ff=float(efd[i]))
+    at_eq = {s.name: (float(v), float(v)) for s, v in zip(dyn.x, x)}  # the box shrunk to x*
+    # σ_i''' = m_ii (E_fd,i - E_fd,i*) + Σ_j m_ij (E_fd,j - E_fd,j*) at x*, with the cross coefficients
+    # m_ij = -(ω_s/2H_i) E'_qi (G_ij cos(δ_j - δ_i) - B_ij sin(δ_j - δ_i))/T'_do,j (∂I_qi/∂E'_qj, by hand)
+    d_i = P.omega_s / (2 * P.H[i])
+    others = [j for j in range(n) if j != i]
+    m_ij = {j: -d_i * x[2 * n + i] * (P.G[i, j] * math.cos(x[j] - x[i]) - P.B[i, j] * math.sin(x[j] - x[i]))
+            / P.T_do[j] for j in others}
+    fixed = bounds(dyn, at_eq, params={f"Efd_{j}": float(efd[j]) for j in others})
+    assert fixed.C == pytest.approx(0.0, abs=1e-9) and fixed.direction == -1.0
+    assert fixed.K_m == pytest.approx(fixed.K_M) and fixed.K_m == pytest.approx(9.78, abs=0.005)
+    swing = bounds(dyn, at_eq, params={f"Efd_{j}": (efd[j] - 1.0, efd[j] + 1.0) for j in others})
+    assert swing.C == pytest.approx(sum(abs(v) for v in m_ij.values()), rel=1e-9)
+    assert swing.K_m == pytest.approx(fixed.K_m, rel=1e-12)  # m_ii does not depend on the other fields

@@ -433,7 +433,7 @@ def _sigma_of(sp, model: SymbolicModel, sigma: Any):
     if isinstance(sigma, str):
         try:
             expr = sp.sympify(sigma, locals=ns)
-        except (sp.SympifyError, SyntaxError, TypeError) as err:
+        except (sp.SympifyError, SyntaxError, TypeError, AttributeError, NameError) as err:
             raise ValueError(f"from_plant: sigma={sigma!r} does not parse ({err})") from None
     else:
         expr = _scalar(sp, sigma, "sigma")

@@ -28,7 +28,7 @@ class Verification:
     Attributes
     ----------
     converged : ndarray of bool, shape (n,)
-        Run i finished (status ``"ok"``) with ``|σ| <= tol`` over the final window.
+        Run i finished (status ``"ok"``) with ``|σ| <= tol`` over the final window (every checked loop).
     fraction : float
         Fraction of converged runs.
     worst_sigma : float
@@ -41,8 +41,10 @@ class Verification:
         ``{state key: ndarray (n,)}``: the sampled initial states.
     tol, window : float
         The convergence criterion: ``|σ| <= tol`` for ``t >= (1 - window) T``.
-    sigma : str
-        The recorded signal that is σ.
+    sigma : tuple of str
+        The signals that are the checked σ's (``block.port`` or ``block.port[i]``).
+    controllers : tuple of str
+        The checked output-feedback loops.
     result : SimResult
         The batch (σ and the controller output, decimated).
     gains : Mapping
@@ -57,7 +59,8 @@ class Verification:
     x0: Mapping
     tol: float
     window: float
-    sigma: str
+    sigma: tuple
+    controllers: tuple
     result: SimResult
     gains: Mapping
 
@@ -87,13 +90,34 @@ def _target(target: Any, case: str | None, build_params: Mapping | None, grid: G
     return diagram, dict(x0 or {}), grid, "rk4"
 
 
-def _controller(diagram: Diagram, path: str | None) -> str:
-    found = [p for p, s in diagram.subsystems.items() if isinstance(s, OutputFeedback)]
-    if path is None:
-        if len(found) != 1:
-            raise ValueError(f"verify: the diagram has {len(found)} output-feedback subsystems {found}; pass "
-                             "controller=<path>")
-        return found[0]
+def _loops(diagram: Diagram) -> list[str]:
+    found = sorted(p for p, s in diagram.subsystems.items() if isinstance(s, OutputFeedback))
+    if not found:
+        raise ValueError("verify: the diagram has no output-feedback subsystem (slidingmode.blocks.output_feedback)")
+    return found
+
+
+def _width(diagram: Diagram, ref) -> int:
+    return diagram.blocks[ref.block].outputs[ref.port]
+
+
+def _gains_by_path(gains: Any, loops: list[str], checked: list[str]) -> dict[str, Any]:
+    """``{loop path: Recommendation}``: one for the checked loop, or a mapping by path."""
+    if gains is None:
+        return {}
+    if isinstance(gains, Mapping):
+        unknown = sorted(set(gains) - set(loops))
+        if unknown:
+            raise KeyError(f"verify: gains for {unknown}, which are not output-feedback loops; loops: {loops}")
+        return dict(gains)
+    if len(checked) != 1:
+        raise ValueError(f"verify: one set of gains for {len(loops)} loops {loops}: pass controller=<path> or "
+                         "gains={path: recommendation}")
+    return {checked[0]: gains}
+
+
+def _controller(diagram: Diagram, path: str) -> str:
+    found = _loops(diagram)
     if path not in found:
         raise ValueError(f"verify: controller={path!r} is not an output-feedback subsystem; found {found}")
     return path
@@ -141,21 +165,22 @@ def verify(target: Any, box: Mapping[str, Sequence[float]], *, gains: Any = None
            quick: bool = False) -> Verification:
     """Run a batch of ``n`` closed loops from initial states drawn uniformly in the box.
 
-    The output-feedback subsystem (differentiator + QC controller, eqs. 18.15–18.16) gets the
-    recommended ``alpha``, ``L``, ``beta``, ``lam`` and ``direction``; its differentiator starts
+    The output-feedback loops (differentiator + QC controller, eqs. 18.15-18.16) get the
+    recommended ``alpha``, ``L``, ``beta``, ``lam`` and ``direction``; every differentiator starts
     at ``z = (σ(0), 0, ...)`` for each drawn state. A run converges when it finishes and
-    ``|σ| <= tol`` over the final ``window`` fraction of the horizon.
+    ``|σ| <= tol`` over the final ``window`` fraction of the horizon, for every checked loop.
 
     Parameters
     ----------
     target : str, ScenarioSpec, Diagram or (Diagram, x0)
         A scenario (built with its defaults, the first case unless ``case``) or a closed loop
-        with one :class:`~slidingmode.blocks.OutputFeedback` (or pass ``controller``).
+        with :class:`~slidingmode.blocks.OutputFeedback` subsystems.
     box : mapping
         ``{state: (lo, hi)}``: ``"block.x.state"`` keys, or bare state names that one block owns.
         Other states start from the target's ``x0`` (or the blocks' initial states).
-    gains : Recommendation, optional
-        From :func:`recommend` (default: the diagram's own gains).
+    gains : Recommendation or mapping, optional
+        From :func:`recommend`, for the checked loop; or ``{loop path: Recommendation}`` (default:
+        the diagram's own gains).
     n : int
         Runs in the batch.
     seed : int
@@ -165,7 +190,7 @@ def verify(target: Any, box: Mapping[str, Sequence[float]], *, gains: Any = None
     tol, window : float
         Convergence: ``|σ| <= tol`` for ``t >= (1 - window) T`` (0 < window <= 1).
     controller : str, optional
-        Path of the output-feedback subsystem.
+        Path of the one loop to check (default: every loop).
     case, build_params : optional
         Scenario case and build overrides.
     params : DiagramParams, optional
@@ -184,17 +209,17 @@ def verify(target: Any, box: Mapping[str, Sequence[float]], *, gains: Any = None
     if not (isinstance(window, (int, float)) and 0.0 < window <= 1.0):
         raise ValueError(f"verify: window={window!r} must be in (0, 1]")
     diagram, x0, grid, integrator = _target(target, case, build_params, grid, quick)
-    path = _controller(diagram, controller)
-    ref = diagram.connections[(f"{path}.diff", "f")]
-    sigma = f"{ref.block}.{ref.port}"
+    loops = _loops(diagram)
+    checked = loops if controller is None else [_controller(diagram, controller)]
     P = diagram.params if params is None else params
     setting: dict[str, Any] = {}
-    if gains is not None:
+    for path, rec in _gains_by_path(gains, loops, checked).items():
         for attr, key in (("alpha", "ctrl.alpha"), ("direction", "ctrl.direction"), ("beta", "ctrl.beta"),
                           ("L", "diff.L"), ("lam", "diff.lam")):
-            v = getattr(gains, attr, None)
+            v = getattr(rec, attr, None)
             if v is not None and not (isinstance(v, tuple) and not v):
                 setting[f"{path}.{key}"] = np.asarray(v, dtype=float) if isinstance(v, tuple) else float(v)
+    if setting:
         P = P.with_values(setting)
     keys = _state_keys(diagram, box)
     rng = np.random.default_rng(seed)
@@ -214,25 +239,34 @@ def verify(target: Any, box: Mapping[str, Sequence[float]], *, gains: Any = None
             if p == blk:
                 X[:, i] = draws[k]
         runs_x0[blk] = X
-    runs_x0.pop(f"{path}.diff", None)
-    record = [sigma, f"{path}.u"]  # the same recording in both calls: one compiled loop
+    refs = {q: diagram.connections[(f"{q}.diff", "f")] for q in loops}
+    for q in loops:
+        runs_x0.pop(f"{q}.diff", None)
+    # σ and u of every output-feedback loop, in both calls: one compiled loop per diagram, whichever is checked
+    record: list[str] = []
+    for q in loops:
+        record += [nm for nm in (f"{refs[q].block}.{refs[q].port}", f"{q}.u") if nm not in record]
     first = simulate(diagram, runs_x0, grid=Grid(dt=grid.dt, T=grid.dt), params=P,
                      config=SimConfig(integrator=integrator, record=record))
-    sigma0 = _component(first[sigma], ref.start)[:, 0]
-    runs_x0.update(diagram.subsystems[path].x0(sigma0, within=None) if "." not in path else
-                   diagram.subsystems[path].x0(sigma0, within=path.rsplit(".", 1)[0]))
+    for q in loops:  # every differentiator starts at z = (σ(0), 0, ...)
+        s0 = _component(first[f"{refs[q].block}.{refs[q].port}"], refs[q].start)[:, 0]
+        runs_x0.update(diagram.subsystems[q].x0(s0, within=q.rsplit(".", 1)[0] if "." in q else None))
     steps = int(round(grid.T / grid.dt))
     dec = max(1, steps // _MAX_SAMPLES)
     res = simulate(diagram, runs_x0, grid=grid, params=P,
                    config=SimConfig(integrator=integrator, record=record, decimation=dec))
-    s = _component(res[sigma], ref.start)
     late = res.time >= (1.0 - window) * res.time[-1] - 1e-12
-    final = np.max(np.abs(s[:, late]), axis=1)
+    final = np.zeros(n)
+    for q in checked:
+        s_q = _component(res[f"{refs[q].block}.{refs[q].port}"], refs[q].start)
+        final = np.maximum(final, np.max(np.abs(s_q[:, late]), axis=1))
     ok = np.asarray(res.status == "ok").reshape(n)
     final = np.where(ok & np.isfinite(final), final, np.inf)
     converged = ok & (final <= tol)
     worst = int(np.argmax(final))
+    sigma = tuple(f"{refs[q].block}.{refs[q].port}" + (f"[{refs[q].start}]" if refs[q].width < _width(diagram, refs[q])
+                                                         else "") for q in checked)
     return Verification(converged=converged, fraction=float(np.mean(converged)), worst_sigma=float(final[worst]),
                         worst_x0=MappingProxyType({k: float(v[worst]) for k, v in draws.items()}),
                         final_sigma=final, x0=MappingProxyType(draws), tol=float(tol), window=float(window),
-                        sigma=sigma, result=res, gains=MappingProxyType(setting))
+                        sigma=sigma, controllers=tuple(checked), result=res, gains=MappingProxyType(setting))

@@ -305,6 +305,15 @@ def test_multimachine_machine_i_has_relative_degree_3_from_its_field():
         by_hand = -d_i * (i_q[i] + plant.params.G[i, i] * x[2 * n + i]) / plant.params.T_do[i]
         assert m == pytest.approx(by_hand, rel=1e-12)
         assert m == pytest.approx(expected_per_pu[i][0], abs=expected_per_pu[i][1])  # as printed, rounded
+    # the other fields are parameters: values= gives them defaults, lambdify then needs nothing else
+    bare = from_plant(plant, sigma="delta1", input="Efd_0")
+    fixed = from_plant(plant, sigma="delta1", input="Efd_0", values={"Efd_1": 1.3236, "Efd_2": 1.0371})
+    np.testing.assert_allclose(fixed.lambdify().h(x), bare.lambdify().h(x, params={"Efd_1": 1.3236,
+                                                                                   "Efd_2": 1.0371}), rtol=1e-14)
+    with pytest.raises(ValueError, match=r"no value for \['Efd_1', 'Efd_2'\]"):
+        bare.lambdify().h(x)
+    with pytest.raises(KeyError, match="other inputs"):
+        from_plant(plant, sigma="delta1", input="Efd_0", values={"Efd_7": 1.0})
 
 
 def test_missing_sympy_gives_a_helpful_error(monkeypatch):

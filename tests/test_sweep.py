@@ -135,6 +135,8 @@ def test_store_round_trip_and_resume_runs_only_the_missing_chunks(tmp_path):
     st = SweepStore.open(store, plan, resume=True)
     assert st.missing() == [] and run_chunks(plan, st) == []
     _same(st.load(), whole)
+    with xr.open_dataset(store / "result.nc", engine="scipy") as one_file:  # the joined Dataset as one file
+        _same(one_file.load(), whole)
     index = json.loads((store / "index.json").read_text())
     assert index["plan"] == plan.fingerprint() and index["format"] == "slidingmode-sweep/1"
 
@@ -168,7 +170,7 @@ def test_cli_sweep_killed_then_resumed_equals_an_uninterrupted_sweep(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     left = len(list((store / "chunks").glob("chunk-*.nc")))
-    assert 2 <= left < 12 and not list((store / "chunks").glob(".*tmp"))  # no partial chunk file is left behind
+    assert 2 <= left < 12  # a chunk cut short by the kill is only a temporary file, never counted
     again = _cli(*args)
     out, err = again.communicate(timeout=600)
     assert again.returncode == 2 and "already holds a sweep; pass --resume" in err
@@ -176,6 +178,7 @@ def test_cli_sweep_killed_then_resumed_equals_an_uninterrupted_sweep(tmp_path):
     out, err = resumed.communicate(timeout=600)
     assert resumed.returncode == 0, err
     assert f"12 runs in 12 chunks ({12 - left} computed now), 12 ok" in out
+    assert not list((store / "chunks").glob(".*tmp"))  # the resumed sweep cleared what the kill left
     plan = plan_sweep("smib3-cl", parse_grid(["exc.ctrl.alpha=8:30:12"]), duration=T, chunk=1,
                       metrics=[PTP, "rms:sigma.y"])
     _same(SweepStore.open(store, plan, resume=True).load(),

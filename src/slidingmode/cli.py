@@ -245,10 +245,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if cluster is not None:
             cluster.close()
     n_ok = int((ds["status"].values == 0).sum())
-    print(f"{plan.spec.id}: {plan.n_runs} runs in {len(plan.chunks)} chunks ({len(todo)} computed now), "
-          f"{n_ok} ok; store {store.path}")
+    chunks = f"{len(plan.chunks)} chunk{'s' if len(plan.chunks) != 1 else ''}"
+    print(f"{plan.spec.id}: {plan.n_runs} runs in {chunks} ({len(todo)} computed now), {n_ok} ok; "
+          f"store {store.path}")
     print(sw.describe(ds))
-    return EXIT_OK if n_ok == plan.n_runs else EXIT_FAILED
+    # as for run: 1 when a run diverged or a check failed (the store holds every run either way)
+    return EXIT_OK if n_ok == plan.n_runs and bool(ds["passed"].values.all()) else EXIT_FAILED
 
 
 # -- main --------------------------------------------------------------------------------------------------------

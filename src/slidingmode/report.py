@@ -107,6 +107,7 @@ def save_outputs(sres, out: Path, *, fmt: str = "png", save: Sequence[str] = (),
         raise ValueError(f"figure format {fmt!r}; expected one of {list(FIGURE_FORMATS)}")
     stem = sres.spec.id.replace("@", "_")
     figures = []
+    t0 = time.perf_counter()
     for suffix, fig in _figures(sres.figure()):
         path = out / f"{stem}{suffix}.{fmt}"
         try:
@@ -114,6 +115,7 @@ def save_outputs(sres, out: Path, *, fmt: str = "png", save: Sequence[str] = (),
         finally:
             plt.close(fig)
         figures.append(path)
+    figure_time = time.perf_counter() - t0
     signals = []
     for case, res in sres.results.items():
         for kind in save:
@@ -124,6 +126,7 @@ def save_outputs(sres, out: Path, *, fmt: str = "png", save: Sequence[str] = (),
     summary = sres.summary()
     summary["grid"] = {"dt": first.meta.get("dt"), "T": first.meta.get("T"),
                        "integrator": first.meta.get("integrator"), "decimation": first.meta.get("decimation")}
+    summary["figure_time_s"] = round(figure_time, 3)
     summary.update(extra or {})
     json_path = out / f"{stem}.json"
     summary["figures"] = [p.name for p in figures]
@@ -214,12 +217,13 @@ _TEMPLATE = """<!DOCTYPE html>
 {% else %}Full grids: the chapter's settings.{% endif %} Expected bands are those of MODELS.md §4,
 as each scenario's checks compute them from the parameters it ran with.</p>
 <table id="summary">
-<tr><th>scenario</th><th>figure</th><th>what it shows</th><th>checks passed</th><th>result</th><th>run time</th></tr>
+<tr><th>scenario</th><th>figure</th><th>what it shows</th><th>checks passed</th><th>result</th><th>run time</th>
+<th>drawing</th></tr>
 {% for e in entries %}
 <tr><td><a href="#{{ e.anchor }}">{{ e.id }}</a></td><td>{{ e.figure }}</td><td>{{ e.title }}</td>
 <td class="num">{{ e.n_passed }} / {{ e.n_checks }}</td>
 <td class="{{ 'pass' if e.passed else 'fail' }}">{{ "pass" if e.passed else ("error" if e.error else "FAIL") }}</td>
-<td class="num">{{ "%.2f"|format(e.wall_time) }} s</td></tr>
+<td class="num">{{ "%.2f"|format(e.wall_time) }} s</td><td class="num">{{ "%.2f"|format(e.figure_time) }} s</td></tr>
 {% endfor %}
 </table>
 {% for e in entries %}
@@ -227,7 +231,8 @@ as each scenario's checks compute them from the parameters it ran with.</p>
 <h2>{{ e.id }}: {{ e.title }} (Fig. {{ e.figure }})</h2>
 <p class="meta">Equations {{ e.equations|join(", ") }}. Cases: {{ e.cases|join(", ") }}.
 {% if e.grid %}Grid dt = {{ e.grid.dt }} s, T = {{ e.grid.T }} s, {{ e.grid.integrator }},
-recorded every {{ e.grid.decimation }} steps.{% endif %} Run time {{ "%.2f"|format(e.wall_time) }} s.</p>
+recorded every {{ e.grid.decimation }} steps.{% endif %} Run time {{ "%.2f"|format(e.wall_time) }} s
+(building, compiling where needed, simulating, checking), drawing {{ "%.2f"|format(e.figure_time) }} s.</p>
 {% if e.error %}<p class="fail">The scenario did not run: {{ e.error }}</p>{% endif %}
 {% for src in e.figures %}
 <figure><img src="{{ src }}" alt="figure of {{ e.id }}"><figcaption class="meta">{{ src }}</figcaption></figure>
@@ -263,7 +268,7 @@ def _entry_context(e: ReportEntry) -> dict[str, Any]:
     spec, s = e.spec, e.summary
     ctx = {"id": spec.id, "anchor": spec.id.replace("@", "_"), "title": spec.title, "figure": spec.figure,
            "equations": list(spec.equations), "cases": list(spec.cases), "error": e.error, "passed": e.passed,
-           "figures": [], "rows": [], "cases_detail": [], "grid": None, "wall_time": 0.0,
+           "figures": [], "rows": [], "cases_detail": [], "grid": None, "wall_time": 0.0, "figure_time": 0.0,
            "n_checks": 0, "n_passed": 0}
     if s is None:
         return ctx
@@ -271,6 +276,7 @@ def _entry_context(e: ReportEntry) -> dict[str, Any]:
     for r in rows:
         r["value_text"] = fmt_value(r["value"])
     ctx.update(figures=list(s.get("figures", [])), rows=rows, grid=s.get("grid"), wall_time=s["wall_time_s"],
+               figure_time=s.get("figure_time_s", 0.0),
                n_checks=len(rows), n_passed=sum(bool(r["passed"]) for r in rows))
     for name, c in s["cases"].items():
         params = [(k, _short(v)) for k, v in c["params"].items()] + [(k, _short(v)) for k, v in

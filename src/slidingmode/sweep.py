@@ -173,6 +173,7 @@ class ChunkTask:
     metrics: tuple[str, ...] | None
     signals: tuple[str, ...]
     threads: int | None = None
+    record: tuple[str, ...] | None = None
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -194,6 +195,7 @@ class SweepPlan:
     values: dict[str, list]  # per swept/perturbed key, the value of every run (flat order)
     seeds: np.ndarray
     chunks: list[np.ndarray]  # flat run indices per chunk
+    record: tuple[str, ...] | None = None  # recorded signals (None: the scenario's own choice)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -214,6 +216,7 @@ class SweepPlan:
             "perturb": {k: list(v) for k, v in self.perturb.items()}, "params": self.params,
             "metrics": list(self.metrics) if self.metrics is not None else None, "signals": list(self.signals),
             "seed": self.seed, "dt": self.grid.dt, "T": self.grid.T, "quick": self.quick, "chunk": self.chunk,
+            "record": list(self.record) if self.record is not None else None,
             "n_chunks": len(self.chunks), "slidingmode": __version__}, default=_jsonable))
 
     def digest(self) -> str:
@@ -227,7 +230,7 @@ class SweepPlan:
         build = {**fixed_build, **{k: _native(self.values[k][runs[0]]) for k in build_keys}}
         columns = {k: np.asarray([self.values[k][r] for r in runs], dtype=float) for k in diagram_keys}
         return ChunkTask(i, self.spec.id, self.case, build, columns, fixed_diagram, np.asarray(runs),
-                         self.seeds[runs], self.grid, self.metrics, self.signals, threads)
+                         self.seeds[runs], self.grid, self.metrics, self.signals, threads, self.record)
 
 
 def _native(v: Any) -> Any:
@@ -252,7 +255,7 @@ def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, mon
                perturb: Mapping[str, tuple[str, float]] | None = None, params: Mapping[str, Any] | None = None,
                case: str | None = None, metrics: Sequence[str] | None = None, signals: Sequence[str] = (),
                seed: int = 0, quick: bool = False, duration: float | None = None, dt: float | None = None,
-               chunk: int | None = None) -> SweepPlan:
+               chunk: int | None = None, record: Sequence[str] | None = None) -> SweepPlan:
     """Resolve and validate a sweep (see :func:`sweep` for the parameters) without running it.
 
     The case is built once with the first grid point and with every grid value
@@ -267,7 +270,7 @@ def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, mon
     for k, v in axes.items():
         if not v:
             raise SweepError(f"grid key {k!r} has no values")
-    perturb = dict(perturb or {})
+    perturb = {k: _perturbation(k, v) for k, v in (perturb or {}).items()}
     params = dict(params or {})
     if monte_carlo is not None and (not isinstance(monte_carlo, int) or monte_carlo < 1):
         raise SweepError(f"monte_carlo={monte_carlo!r} must be an integer >= 1")
@@ -342,7 +345,22 @@ def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, mon
                 raise type(err)(f"scenario {spec.id}, case {case!r}: {msg}") from None
     chunks = [np.asarray(g[i:i + chunk]) for g in groups.values() for i in range(0, len(g), chunk)]
     return SweepPlan(spec, case, axes, monte_carlo, perturb, params, tuple(metrics) if metrics else None,
-                     tuple(signals), int(seed), run_grid, bool(quick), chunk, values, seeds, chunks)
+                     tuple(signals), int(seed), run_grid, bool(quick), chunk, values, seeds, chunks,
+                     None if record is None else tuple(dict.fromkeys([*record, *signals])))
+
+
+def _perturbation(key: str, v: Any) -> tuple[str, float]:
+    """``"10%"``, ``"0.05"`` or ``("rel" | "abs", amount)`` as ``(kind, amount)``."""
+    if isinstance(v, str):
+        return parse_perturb([f"{key}={v}"])[key]
+    try:
+        kind, amount = v
+        amount = float(amount)
+    except (TypeError, ValueError):
+        kind, amount = None, math.nan
+    if kind not in ("rel", "abs") or not amount >= 0:
+        raise SweepError(f"perturb[{key!r}]={v!r}: expected 'P%', 'HALF_WIDTH' or ('rel' or 'abs', amount >= 0)")
+    return kind, amount
 
 
 def _signal_metric(m: str) -> tuple[str, str, float]:
@@ -389,6 +407,8 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
     if task.columns:
         dparams = dparams.with_values(task.columns)
     config = spec.config if task.threads is None else dc.replace(spec.config, threads=task.threads)
+    if task.record is not None:
+        config = dc.replace(config, record=task.record)
     res = simulate(diagram, x0, grid=task.grid, params=dparams, config=config, seed=task.seeds)
     res.meta["scenario"] = spec.id
     res.meta["scenario_case"] = task.case
@@ -476,6 +496,8 @@ class SweepStore:
                               if fp.get(k) != old.get("plan", {}).get(k))
                 raise SweepError(f"store {path} holds a different sweep (differs in {diff}); resume with the same "
                                  "arguments or choose another --out")
+            for tmp in (path / "chunks").glob(".chunk-*.tmp"):  # a write cut short by the interruption
+                tmp.unlink(missing_ok=True)
             return store
         if path.exists() and (not path.is_dir() or any(path.iterdir())):
             raise SweepError(f"--out {path} exists and is not a sweep store (no index.json); choose another --out")
@@ -532,12 +554,20 @@ class SweepStore:
         return out
 
     def load(self):
-        """Every chunk joined into the sweep's ``xarray.Dataset`` (raises if chunks are missing)."""
+        """Every chunk joined into the sweep's ``xarray.Dataset`` (raises if chunks are missing).
+
+        A complete store on disk also gets ``result.nc``, the joined Dataset as one NetCDF file.
+        """
         missing = self.missing()
         if missing:
             raise SweepError(f"store {self.path}: {len(missing)} of {len(self.plan.chunks)} chunks missing "
                              f"(first: {missing[0]}); run again with --resume")
-        return assemble(self.plan, [self._chunk(i) for i in range(len(self.plan.chunks))])
+        ds = assemble(self.plan, [self._chunk(i) for i in range(len(self.plan.chunks))])
+        if self.path is not None and not (self.path / "result.nc").exists():
+            tmp = self.path / f".result.nc.{os.getpid()}.tmp"
+            ds.to_netcdf(tmp, engine="scipy")
+            os.replace(tmp, self.path / "result.nc")
+        return ds
 
 
 def _chunk_dataset(data: Mapping[str, Any]):
@@ -673,8 +703,8 @@ def sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, monte_ca
           perturb: Mapping[str, Any] | None = None, params: Mapping[str, Any] | None = None,
           case: str | None = None, metrics: Sequence[str] | None = None, signals: Sequence[str] = (),
           seed: int = 0, quick: bool = False, duration: float | None = None, dt: float | None = None,
-          chunk: int | None = None, client=None, store: str | Path | None = None, resume: bool = False,
-          on_chunk: Callable[[int], None] | None = None):
+          chunk: int | None = None, record: Sequence[str] | None = None, client=None,
+          store: str | Path | None = None, resume: bool = False, on_chunk: Callable[[int], None] | None = None):
     """Sweep one case of a scenario over a parameter grid and/or Monte-Carlo samples.
 
     Parameters
@@ -703,6 +733,9 @@ def sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, monte_ca
         The scenario's quick grid; a duration and engine step replacing the grid's.
     chunk : int, optional
         Runs per chunk (one engine batch; default 64).
+    record : sequence of str, optional
+        The signals the engine records (default: the scenario's choice); fewer signals, less memory
+        per chunk. The checks read what they need: record at least that.
     client : dask.distributed.Client, optional
         Run the chunks as Dask tasks on this client's cluster.
     store : path, optional
@@ -719,18 +752,15 @@ def sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, monte_ca
 
     Examples
     --------
-    >>> ds = sweep("smib3-cl", {"exc.ctrl.alpha": [10.0, 20.0]}, duration=0.5, chunk=2)
+    E_fd chatters between E_fd* ± alpha once the loop slides, so its peak-to-peak over 2 s is 2 alpha:
+
+    >>> ds = sweep("smib3-cl", {"exc.ctrl.alpha": [10.0, 20.0]}, duration=2.0, chunk=2)
     >>> ds["peak_to_peak_e_fd"].values.round(6).tolist(), ds["status"].values.tolist()
     ([20.0, 40.0], [0, 0])
     """
-    pert = {k: (parse_perturb([f"{k}={v}"])[k] if isinstance(v, str) else tuple(v)) for k, v in
-            (perturb or {}).items()}
-    for k, (kind, amount) in pert.items():
-        if kind not in ("rel", "abs") or not amount >= 0:
-            raise SweepError(f"perturb[{k!r}]=({kind!r}, {amount!r}): expected ('rel' or 'abs', amount >= 0)")
-    plan = plan_sweep(scenario, grid, monte_carlo=monte_carlo, perturb=pert, params=params, case=case,
+    plan = plan_sweep(scenario, grid, monte_carlo=monte_carlo, perturb=perturb, params=params, case=case,
                       metrics=metrics, signals=signals, seed=seed, quick=quick, duration=duration, dt=dt,
-                      chunk=chunk)
+                      chunk=chunk, record=record)
     st = SweepStore.open(store, plan, resume=resume)
     run_chunks(plan, st, client=client, on_chunk=on_chunk)
     return st.load()

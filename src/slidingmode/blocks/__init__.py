@@ -40,6 +40,7 @@ from slidingmode.blocks._observers import (
     SuperTwistingObserverParams,
 )
 from slidingmode.blocks._output_feedback import OutputFeedback, output_feedback
+from slidingmode.blocks._pid import PID, PIDParams
 from slidingmode.blocks._sources import (
     Constant,
     ConstantParams,
@@ -72,6 +73,7 @@ __all__ = [
     "Twisting", "TwistingParams", "NestedTwoSliding", "NestedTwoSlidingParams", "FirstOrderSMC",
     "FirstOrderSMCParams",
     "OutputFeedback", "output_feedback",
+    "PID", "PIDParams",
     "SuperTwistingObserver", "SuperTwistingObserverParams", "StepByStepObserver", "StepByStepObserverParams",
 ]
 __all__ += ["MasterImpedance", "MasterImpedanceParams", "SlaveImpedanceSMC", "SlaveImpedanceSMCParams", "SlavePD",

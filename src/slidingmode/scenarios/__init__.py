@@ -23,9 +23,17 @@ from slidingmode.scenarios._registry import (
 from slidingmode.scenarios._smib3 import build_smib3_cl
 from slidingmode.scenarios._teleop import build_teleop, master_side, slave_side, teleop_metrics
 from slidingmode.scenarios._teleop_sweeps import build_delay_sweep, build_mass_sweep, delay_sweep, mass_sweep
+from slidingmode.scenarios._tras import (
+    build_tras,
+    build_tras_inteco,
+    build_tras_inteco_r3,
+    build_tras_seed,
+    tras_metrics,
+)
 
 __all__ = ["ScenarioSpec", "ScenarioResult", "Check", "register", "get_scenario", "list_scenarios", "run_scenario",
            "prepare_scenario", "PreparedScenario", "split_overrides", "case_checks", "build_defaults", "Panel",
            "compare_cases", "build_smib3_cl"]
 __all__ += ["build_teleop", "master_side", "slave_side", "teleop_metrics"]
 __all__ += ["build_delay_sweep", "build_mass_sweep", "delay_sweep", "mass_sweep"]
+__all__ += ["build_tras", "build_tras_seed", "build_tras_inteco", "build_tras_inteco_r3", "tras_metrics"]

@@ -47,6 +47,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from slidingmode.blocks._contract import check_kernels
 from slidingmode.params import fields_of, paramclass
 
 __all__ = ["Block", "BlockKind", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams", "kernel_tuple_type"]
@@ -125,6 +126,9 @@ class Block:
     """A static block whose output depends on t itself (a source), so Runge–Kutta stages re-evaluate it."""
     record_states: ClassVar[bool] = True
     """States are recorded and checked for divergence (False for internal buffers, e.g. a delay line)."""
+    internal_states: ClassVar[bool] = False
+    """States are engine bookkeeping (a noise generator's key and counter): checked for divergence and
+    recordable by name, but not recorded by default."""
     uses_seed: ClassVar[bool] = False
     """The initial state comes from the run's seed through :meth:`seeded_state`, never from ``x0``."""
 
@@ -144,6 +148,7 @@ class Block:
         self.params = params
         self.check_params(params)
         self._layout = tuple((k, a.shape) for k, a in zip(self.kernel_values(params), self._kernel_arrays(params)))
+        check_kernels(self)  # callable, static, the contract's arguments, no returned value (KernelError)
 
     # -- hooks a block may override -------------------------------------------------
     def check_params(self, params: Any) -> None:
@@ -228,8 +233,57 @@ class Block:
 class ContinuousBlock(Block):
     """A plant: ``dx/dt = deriv(t, x, u, p)``, ``y = output(t, x, u, p)``.
 
+    The contract: a subclass declares ``Params`` (a
+    :func:`~slidingmode.params.paramclass`, read in the kernels as ``p.name``),
+    ``states`` (names), and in ``__init__`` the ports ``self.inputs`` /
+    ``self.outputs`` (name -> width; ``u`` is the inputs concatenated in order,
+    ``y`` the outputs), then calls ``super().__init__(name, params)``. Two
+    static kernels, compiled by Numba (numbers, NumPy arrays and ``math``; no
+    Python objects):
+
+    ``output(t, x, u, p, y)``
+        writes the outputs into ``y`` (every step and Runge–Kutta stage);
+    ``deriv(t, x, u, p, dx)``
+        writes dx/dt into ``dx``.
+
+    Kernels write into their last argument and return nothing (a returned
+    value is refused when the block is built: :class:`~slidingmode.KernelError`).
     Set ``feedthrough = True`` if ``output`` reads ``u``. The engine integrates
     the state with the fixed-step method of :class:`~slidingmode.SimConfig`.
+    :func:`slidingmode.check_block` runs a new block through both backends (the
+    NumPy one catches writes past the end of ``y`` or ``dx``).
+
+    Examples
+    --------
+    A mass on a spring, ``m x'' = -k x + F``:
+
+    >>> from slidingmode import Diagram, Grid, check_block, simulate
+    >>> from slidingmode.blocks import Constant, ConstantParams, ContinuousBlock
+    >>> from slidingmode.params import paramclass, param
+    >>> @paramclass
+    ... class SpringParams:
+    ...     m: float = param(1.0, unit="kg", doc="mass", gt=0)
+    ...     k: float = param(4.0, unit="N/m", doc="stiffness", gt=0)
+    >>> class Spring(ContinuousBlock):
+    ...     "Mass on a spring. Ports: in ``F`` [N]; out ``pos`` [m]."
+    ...     Params = SpringParams
+    ...     states = ("x", "v")
+    ...     def __init__(self, name, params=None):
+    ...         self.inputs, self.outputs = {"F": 1}, {"pos": 1}
+    ...         super().__init__(name, params)
+    ...     @staticmethod
+    ...     def output(t, x, u, p, y):
+    ...         y[0] = x[0]
+    ...     @staticmethod
+    ...     def deriv(t, x, u, p, dx):
+    ...         dx[0] = x[1]
+    ...         dx[1] = (-p.k * x[0] + u[0]) / p.m
+    >>> loop = Diagram([Spring("spring"), Constant("F", ConstantParams(value=[4.0]))],
+    ...                connect={"spring.F": "F.y"})
+    >>> res = simulate(loop, grid=Grid(dt=1e-3, T=1.0))
+    >>> round(float(res["spring.pos"][-1]), 6)   # 1 - cos(2 t) at t = 1
+    1.416147
+    >>> check_block(Spring("spring"))
     """
 
     kind = BlockKind.CONTINUOUS
@@ -279,8 +333,42 @@ class DiscreteBlock(Block):
     for blocks with law variants. Between sample instants the outputs are held
     (zero-order hold).
 
+    The contract: like :class:`ContinuousBlock` (``Params``, ``states``,
+    ports in ``__init__``, then ``super().__init__(name, params,
+    sample_period=...)``), with the kernels in ``kernels``, as plain
+    functions (no ``staticmethod`` needed in a dict). A block with
+    feedthrough (the default) has one kernel per variant,
+
+    ``update(x, u, p, tau, y)``
+        reads x_k in ``x`` and the inputs ``u``, leaves x_(k+1) in ``x`` and
+        writes the outputs into ``y``;
+
+    a block without feedthrough (``feedthrough = False``, e.g. a delay) has
+    ``output_kernel(x, p, y)`` (outputs from the state alone) and
+    ``update(x, u, p, tau)``. ``tau`` is the sample period [s]. Kernels
+    return nothing; :func:`slidingmode.check_block` checks a new block.
+
     Examples
     --------
+    A sampled integrator (forward Euler), ``x_(k+1) = x_k + tau g u_k``:
+
+    >>> from slidingmode import check_block
+    >>> from slidingmode.blocks import DiscreteBlock, GainParams
+    >>> def accumulate(x, u, p, tau, y):
+    ...     y[0] = x[0]
+    ...     x[0] += tau * p.k * u[0]
+    >>> class Accumulator(DiscreteBlock):
+    ...     "Sampled integrator. Ports: in ``u``; out ``y`` (the state before the update)."
+    ...     Params = GainParams
+    ...     kernels = {None: accumulate}
+    ...     states = ("s",)
+    ...     def __init__(self, name, params=None, *, sample_period):
+    ...         self.inputs, self.outputs = {"u": 1}, {"y": 1}
+    ...         super().__init__(name, params, sample_period=sample_period)
+    >>> check_block(Accumulator("acc", sample_period=1e-3))
+
+    Variants:
+
     >>> from slidingmode.blocks import FirstOrderSMC
     >>> FirstOrderSMC("smc", sample_period=1e-3).variants
     (('sign', 'euler'), ('boundary_layer', 'euler'), ('sign', 'implicit'))
@@ -355,7 +443,13 @@ class DiscreteBlock(Block):
 
 
 class StaticBlock(Block):
-    """A memoryless block ``y = output(t, u, p)`` (gain, sum, saturation, source)."""
+    """A memoryless block ``y = output(t, u, p)`` (gain, sum, saturation, source).
+
+    The contract: ports in ``__init__`` and one static kernel
+    ``output(t, u, p, y)`` that writes the outputs into ``y`` and returns
+    nothing; set ``time_dependent = True`` if it reads ``t`` (a source). See
+    :class:`ContinuousBlock` for a complete example.
+    """
 
     kind = BlockKind.STATIC
     output: ClassVar[Callable]

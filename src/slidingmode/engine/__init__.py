@@ -1,6 +1,7 @@
 """The fixed-step engine: plan a diagram, compile one fused loop, fill a ``SimResult``."""
 
 from slidingmode.engine._cache import cache_dir, set_cache
+from slidingmode.engine._check import check_block
 from slidingmode.engine._codegen import generate_source
 from slidingmode.engine._grid import Grid, SimConfig
 from slidingmode.engine._integrators import TABLEAUX, Tableau
@@ -8,4 +9,4 @@ from slidingmode.engine._plan import Plan, make_plan
 from slidingmode.engine._simulate import BACKENDS, simulate
 
 __all__ = ["Grid", "SimConfig", "simulate", "BACKENDS", "TABLEAUX", "Tableau", "Plan", "make_plan",
-           "generate_source", "cache_dir", "set_cache"]
+           "generate_source", "cache_dir", "set_cache", "check_block"]

@@ -16,6 +16,7 @@ from numba import njit
 from numba.extending import is_jitted
 
 from slidingmode.blocks._base import Block, BlockKind
+from slidingmode.blocks._contract import check_kernels
 from slidingmode.diagram import Diagram
 from slidingmode.engine._integrators import TABLEAUX, Tableau
 
@@ -102,9 +103,7 @@ def _kernels(block: Block) -> tuple[Callable, ...]:
         ks = (block.update,)
     else:
         ks = (block.output_kernel, block.update)
-    for k in ks:
-        if not callable(k):
-            raise TypeError(f"block '{block.name}' ({type(block).__name__}): kernel {k!r} is not callable")
+    check_kernels(block)  # kernels set after construction are checked here (KernelError names block and kernel)
     return tuple(_jit(k) for k in ks)
 
 

@@ -31,6 +31,7 @@ __all__ = ["SimResult", "RunParams", "STATUS_MESSAGES"]
 STATUS_MESSAGES = {
     0: "ok",
     1: "diverged",
+    2: "out_of_bounds",  # a value left the range SimConfig(bounds=...) declares
 }
 
 

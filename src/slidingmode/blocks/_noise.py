@@ -62,6 +62,7 @@ class Noise(DiscreteBlock):
     kernels = {("uniform", None): noise_uniform, ("gaussian", None): noise_gaussian}
     feedthrough = True
     uses_seed = True
+    internal_states = True  # key and counter: recorded only when named ("meas.x.count")
 
     def __init__(self, name: str, params: NoiseParams | None = None, *, sample_period: float,
                  distribution: str = "uniform", width: int = 1) -> None:

@@ -21,7 +21,9 @@ interpreter (:mod:`slidingmode.engine._reference`):
 3. check every state and signal for non-finite values (the run stops as
    ``diverged``, naming the block; an output refreshed only at sample
    instants is checked when it is refreshed);
-4. record, if ``k`` is a multiple of the decimation;
+3b. check the values ``SimConfig.bounds`` declares (the run stops as
+   ``out_of_bounds``, naming the value; no code when none are declared);
+4. record, if ``k`` is a multiple of the decimation or the last step;
 5. advance the continuous states over ``[t, t + dt]`` with the explicit
    Runge–Kutta tableau; inside the stages only the plant outputs and static
    blocks that vary within the step and reach a plant input ("live") are
@@ -34,9 +36,11 @@ import math
 
 import numpy as np
 from numba import prange
+from numba.core.errors import NumbaError
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import BlockKind
+from slidingmode.blocks._contract import diagnose
 from slidingmode.engine._cache import load_loop
 from slidingmode.engine._plan import Plan, Slot
 from slidingmode.engine._prepare import RUN_ARGS
@@ -83,8 +87,11 @@ def _views(s: Slot, nstages: int) -> list[str]:
     i = s.index
     lines = [_kernel_tuple(s, "    "), f"    y{i} = sig[{s.y[0]}:{s.y[1]}]",
              f"    u{i} = {_alloc(len(s.u))}"]
-    arr = "xc" if s.kind == BlockKind.CONTINUOUS else "xd"
-    lines.append(f"    x{i} = {arr}[{s.x[0]}:{s.x[1]}]")
+    if s.kind == BlockKind.CONTINUOUS:
+        lines.append(f"    x{i} = xc[{s.x[0]}:{s.x[1]}]")
+    else:  # each discrete block owns its state array: a delay line's run-time indexing touches only its own
+        nx = s.x[1] - s.x[0]
+        lines += [f"    x{i} = {_alloc(nx)}", f"    for q in range({nx}):", f"        x{i}[q] = X0D[i, {s.x[0]} + q]"]
     if s.kind == BlockKind.CONTINUOUS:
         lines.append(f"    xs{i} = xs[{s.x[0]}:{s.x[1]}]")
         lines += [f"    k{st}_{i} = k{st}[{s.x[0]}:{s.x[1]}]" for st in range(nstages)]
@@ -140,7 +147,8 @@ def _checked_ranges(plan: Plan) -> list[tuple[int, str, tuple[int, int]]]:
     out = []
     for s in plan.slots:
         if s.x[1] > s.x[0] and s.watched:
-            out.append((s.index, "xc" if s.kind == BlockKind.CONTINUOUS else "xd", s.x))
+            out.append((s.index, "xc", s.x) if s.kind == BlockKind.CONTINUOUS else
+                       (s.index, f"x{s.index}", (0, s.x[1] - s.x[0])))
         if s.y[1] > s.y[0]:
             out.append((s.index, "sig", s.y))
     return out
@@ -155,6 +163,18 @@ def _checks(plan: Plan) -> list[str]:
     out.append(f"{ind}if acc != 0.0:")
     for i, arr, (lo, hi) in _checked_ranges(plan):
         out += [f"{ind}    if bad < 0 and not _finite({arr}, {lo}, {hi}):", f"{ind}        bad = {i}"]
+    return out
+
+
+def _bound_checks(bounds: tuple[tuple[str, int], ...]) -> list[str]:
+    """``oob = j`` for the first value outside its declared range ``[blo<j>, bhi<j>]`` (none: no code at all)."""
+    if not bounds:
+        return []
+    ind = "        "
+    out = [f"{ind}oob = -1"]
+    for j, (arr, q) in enumerate(bounds):
+        out += [f"{ind}if oob < 0 and not ({arr}[{q}] >= blo{j} and {arr}[{q}] <= bhi{j}):",
+                f"{ind}    oob = {j}", f"{ind}    oobv = {arr}[{q}]"]
     return out
 
 
@@ -194,7 +214,13 @@ def _derivs(plan: Plan, st: int, tname: str, xname: str) -> list[str]:
     return out
 
 
-def _record_lines(record: tuple[tuple[str, int], ...] | None) -> list[str]:
+def _discrete_state(plan: Plan, q: int) -> str:
+    """The expression of discrete state ``q`` (an index into the packed ``X0D``) in the block's own array."""
+    s = next(s for s in plan.slots if s.kind == BlockKind.DISCRETE and s.x[0] <= q < s.x[1])
+    return f"x{s.index}[{q - s.x[0]}]"
+
+
+def _record_lines(plan: Plan, record: tuple[tuple[str, int], ...] | None) -> list[str]:
     """Copy the recorded values into ``REC[i, r]``: literal indices if the selection is known, else the index arrays.
 
     Literal indices keep the work arrays free of run-time indexing, so the
@@ -202,20 +228,27 @@ def _record_lines(record: tuple[tuple[str, int], ...] | None) -> list[str]:
     """
     ind = "            "
     if record is not None:
-        return [f"{ind}REC[i, r, {j}] = {arr}[{q}]" for j, (arr, q) in enumerate(record)]
-    return [f"{ind}for j in range(nrs):", f"{ind}    REC[i, r, j] = sig[RSIG[j]]",
-            f"{ind}for j in range(nrc):", f"{ind}    REC[i, r, nrs + j] = xc[RXC[j]]",
-            f"{ind}for j in range(nrd):", f"{ind}    REC[i, r, nrs + nrc + j] = xd[RXD[j]]"]
+        return [f"{ind}REC[i, r, {j}] = {_discrete_state(plan, q) if arr == 'xd' else f'{arr}[{q}]'}"
+                for j, (arr, q) in enumerate(record)]
+    gather = [f"{ind}xd = np.zeros({plan.nxd})"] + [  # the discrete states side by side, as X0D packs them
+        f"{ind}xd[{s.x[0]}:{s.x[1]}] = x{s.index}" for s in plan.slots
+        if s.kind == BlockKind.DISCRETE and s.x[1] > s.x[0]]
+    return gather + [f"{ind}for j in range(nrs):", f"{ind}    REC[i, r, j] = sig[RSIG[j]]",
+                     f"{ind}for j in range(nrc):", f"{ind}    REC[i, r, nrs + j] = xc[RXC[j]]",
+                     f"{ind}for j in range(nrd):", f"{ind}    REC[i, r, nrs + nrc + j] = xd[RXD[j]]"]
 
 
 def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
-                    record: tuple[tuple[str, int], ...] | None = None) -> str:
+                    record: tuple[tuple[str, int], ...] | None = None,
+                    bounds: tuple[tuple[str, int], ...] = ()) -> str:
     """Python source of ``run_one`` and ``run_batch`` for ``plan`` (readable, for inspection).
 
     ``every``: the discrete slots sampled at every engine step (their sample
     flag becomes a constant). ``record``: the recorded values as
     ``(array, index)`` in column order, written with literal indices
     (``None``: read the index arrays ``RSIG``, ``RXC``, ``RXD`` at run time).
+    ``bounds``: the bounded values as ``(array, index)``, in the order of
+    ``BLO``/``BHI`` (SimConfig.bounds; none: the loop has no bound test).
     """
     tab = plan.tableau
     ns = tab.stages if plan.nxc else 0
@@ -223,16 +256,16 @@ def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
     L = [f"def run_one(i, {args}):",
          f"    p = {_alloc(plan.npar, big=True)}",
          f"    for q in range({plan.npar}):", "        p[q] = P[i, q]"]
-    for name, size, src in (("xc", plan.nxc, "X0C"), ("xd", plan.nxd, "X0D")):
-        L += [f"    {name} = {_alloc(size, big=True)}",
-              f"    for q in range({size}):", f"        {name}[q] = {src}[i, q]"]
+    L += [f"    xc = {_alloc(plan.nxc, big=True)}", f"    for q in range({plan.nxc}):", "        xc[q] = X0C[i, q]"]
     L += [f"    sig = {_alloc(plan.nsig, big=True)}", f"    xs = {_alloc(plan.nxc)}"]
     L += [f"    k{st} = {_alloc(plan.nxc)}" for st in range(ns)]
     for s in plan.slots:
         L += _views(s, ns)
     L += ["    nev = EVSTEP.shape[1]", "    nrs = RSIG.shape[0]", "    nrc = RXC.shape[0]",
-          "    nrd = RXD.shape[0]", "    nlog = REC.shape[1]", "    rc = 0", "    r = -1",
-          "    for k in range(n + 1):",
+          "    nrd = RXD.shape[0]", "    nlog = REC.shape[1]", "    rc = 0", "    r = -1"]
+    for j in range(len(bounds)):
+        L += [f"    blo{j} = BLO[{j}]", f"    bhi{j} = BHI[{j}]"]
+    L += ["    for k in range(n + 1):",
           "        t = k * dt"]
     if plan.event_slots:
         L += ["        fired = False",
@@ -243,15 +276,16 @@ def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
               "                    p[EVOFF[j] + q] = EVV[i, EVVOFF[j] + q]",
               "        if fired:"]
         L += [_kernel_tuple(plan.slots[j], "            ") for j in plan.event_slots]
-    L += ["        rec = rc == 0",
+    L += ["        rec = rc == 0 or k == n",  # t = T is recorded whatever the decimation
           "        rc += 1",
           "        if rc == dec:",
           "            rc = 0"]
     L += _sample_pass(plan, every)
     L += _checks(plan)
+    L += _bound_checks(bounds)
     L += ["        if rec:",
           "            r += 1"]
-    L += _record_lines(record)
+    L += _record_lines(plan, record)
     L += ["        if bad >= 0:",
           "            STAT[i, 0] = 1.0",
           "            STAT[i, 1] = k",
@@ -259,8 +293,18 @@ def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
           "            for r2 in range(r + 1, nlog):",
           "                for j in range(REC.shape[2]):",
           "                    REC[i, r2, j] = np.nan",
-          "            return",
-          "        if k == n:",
+          "            return"]
+    if bounds:
+        L += ["        if oob >= 0:",
+              "            STAT[i, 0] = 2.0",
+              "            STAT[i, 1] = k",
+              "            STAT[i, 2] = oob",
+              "            STAT[i, 3] = oobv",
+              "            for r2 in range(r + 1, nlog):",
+              "                for j in range(REC.shape[2]):",
+              "                    REC[i, r2, j] = np.nan",
+              "            return"]
+    L += ["        if k == n:",
           "            break"]
     if plan.nxc:
         L += _derivs(plan, 0, "t", "x")
@@ -291,8 +335,18 @@ class CompiledLoop:
         self._ns = ns
         self._cached = cached  # ns is a file of the on-disk cache: Numba may keep the machine code
         self._serial = self._parallel = None
+        self.blocks: tuple = ()  # the plan's blocks, to name a kernel that does not compile
 
     def __call__(self, *args, parallel: bool) -> None:
+        try:
+            self._call(args, parallel)
+        except NumbaError as err:  # a user kernel that does not compile: find it (only after a failure)
+            found = diagnose(self.blocks)
+            if found is not None:
+                raise found from None
+            raise err
+
+    def _call(self, args: tuple, parallel: bool) -> None:
         if parallel:
             if self._parallel is None:
                 self._parallel = njit(parallel=True, error_model="numpy", cache=self._cached)(self._ns["run_batch"])
@@ -320,15 +374,16 @@ _INLINE: dict = {}
 
 
 def compiled_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
-                    record: tuple[tuple[str, int], ...] | None = None) -> CompiledLoop:
+                    record: tuple[tuple[str, int], ...] | None = None,
+                    bounds: tuple[tuple[str, int], ...] = ()) -> CompiledLoop:
     """The compiled loop for ``plan`` (compiled lazily, once per structure and machine: :mod:`._cache`).
 
-    ``every`` and ``record`` as in :func:`generate_source`; each combination is its own loop.
+    ``every``, ``record`` and ``bounds`` as in :func:`generate_source`; each combination is its own loop.
     """
-    key = (plan.structure_key(), every, record)
+    key = (plan.structure_key(), every, record, bounds)
     fn = _CACHE.get(key)
     if fn is None:
-        src = generate_source(plan, every=every, record=record)
+        src = generate_source(plan, every=every, record=record, bounds=bounds)
         ns: dict = {"np": np, "prange": prange, "_finite": _finite, "stack_array": stack_array}
         for s in plan.slots:
             ns[f"KT{s.index}"] = s.ktype
@@ -337,4 +392,5 @@ def compiled_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
         ns, cached = load_loop(src, ns)
         ns["run_one"] = njit(error_model="numpy", cache=cached)(ns["run_one"])
         fn = _CACHE[key] = CompiledLoop(ns, src, cached)
+        fn.blocks = plan.blocks
     return fn

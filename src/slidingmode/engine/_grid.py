@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 from slidingmode.engine._integrators import TABLEAUX
 
@@ -79,9 +79,21 @@ class SimConfig:
         or a bare ``"block"`` for all its outputs and states. Default: every
         output and every state (delay buffers excepted).
     decimation : int
-        Record every ``decimation``-th step (``k = 0, d, 2d, ...``).
+        Record every ``decimation``-th step (``k = 0, d, 2d, ...``) and the last
+        step: if ``decimation`` does not divide the step count, t = T is
+        recorded as a final, shorter-spaced sample.
     threads : int, optional
         Threads for batches (default: all cores Numba sees).
+    bounds : mapping of str to (float, float), optional
+        Admissible range ``(lo, hi)`` of recorded-signal names (``"plant.x.delta"``,
+        ``"plant.y"``, a subsystem port); a run whose value leaves its range
+        stops with status ``"out_of_bounds"`` and a message naming the signal,
+        the value and the time (``"diverged"`` only means NaN/inf). Checked at
+        every engine step; a port of width > 1 bounds every element.
+    memory_limit : float, optional
+        Largest recording (bytes) :func:`~slidingmode.simulate` allocates; a
+        batch needing more is refused before any work with the figure and a
+        hint (``record=``, ``decimation=``). Default: half the machine's memory.
 
     Examples
     --------
@@ -95,8 +107,15 @@ class SimConfig:
     record: Sequence[str] | None = None
     decimation: int = 1
     threads: int | None = None
+    bounds: Mapping[str, tuple[float, float]] | None = None
+    memory_limit: float | None = None
 
     def __post_init__(self) -> None:
+        if self.bounds is not None:
+            object.__setattr__(self, "bounds", _checked_bounds(self.bounds))
+        if self.memory_limit is not None and (isinstance(self.memory_limit, bool) or not isinstance(
+                self.memory_limit, (int, float)) or not self.memory_limit > 0):
+            raise ValueError(f"SimConfig: memory_limit={self.memory_limit!r} must be a number of bytes > 0 or None")
         if self.integrator not in TABLEAUX:
             raise ValueError(f"SimConfig: integrator={self.integrator!r}; expected one of {sorted(TABLEAUX)}")
         if not isinstance(self.decimation, int) or isinstance(self.decimation, bool) or self.decimation < 1:
@@ -107,3 +126,24 @@ class SimConfig:
             if isinstance(self.record, str):
                 raise TypeError("SimConfig: record must be a sequence of names, not a single string")
             object.__setattr__(self, "record", tuple(self.record))
+
+
+def _checked_bounds(bounds: object) -> tuple[tuple[str, float, float], ...]:
+    """``bounds`` as sorted ``(name, lo, hi)`` triples (hashable, so the compiled loop is cached by it)."""
+    if isinstance(bounds, tuple) and all(isinstance(b, tuple) and len(b) == 3 for b in bounds):
+        bounds = {b[0]: b[1:] for b in bounds}  # already checked (dataclasses.replace)
+    if not isinstance(bounds, Mapping):
+        raise TypeError("SimConfig: bounds must be a mapping {signal name: (lo, hi)}, "
+                        f"got {type(bounds).__name__}")
+    out = []
+    for name, rng in bounds.items():
+        if not isinstance(name, str):
+            raise TypeError(f"SimConfig: bounds key {name!r} must be a signal name such as 'plant.x.delta'")
+        try:
+            lo, hi = (float(v) for v in rng)
+        except (TypeError, ValueError):
+            raise ValueError(f"SimConfig: bounds[{name!r}]={rng!r} must be a pair (lo, hi) of numbers") from None
+        if math.isnan(lo) or math.isnan(hi) or not lo < hi:
+            raise ValueError(f"SimConfig: bounds[{name!r}]=({lo!r}, {hi!r}) needs lo < hi (use +-inf for one side)")
+        out.append((name, lo, hi))
+    return tuple(sorted(out))

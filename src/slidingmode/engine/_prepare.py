@@ -59,8 +59,12 @@ class RunArrays:
     RSIG: np.ndarray    # recorded signal indices
     RXC: np.ndarray     # recorded continuous-state indices
     RXD: np.ndarray     # recorded discrete-state indices
-    REC: np.ndarray     # (B, n_log, n_rec) recording (output)
-    STAT: np.ndarray    # (B, 3) status code, step, block index (output)
+    BLO: np.ndarray     # (nb,) lower bound of each bounded value (SimConfig.bounds)
+    BHI: np.ndarray     # (nb,) upper bound
+    BARR: np.ndarray    # (nb,) its array: 0 sig, 1 xc, 2 xd (the compiled loop has them as literals)
+    BIDX: np.ndarray    # (nb,) its index in that array
+    REC: np.ndarray     # (B, n_log, n_rec) recording (output); n_log = n // dec + 1 (+ 1 for t = T)
+    STAT: np.ndarray    # (B, 4) status code, step, block or bound index, value out of bounds (output)
 
     def args(self) -> tuple:
         return tuple(getattr(self, name) for name in RUN_ARGS)

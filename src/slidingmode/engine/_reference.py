@@ -29,16 +29,16 @@ def _finite(a: np.ndarray) -> bool:
 
 
 def run_reference(plan: Plan, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
-                  RSIG, RXC, RXD, REC, STAT) -> None:
+                  RSIG, RXC, RXD, BLO, BHI, BARR, BIDX, REC, STAT) -> None:
     """Same arguments and outputs as the compiled ``run_batch``; runs the batch sequentially."""
     kern = {s.index: tuple(_py(k) for k in s.kernels) for s in plan.slots}
     for i in range(P.shape[0]):
         _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
-                 RSIG, RXC, RXD, REC, STAT)
+                 RSIG, RXC, RXD, BLO, BHI, BARR, BIDX, REC, STAT)
 
 
 def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
-             RSIG, RXC, RXD, REC, STAT) -> None:
+             RSIG, RXC, RXD, BLO, BHI, BARR, BIDX, REC, STAT) -> None:
     tab = plan.tableau
     cont = [s for s in plan.slots if s.kind == BlockKind.CONTINUOUS]
     p, xc, xd = P[i].copy(), X0C[i].copy(), X0D[i].copy()
@@ -87,11 +87,18 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
             if (s.watched and not _finite(view(arr, s.x))) or not _finite(view(sig, s.y)):
                 bad = s.index
                 break
-        if k % dec == 0:  # 4. record
-            REC[i, k // dec] = np.concatenate([sig[RSIG], xc[RXC], xd[RXD]])
-        if bad >= 0:
-            STAT[i] = (1.0, k, bad)
-            REC[i, k // dec + 1:] = np.nan
+        oob, value = -1, 0.0  # 3b. declared bounds (SimConfig.bounds)
+        for j in range(len(BLO)):
+            v = (sig, xc, xd)[BARR[j]][BIDX[j]]
+            if not (BLO[j] <= v <= BHI[j]):
+                oob, value = j, v
+                break
+        r = REC.shape[1] - 1 if (k == n and k % dec) else k // dec  # the last row written
+        if k % dec == 0 or k == n:  # 4. record (t = T always)
+            REC[i, r] = np.concatenate([sig[RSIG], xc[RXC], xd[RXD]])
+        if bad >= 0 or oob >= 0:
+            STAT[i] = (1.0, k, bad, 0.0) if bad >= 0 else (2.0, k, oob, value)
+            REC[i, r + 1:] = np.nan
             return
         if k == n:
             STAT[i, 0] = 0.0

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
 from collections.abc import Mapping
 from typing import Any
 
@@ -11,6 +13,7 @@ import numpy as np
 
 from slidingmode._paths import split_path
 from slidingmode._version import __version__
+from slidingmode.blocks._base import BlockKind
 from slidingmode.diagram import Diagram, DiagramParams
 from slidingmode.engine._codegen import compiled_runner
 from slidingmode.engine._grid import Grid, SimConfig, multiple_of
@@ -111,15 +114,18 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
             seeds.ndim > 1 or not np.issubdtype(seeds.dtype, np.integer) or np.any(seeds < 0)):
         raise ValueError(f"simulate: seed={seed!r} must be a non-negative integer or a 1-D array of them")
     B, batched = _batch_size(plan, params, x0, seeds)
+    rec = _cached_recording(plan, config.record, diagram)
+    nlog = _n_log(grid.n, config.decimation)
+    _check_memory(B, nlog, rec, config)  # before any per-run work
+    bnd = _cached_bounds(plan, config.bounds, diagram)
     MS, TAU = _sample_periods(plan, grid.dt)
     P, X0C, X0D, (EVSTEP, EVOFF, EVLEN, EVVOFF, EVV), used = prepare_arrays(
         diagram, plan, params, x0, seeds, B, grid)
-    rec = _cached_recording(plan, config.record, diagram)
-    nlog = grid.n // config.decimation + 1
-    STAT = np.zeros((B, 3))
+    STAT = np.zeros((B, 4))
     STAT[:, 0] = -1.0
     arrays = RunArrays(P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, grid.n, grid.dt, MS, TAU,
-                       config.decimation, rec.rsig, rec.rxc, rec.rxd, np.zeros((B, nlog, rec.ncol)), STAT)
+                       config.decimation, rec.rsig, rec.rxc, rec.rxd, bnd.lo, bnd.hi, bnd.arr, bnd.idx,
+                       np.zeros((B, nlog, rec.ncol)), STAT)
     run_seeds = np.full(B, int(seeds), dtype=np.int64) if seeds.ndim == 0 else seeds.astype(np.int64)
     return Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
 
@@ -131,12 +137,13 @@ def execute(prepared: Prepared) -> None:
         run_reference(prepared.plan, *args)
         return
     a, rec = prepared.arrays, prepared.record
-    every = frozenset(int(j) for j in np.flatnonzero(a.MS == 1) if prepared.plan.slots[j].kind == "discrete")
+    every = frozenset(int(j) for j in np.flatnonzero(a.MS == 1) if prepared.plan.slots[j].kind == BlockKind.DISCRETE)
     runners = prepared.plan.__dict__.setdefault("_runners", {})
-    key = (every, id(rec))
+    bnd = _cached_bounds(prepared.plan, prepared.config.bounds, prepared.diagram)
+    key = (every, id(rec), id(bnd))
     runner = runners.get(key)
     if runner is None:  # looked up once per plan, sampling and recording (the structure key is costly to hash)
-        runner = runners[key] = compiled_runner(prepared.plan, every=every, record=rec.columns)
+        runner = runners[key] = compiled_runner(prepared.plan, every=every, record=rec.columns, bounds=bnd.columns)
     B = prepared.arrays.P.shape[0]
     threads = min(prepared.config.threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
     if B == 1 or threads == 1:
@@ -165,7 +172,7 @@ def _sample_periods(plan: Plan, dt: float) -> tuple[np.ndarray, np.ndarray]:
         MS = np.ones(len(plan.slots), dtype=np.int64)
         TAU = np.zeros(len(plan.slots))
         for s, b in zip(plan.slots, plan.blocks):
-            if s.kind == "discrete":
+            if s.kind == BlockKind.DISCRETE:
                 MS[s.index] = multiple_of(b.sample_period, dt, what=f"sample_period of block '{b.name}'")
                 TAU[s.index] = b.sample_period
         cache[key] = (MS, TAU)
@@ -204,27 +211,118 @@ def _batch_size(plan: Plan, params: DiagramParams, x0: Mapping[str, Any], seeds:
     return next(iter(sizes.values())), True
 
 
+def _n_log(n: int, dec: int) -> int:
+    """Recorded samples: k = 0, d, 2d, ... and k = n (t = T), also when d does not divide n."""
+    return n // dec + 1 + (n % dec != 0)
+
+
+def _memory_limit(config: SimConfig) -> float:
+    if config.memory_limit is not None:
+        return float(config.memory_limit)
+    try:
+        return 0.5 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: no estimate of the machine
+        return math.inf
+
+
+def _gib(nbytes: float) -> str:
+    return f"{nbytes / 2**30:.3g} GiB" if nbytes >= 2**27 else f"{nbytes / 2**20:.3g} MiB"
+
+
+def _check_memory(B: int, nlog: int, rec: _Recording, config: SimConfig) -> None:
+    """Refuse a recording larger than the limit, with the figure and what to change."""
+    need = 8.0 * B * nlog * rec.ncol
+    limit = _memory_limit(config)
+    if need <= limit:
+        return
+    widest = sorted(zip(rec.widths, (n for _, n in rec.names)), reverse=True)[:3]
+    raise MemoryError(
+        f"simulate: recording {B} runs x {nlog} samples x {rec.ncol} values needs {_gib(need)}, more than the "
+        f"limit of {_gib(limit)} ({'SimConfig.memory_limit' if config.memory_limit else 'half of this machine'}'s "
+        f"memory); record fewer signals (SimConfig(record=[...]); recorded now: {', '.join(n for _, n in widest)}"
+        f"{', ...' if len(rec.names) > 3 else ''}), fewer "
+        f"samples (SimConfig(decimation={max(2, math.ceil(config.decimation * need / limit))})), or split the batch")
+
+
+def _signal_table(plan: Plan, diagram: Diagram | None):
+    """Every recordable output ``{name: sig indices}`` and state ``{name: (kind, index)}``; internal states."""
+    memo = plan.__dict__.setdefault("_memo", {})
+    if "signals" not in memo:
+        outputs, states, internal = {}, {}, set()
+        for s, b in zip(plan.slots, plan.blocks):
+            at = s.y[0]
+            for port, w in b.outputs.items():
+                outputs[f"{b.name}.{port}"] = list(range(at, at + w))
+                at += w
+            if s.watched:
+                for j, st in enumerate(b.states):
+                    states[f"{b.name}.x.{st}"] = (s.kind, s.x[0] + j)
+                    if getattr(b, "internal_states", False):
+                        internal.add(f"{b.name}.x.{st}")
+        memo["signals"] = (outputs, states, internal)
+    return memo["signals"]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Bounds:
+    """The values SimConfig.bounds names, flattened: name, array, index and range per checked value."""
+
+    names: tuple[str, ...]
+    lo: np.ndarray
+    hi: np.ndarray
+    arr: np.ndarray
+    idx: np.ndarray
+
+    @property
+    def columns(self) -> tuple[tuple[str, int], ...]:
+        return tuple((("sig", "xc", "xd")[int(a)], int(q)) for a, q in zip(self.arr, self.idx))
+
+
+def _cached_bounds(plan: Plan, bounds, diagram: Diagram) -> _Bounds:
+    cache = plan.__dict__.setdefault("_memo", {})
+    key = ("_bounds", bounds)
+    if key not in cache:
+        outputs, states, _ = _signal_table(plan, diagram)
+        aliases = diagram.aliases
+        names, lo, hi, arr, idx = [], [], [], [], []
+        for name, a, b in bounds or ():
+            target = f"{aliases[name].block}.{aliases[name].port}" if name in aliases else name
+            if target in outputs:
+                where = [(0, q) for q in outputs[target]]
+                if name in aliases:  # a subsystem port selects components of the leaf output
+                    where = where[aliases[name].start:aliases[name].stop]
+            elif target in states:
+                kind, q = states[target]
+                where = [(1 if kind == "continuous" else 2, q)]
+            else:
+                raise KeyError(f"SimConfig.bounds: unknown signal {name!r}; bounds name outputs 'block.port' "
+                               f"({sorted(outputs)[:6]}...), states 'block.x.state' or subsystem ports")
+            for j, (ar, q) in enumerate(where):
+                names.append(name if len(where) == 1 else f"{name}[{j}]")
+                lo.append(a)
+                hi.append(b)
+                arr.append(ar)
+                idx.append(q)
+        i64 = lambda v: np.array(v, dtype=np.int64)  # noqa: E731
+        cache[key] = _Bounds(tuple(names), np.array(lo, dtype=float), np.array(hi, dtype=float), i64(arr), i64(idx))
+    return cache[key]
+
+
 def _recording(plan: Plan, record, diagram: Diagram | None = None):
     """Names and flat indices of the recorded outputs and states.
 
     ``record`` names outputs ``"path.port"``, states ``"path.x.state"``, block or
     subsystem paths (everything under them) and subsystem output ports (the
     leaf output they select is recorded; :class:`SimResult` resolves the port).
+    By default every output and state is recorded except engine-internal
+    states (a noise generator's key and counter, ``Block.internal_states``),
+    which are recorded only when named.
     """
     aliases = diagram.aliases if diagram is not None else {}
     groups = diagram.subsystems if diagram is not None else {}
-    outputs = {}
-    states = {}
-    for s, b in zip(plan.slots, plan.blocks):
-        at = s.y[0]
-        for port, w in b.outputs.items():
-            outputs[f"{b.name}.{port}"] = list(range(at, at + w))
-            at += w
-        if s.kind == "continuous" or getattr(b, "record_states", True):
-            for j, st in enumerate(b.states):
-                states[f"{b.name}.x.{st}"] = (s.kind, s.x[0] + j)
+    outputs, states, internal = _signal_table(plan, diagram)
     if record is None:
-        wanted = list(outputs) + list(states)
+        wanted = list(outputs) + [k for k in states if k not in internal]
     else:
         wanted = []
         for name in record:
@@ -234,7 +332,7 @@ def _recording(plan: Plan, record, diagram: Diagram | None = None):
                 wanted.append(f"{aliases[name].block}.{aliases[name].port}")
             elif name in groups or any(b.name == name for b in plan.blocks):
                 # everything under the path (a leaf block has no children, so this is its own signals)
-                wanted += [k for k in list(outputs) + list(states) if k.startswith(f"{name}.")]
+                wanted += [k for k in list(outputs) + list(states) if k.startswith(f"{name}.") and k not in internal]
             else:
                 raise KeyError(f"SimConfig.record: unknown signal {name!r}; outputs are {sorted(outputs)}, "
                                f"states are named 'block.x.state', subsystem ports {sorted(aliases)}")
@@ -286,14 +384,15 @@ def assemble(prepared: Prepared) -> SimResult:
     """Step 3 of :func:`simulate`: the :class:`SimResult` of an executed batch."""
     p, a = prepared, prepared.arrays
     return _result(p.plan, p.diagram, p.grid, p.config, p.backend, p.batched, p.record.names, p.record.widths,
-                   a.REC, a.STAT, p.params, p.seeds, a.REC.shape[1])
+                   a.REC, a.STAT, p.params, p.seeds, a.REC.shape[1],
+                   _cached_bounds(p.plan, p.config.bounds, p.diagram))
 
 
 def _structure_meta(plan: Plan, diagram: Diagram) -> dict:
     """The result metadata that depends only on the diagram (built once per plan; copied per result)."""
     memo = plan.__dict__.setdefault("_memo", {})
     if "meta" not in memo:
-        discrete = [b for b in plan.blocks if b.kind == "discrete"]
+        discrete = [b for b in plan.blocks if b.kind == BlockKind.DISCRETE]
         memo["meta"] = {
             "sample_periods": {b.name: b.sample_period for b in discrete},
             "discretizations": {b.name: b.discretization for b in discrete if b.discretization is not None},
@@ -307,7 +406,7 @@ def _structure_meta(plan: Plan, diagram: Diagram) -> dict:
     return {k: dict(v) for k, v in memo["meta"].items()}  # each result owns its dicts
 
 
-def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, STAT, used, seeds, nlog):
+def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, STAT, used, seeds, nlog, bnd):
     signals = {}
     col = 0
     for (_, name), w in zip(names, widths):
@@ -321,6 +420,10 @@ def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, S
         k, b = int(STAT[i, 1]), int(STAT[i, 2])
         messages[i] = (f"diverged: non-finite value in block '{plan.blocks[b].name}' at "
                        f"t = {k * grid.dt:.10g} s (step {k})")
+    for i in np.flatnonzero(codes == 2):
+        k, j, v = int(STAT[i, 1]), int(STAT[i, 2]), STAT[i, 3]
+        messages[i] = (f"out_of_bounds: {bnd.names[j]} = {v:.6g} left [{bnd.lo[j]:g}, {bnd.hi[j]:g}] at "
+                       f"t = {k * grid.dt:.10g} s (step {k})")
     messages = messages.astype(str)
     if not batched:
         signals = {k: v[0] for k, v in signals.items()}
@@ -329,4 +432,6 @@ def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, S
             "integrator": config.integrator, "backend": backend, **_structure_meta(plan, diagram),
             "seeds": seeds.tolist()}
     time = np.arange(nlog) * config.decimation * grid.dt
+    if grid.n % config.decimation:
+        time[-1] = grid.T  # the last sample is t = T, closer to its predecessor than the decimation
     return SimResult(time, signals, status, messages, used, meta)

@@ -119,6 +119,25 @@ def _run(scheme, samples, p, tau, x0, out):
         _rows(scheme, samples, p, tau, x0, out)
 
 
+def _real_samples(samples: Any) -> np.ndarray:
+    """``samples`` as a float array, or the error saying what was given (strings, complex numbers)."""
+    raw = samples if isinstance(samples, np.ndarray) else np.asarray(samples)
+    if raw.dtype.kind == "c":
+        raise TypeError("differentiate: samples are complex; differentiate samples.real and samples.imag "
+                        "separately")
+    if raw.dtype.kind in "USO":
+        try:
+            return np.asarray(raw, dtype=float)
+        except (TypeError, ValueError):
+            first = next((v for v in raw.ravel() if not isinstance(v, (int, float, np.number))), raw.ravel()[:1])
+            first = first.item() if isinstance(first, np.generic) else first
+            raise TypeError(f"differentiate: samples must be real numbers, got {type(first).__name__} "
+                            f"{first!r}") from None
+    if raw.dtype.kind not in "biuf":
+        raise TypeError(f"differentiate: samples must be real numbers, got dtype {raw.dtype}")
+    return np.asarray(raw, dtype=float)
+
+
 def differentiate(
     samples: Any,
     dt: float,
@@ -129,14 +148,16 @@ def differentiate(
     lam: Any = None,
     form: str = "recursive",
     z0: Any = None,
+    axis: int = -1,
 ) -> Derivatives:
     """Estimate f, f', ..., f^(order) from uniform samples with Levant's RED.
 
     Parameters
     ----------
     samples : array_like, shape (*batch, N)
-        Samples f(k dt), k = 0..N-1; leading axes are a batch of independent
-        signals (each row equals the single call on that row, bit for bit).
+        Samples f(k dt), k = 0..N-1, along ``axis`` (N >= 2); the other axes
+        are a batch of independent signals (each row equals the single call on
+        that row, bit for bit). Real numbers only.
     dt : float
         Sample period [s], > 0.
     order : int
@@ -159,6 +180,10 @@ def differentiate(
         side up to round-off. ``"implicit"`` solves the same equation for both.
     z0 : array_like, shape (order + 1,) or (*batch, order + 1), optional
         Initial state; default ``(samples[..., 0], 0, ..., 0)``.
+    axis : int
+        The time axis of ``samples`` (default -1, as in SciPy); a column
+        vector of shape (N, 1) needs ``axis=0``. The other axes, in their
+        order, are the batch axes of the result.
 
     Returns
     -------
@@ -204,10 +229,22 @@ def differentiate(
     if form not in FORMS:
         raise ValueError(f"differentiate: form={form!r}; expected one of {list(FORMS)}")
 
-    x = np.asarray(samples, dtype=float)
-    if x.ndim < 1 or x.shape[-1] < 1:
-        raise ValueError(f"differentiate: samples must have shape (*batch, N) with N >= 1, "
-                         f"got shape {x.shape}")
+    x = _real_samples(samples)
+    if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)):
+        raise TypeError(f"differentiate: axis must be an integer, got {axis!r}")
+    if x.ndim < 1:
+        raise ValueError("differentiate: samples must have shape (*batch, N) with N >= 2 samples along axis, "
+                         "got a scalar")
+    if not -x.ndim <= axis < x.ndim:
+        raise ValueError(f"differentiate: axis={axis} is out of range for samples of shape {x.shape} "
+                         f"(ndim {x.ndim})")
+    if x.shape[axis] < 2:
+        other = 1 - axis % 2 if x.ndim == 2 else None
+        hint = (f"; for a {'column' if other == 0 else 'row'} of {x.shape[other]} samples pass axis={other}"
+                if other is not None and x.shape[other] >= 2 else "")
+        raise ValueError(f"differentiate: samples of shape {x.shape} have {x.shape[axis]} sample(s) along "
+                         f"axis={axis}; the time axis needs N >= 2{hint}")
+    x = np.moveaxis(x, axis, -1)
     if not np.all(np.isfinite(x)):
         raise ValueError("differentiate: samples must be finite (found NaN or inf at flat index "
                          f"{int(np.flatnonzero(~np.isfinite(x))[0])})")

@@ -1,0 +1,285 @@
+"""Issue 7: the mistakes a new user makes first get errors that name the block, the kernel and the fix."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from slidingmode import Diagram, Grid, simulate
+from slidingmode.blocks import ContinuousBlock, DiscreteBlock, Gain, GainParams, StaticBlock
+from slidingmode.blocks._contract import KernelError
+
+
+def _osc_class(deriv, output=None, *, static=True):
+    """A two-state plant class with the given ``deriv`` (and ``output``) kernels."""
+
+    def out(t, x, u, p, y):
+        y[0] = x[0]
+
+    ns = {"states": ("x1", "x2"),
+          "output": staticmethod(output or out),
+          "deriv": staticmethod(deriv) if static else deriv}
+
+    def __init__(self, name):
+        self.inputs, self.outputs = {"u": 1}, {"y": 1}
+        ContinuousBlock.__init__(self, name)
+
+    ns["__init__"] = __init__
+    return type("Osc", (ContinuousBlock,), ns)
+
+
+def _loop(plant):
+    return Diagram([plant, Gain("k", GainParams(k=-1.0))], connect={"k.u": "plant.y", "plant.u": "k.y"})
+
+
+def good_deriv(t, x, u, p, dx):
+    dx[0] = x[1]
+    dx[1] = -x[0] + u[0]
+
+
+def test_a_correct_plant_still_runs():
+    res = simulate(_loop(_osc_class(good_deriv)("plant")), {"plant": [1.0, 0.0]}, grid=Grid(dt=0.01, T=1.0))
+    # x'' = -2 x: x(t) = cos(sqrt(2) t)
+    np.testing.assert_allclose(res["plant.x.x1"][-1], np.cos(np.sqrt(2.0)), atol=1e-8)
+
+
+def returning_deriv(t, x, u, p, dx):
+    return np.array([x[1], -x[0] + u[0]])
+
+
+def test_a_returning_deriv_is_refused_when_the_block_is_built():
+    with pytest.raises(KernelError, match=r"(?s)Osc 'plant': kernel deriv returns a value \(line \d+: "
+                                          r"`return np.array.*`\).*def deriv\(t, x, u, p, dx\):"):
+        _osc_class(returning_deriv)("plant")
+
+
+def test_return_none_and_nested_returns_are_allowed():
+    def deriv(t, x, u, p, dx):
+        def helper(v):
+            return 2.0 * v
+        dx[0] = x[1]
+        dx[1] = -x[0]
+        if x[0] > 10.0:
+            return
+        return None
+
+    _osc_class(deriv)("plant")  # builds
+
+
+def test_wrong_arity_names_the_kernel_and_the_contract():
+    def deriv(t, x, p, dx):
+        dx[0] = x[1]
+
+    with pytest.raises(KernelError, match=r"kernel deriv takes 4 arguments; the contract calls it as "
+                                          r"deriv\(t, x, u, p, dx\) \(5 arguments\)"):
+        _osc_class(deriv)("plant")
+
+
+def test_missing_staticmethod_is_named():
+    with pytest.raises(KernelError, match=r"(?s)kernel deriv is a method.*@staticmethod"):
+        _osc_class(good_deriv, static=False)("plant")
+
+
+def test_discrete_and_static_kernels_are_checked_too():
+    def update(x, u, p, tau, y):
+        return x[0] + tau * u[0]
+
+    class Acc(DiscreteBlock):
+        kernels = {None: update}
+        states = ("s",)
+
+        def __init__(self, name):
+            self.inputs, self.outputs = {"u": 1}, {"y": 1}
+            super().__init__(name, sample_period=0.01)
+
+    with pytest.raises(KernelError, match=r"(?s)Acc 'acc': kernel update returns a value.*"
+                                          r"def update\(x, u, p, tau, y\)"):
+        Acc("acc")
+
+    def three(u, p, y):
+        y[0] = u[0]
+
+    class Pass(StaticBlock):
+        output = staticmethod(three)
+
+        def __init__(self, name):
+            self.inputs, self.outputs = {"u": 1}, {"y": 1}
+            super().__init__(name)
+
+    with pytest.raises(KernelError, match=r"(?s)kernel output takes 3 arguments.*output\(t, u, p, y\)"):
+        Pass("pass")
+
+
+def undefined_deriv(t, x, u, p, dx):
+    dx[0] = x[1]
+    dx[1] = -x[0] + undefined_gain * u[0]  # noqa: F821 - the mistake under test
+
+
+def typing_deriv(t, x, u, p, dx):
+    dx[0] = x[1]
+    dx[1] = x  # an array into a float slot
+
+
+@pytest.mark.parametrize("deriv, what", [(undefined_deriv, r"undefined_gain"), (typing_deriv, r"setitem")])
+def test_a_kernel_that_does_not_compile_is_named_with_its_line(deriv, what):
+    plant = _osc_class(deriv)("plant")
+    with pytest.raises(KernelError) as info:
+        simulate(_loop(plant), {"plant": [1.0, 0.0]}, grid=Grid(dt=0.01, T=0.1))
+    msg = str(info.value)
+    line = deriv.__code__.co_firstlineno + 2
+    assert msg.startswith(f"Osc 'plant': kernel deriv does not compile (line {line} of {__file__}")
+    assert "<source missing>" not in msg and "fused loop" not in msg
+    assert what in msg and "def deriv(t, x, u, p, dx):" in msg and "check_block" in msg
+
+
+# -- big batches and long runs -------------------------------------------------------------------------------
+
+def _growth(k=1.0):
+    from slidingmode.blocks import Integrator
+
+    return Diagram([Integrator("x"), Gain("k", GainParams(k=k))], connect={"k.u": "x.y", "x.u": "k.y"})
+
+
+def test_a_huge_batch_is_refused_before_any_per_run_work(monkeypatch):
+    import time
+
+    import slidingmode.engine._simulate as sim
+    from slidingmode import SimConfig
+
+    def never(*args, **kwargs):
+        raise AssertionError("prepare_arrays ran before the memory check")
+
+    monkeypatch.setattr(sim, "prepare_arrays", never)
+    t0 = time.perf_counter()
+    with pytest.raises(MemoryError, match=r"recording 10000000 runs x 101 samples x 3 values needs 22.6 GiB, more "
+                                          r"than the limit of 1 GiB .*SimConfig\(record=.*decimation=23"):
+        simulate(_growth(), {"x": [1.0]}, grid=Grid(dt=0.01, T=1.0), seed=np.arange(10**7),
+                 config=SimConfig(memory_limit=2**30))
+    assert time.perf_counter() - t0 < 5.0  # well under a second on an idle machine
+
+
+def test_memory_limit_is_validated():
+    from slidingmode import SimConfig
+
+    with pytest.raises(ValueError, match=r"SimConfig: memory_limit=-1 must be a number of bytes > 0"):
+        SimConfig(memory_limit=-1)
+
+
+def test_noise_generator_states_are_not_recorded_by_default_but_on_request():
+    from slidingmode import SimConfig
+    from slidingmode.blocks import Integrator, Noise, NoiseParams
+
+    loop = Diagram([Integrator("x"), Noise("n", NoiseParams(amplitude=0.1), sample_period=0.01)],
+                   connect={"n.u": "x.y", "x.u": "n.y"})
+    grid = Grid(dt=0.01, T=0.1)
+    assert sorted(simulate(loop, grid=grid).signals) == ["n.y", "x.x.x0", "x.y"]
+    res = simulate(loop, grid=grid, config=SimConfig(record=["n.x.count"]))
+    np.testing.assert_array_equal(res["n.x.count"], np.arange(1, 12))  # one sample per step, t = 0 included
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_decimation_that_does_not_divide_the_steps_still_records_t_equal_T(backend):
+    from slidingmode import SimConfig
+
+    grid = Grid(dt=0.01, T=1.0)
+    full = simulate(_growth(), {"x": [1.0]}, grid=grid, backend=backend)
+    dec = simulate(_growth(), {"x": [1.0]}, grid=grid, config=SimConfig(decimation=7), backend=backend)
+    k = np.append(np.arange(0, 101, 7), 100)
+    np.testing.assert_allclose(dec.time, full.time[k], rtol=0, atol=1e-12)
+    assert dec.time[-1] == 1.0
+    np.testing.assert_array_equal(dec["x.y"], full["x.y"][k])
+    np.testing.assert_allclose(dec["x.y"][-1], np.e, rtol=1e-9)  # x' = x from 1: RK4 at dt = 0.01
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_bounds_stop_a_run_that_leaves_them_naming_signal_value_and_time(backend):
+    from slidingmode import SimConfig
+
+    grid = Grid(dt=0.01, T=2.0)
+    cfg = SimConfig(bounds={"x.x.x0": (-10.0, 2.0)})
+    res = simulate(_growth(), {"x": [[1.0], [0.1], [-1.0]]}, grid=grid, config=cfg, backend=backend)
+    # x = x0 e^t leaves 2 at t = ln(2 / x0): run 0 at the first step past ln 2; run 1 only at ln 20 = 3.0 s > T;
+    # run 2 falls to -e^2 = -7.39 > -10: runs 1 and 2 stay in
+    assert list(res.status) == ["out_of_bounds", "ok", "ok"]
+    k = int(np.ceil(np.log(2.0) / 0.01))
+    assert res.messages[0] == (f"out_of_bounds: x.x.x0 = {np.exp(k * 0.01):.6g} left [-10, 2] at "
+                               f"t = {k * 0.01:.10g} s (step {k})")
+    assert np.isnan(res["x.y"][0, k + 1:]).all() and np.isfinite(res["x.y"][0, :k + 1]).all()
+    free = simulate(_growth(), {"x": [[0.1]]}, grid=grid, backend=backend)
+    np.testing.assert_array_equal(res["x.y"][1], free["x.y"][0])  # a bound that holds changes nothing
+
+
+def test_bounds_errors_name_the_signal_and_the_range():
+    from slidingmode import SimConfig
+
+    with pytest.raises(ValueError, match=r"SimConfig: bounds\['x.y'\]=\(1.0, -1.0\) needs lo < hi"):
+        SimConfig(bounds={"x.y": (1, -1)})
+    with pytest.raises(ValueError, match=r"bounds\['x.y'\]=3 must be a pair"):
+        SimConfig(bounds={"x.y": 3})
+    with pytest.raises(KeyError, match=r"SimConfig.bounds: unknown signal 'plant.delta'"):
+        simulate(_growth(), grid=Grid(dt=0.01, T=0.1), config=SimConfig(bounds={"plant.delta": (-1, 1)}))
+
+
+# -- offline differentiation ---------------------------------------------------------------------------------
+
+def test_differentiate_takes_the_time_axis_and_refuses_a_column_without_it():
+    from slidingmode import differentiate
+
+    t = np.arange(4001) * 1e-3
+    f = np.sin(t)
+    with pytest.raises(ValueError, match=r"samples of shape \(4001, 1\) have 1 sample\(s\) along axis=-1; the time "
+                                         r"axis needs N >= 2; for a column of 4001 samples pass axis=0"):
+        differentiate(f[:, None], 1e-3, order=2, L=1.0)
+    col = differentiate(f[:, None], 1e-3, order=2, L=1.0, axis=0, z0=[0.0, 1.0, 0.0])
+    row = differentiate(f, 1e-3, order=2, L=1.0, z0=[0.0, 1.0, 0.0])
+    np.testing.assert_array_equal(col.z[0], row.z)
+    assert np.abs(row.z[-1000:, 1] - np.cos(row.time[-1000:])).max() < 1e-3  # and it differentiates
+    both = differentiate(np.stack([f, 2 * f], axis=1), 1e-3, order=2, L=2.0, axis=0)  # (N, 2): two signals
+    assert both.z.shape == (2, 4001, 3)
+    np.testing.assert_array_equal(both.z[1], differentiate(2 * f, 1e-3, order=2, L=2.0).z)
+    with pytest.raises(ValueError, match=r"axis=2 is out of range for samples of shape \(4001,\)"):
+        differentiate(f, 1e-3, order=2, L=1.0, axis=2)
+
+
+@pytest.mark.parametrize("bad, match", [(["a", "b", "c"], r"samples must be real numbers, got str 'a'"),
+                                        (np.ones(5) * (1 + 1j), r"samples are complex; differentiate samples.real")])
+def test_differentiate_refuses_strings_and_complex_numbers(bad, match):
+    from slidingmode import differentiate
+
+    with pytest.raises(TypeError, match=match):
+        differentiate(bad, 1e-3, order=1, L=1.0)
+
+
+# -- check_block: the conformance harness for users ---------------------------------------------------------
+
+def test_check_block_passes_library_blocks_and_catches_a_write_past_the_end():
+    from slidingmode import check_block
+    from slidingmode.blocks import Saturation
+
+    check_block(_osc_class(good_deriv)("plant"))
+    check_block(Saturation.example())
+
+    def past_the_end(t, x, u, p, y):
+        y[0] = x[0]
+        y[1] = x[1]  # the block declares one output
+
+    with pytest.raises(AssertionError, match=r"check_block: Osc 'plant': kernel output indexes outside its arrays"):
+        check_block(_osc_class(good_deriv, output=past_the_end)("plant"))
+
+
+def test_check_block_catches_a_kernel_that_changes_its_inputs():
+    from slidingmode import check_block
+
+    def sneaky(t, u, p, y):
+        y[0] = u[0]
+        u[0] = 0.0
+
+    class Pass(StaticBlock):
+        output = staticmethod(sneaky)
+
+        def __init__(self, name):
+            self.inputs, self.outputs = {"u": 1}, {"y": 1}
+            super().__init__(name)
+
+    with pytest.raises(AssertionError, match=r"kernel output changes its argument 'u'; it may write only \['y'\]"):
+        check_block(Pass("pass"))

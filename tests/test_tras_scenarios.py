@@ -142,3 +142,14 @@ def test_cli_runs_a_tras_scenario(tmp_path, capsys):
     assert summary["scenario"] == "tras-inteco-r3@v1" and summary["passed"]
     capsys.readouterr()
     assert get_scenario("tras-seed").figure == "18.7, 18.8"
+
+
+@pytest.mark.parametrize("alpha", [0.3, 0.5])
+def test_r3_with_a_hover_bias_and_smaller_gains_also_tracks(alpha):
+    """MODELS.md §3.6: α = 0.3–0.5, L = 5 with a 0.29 bias on u_v also works; the PWM then never saturates."""
+    d, x0 = build_tras(parameters="inteco", pairing="physical", controller="qc3", alpha_pitch=alpha,
+                       alpha_azimuth=alpha, L=5.0, hover_bias=0.29)
+    assert d.params["pitch.ctrl.u_ff"] == 0.29 and d.params["azimuth.ctrl.u_ff"] == 0.0  # the main rotor's channel
+    m = tras_metrics(simulate(d, x0, grid=Grid(dt=1e-4, T=140.0), config=SimConfig(decimation=10)))
+    assert m["pitch_rms"] < 2e-3 and m["azimuth_rms"] < 5e-3 and m["edges_settled"] == m["edges"] >= 3
+    assert m["sat_uv"] == 0.0 and m["sat_uh"] == 0.0

@@ -46,6 +46,29 @@ METRICS = None  # every check, plus the signal metric below
 EXTRA = ["rms:sigma.y"]
 
 
+class LoopClock:
+    """Wall time spent in the engine's compiled calls (``CompiledLoop.__call__`` wrapped), summed."""
+
+    def __enter__(self) -> LoopClock:
+        from slidingmode.engine import _codegen
+
+        self.total, self._cls = 0.0, _codegen.CompiledLoop
+        orig = self._orig = self._cls.__call__
+
+        def timed(obj, *a, **k):
+            t0 = time.perf_counter()
+            try:
+                return orig(obj, *a, **k)
+            finally:
+                self.total += time.perf_counter() - t0
+
+        self._cls.__call__ = timed
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._cls.__call__ = self._orig
+
+
 def best(f, repeat):
     times, out = [], None
     for _ in range(repeat):
@@ -86,8 +109,10 @@ def main() -> None:
     config = dataclasses.replace(spec.config, record=tuple(RECORD))
     from slidingmode.engine import simulate
 
-    t_batch, res = best(lambda: simulate(diagram, x0, grid=prep.grid, params=P, config=config, seed=plan.seeds),
-                        args.repeat)
+    with LoopClock() as clk:
+        t_batch, res = best(lambda: simulate(diagram, x0, grid=prep.grid, params=P, config=config,
+                                             seed=plan.seeds), args.repeat)
+    loop_batch = clk.total / args.repeat
     res.meta["scenario_params"] = dict(prep.params["hosm"])
 
     def checks_all():
@@ -97,7 +122,9 @@ def main() -> None:
     t_checks, _ = best(checks_all, args.repeat)
 
     # (b) the local sweep
-    t_local, ds_local = best(lambda: sweep("smib3-cl", grid, metrics=None, **kw), args.repeat)
+    with LoopClock() as clk:
+        t_local, ds_local = best(lambda: sweep("smib3-cl", grid, metrics=None, **kw), args.repeat)
+    loop_local = clk.total / args.repeat
 
     # (c) Dask, 2 worker processes
     from dask.distributed import Client, LocalCluster
@@ -152,8 +179,10 @@ def main() -> None:
     print(f"{local:36s} {t_local:9.2f} {n / t_local:9.0f} {t_local / t_batch:9.2f}")
     print(f"{'dask, 2 workers x 1 thread':36s} {t_dask:9.2f} {n / t_dask:9.0f} {t_dask / t_batch:9.2f}")
     print()
-    print(f"Python overhead per run: checks {t_checks / n * 1e6:.0f} us, local sweep "
-          f"{(t_local - t_batch) / n * 1e6:.0f} us (sweep - batch), dask {(t_dask - t_batch) / n * 1e6:.0f} us")
+    print(f"compiled loop: {loop_batch:.2f} s in the one batch, {loop_local:.2f} s over the local sweep's chunks")
+    print(f"Python overhead per run (wall - compiled loop): one batch {(t_batch - loop_batch) / n * 1e6:.0f} us, "
+          f"local sweep {(t_local - loop_local) / n * 1e6:.0f} us (its checks alone {t_checks / n * 1e6:.0f} us); "
+          f"dask vs the batch's loop {(t_dask - loop_batch) / n * 1e6:.0f} us")
     print(f"dask / batch = {t_dask / t_batch:.2f} (target <= 1.3); dask results equal the local sweep's: {same}")
     print(f"LocalCluster start (2 workers): {t_cluster:.2f} s")
     print(f"worker start-up: import of slidingmode {min(cold_import, warm_import):.2f} s, then the first chunk "

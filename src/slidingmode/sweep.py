@@ -25,7 +25,7 @@ noise for the same sample: common random numbers across the grid).
 
 The result is an ``xarray.Dataset`` (the ``io`` extra) with one dimension per
 grid key (coordinates: its values) and ``sample`` for Monte Carlo; variables:
-each metric, ``status`` (0 ok, 1 diverged), ``passed`` (every check in its
+each metric, ``status`` (0 ok, 1 not: diverged or out of bounds), ``passed`` (every check in its
 band), ``seed``, ``run`` (flat run index) and ``perturbed:KEY`` (the drawn
 values).
 """
@@ -398,7 +398,7 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
     """Simulate one chunk as one batch and evaluate the metrics of each run.
 
     Returns a mapping of flat arrays over the chunk's runs: ``run``, ``seed``,
-    ``status`` (0 ok, 1 diverged), ``passed``, one array per metric and per
+    ``status`` (0 ok, 1 not ok), ``passed``, one array per metric and per
     requested signal, plus ``_checks`` (metric key -> check name, unit, note).
     """
     import dataclasses as dc

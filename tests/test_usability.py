@@ -283,3 +283,59 @@ def test_check_block_catches_a_kernel_that_changes_its_inputs():
 
     with pytest.raises(AssertionError, match=r"kernel output changes its argument 'u'; it may write only \['y'\]"):
         check_block(Pass("pass"))
+
+
+# -- the blocks users reach for -------------------------------------------------------------------------------
+
+def test_demux_undoes_mux_and_selector_picks_components_in_a_diagram():
+    from slidingmode.blocks import Constant, ConstantParams, Demux, Mux, Selector
+
+    src = Constant("c", ConstantParams(value=[1.0, 2.0, 3.0]))
+    loop = Diagram([src, Demux("d", widths=(2, 1)), Mux("m", widths=(1, 2)), Selector("s", width=3, indices=(2, 0))],
+                   connect={"d.u": "c.y", "m.u0": "d.y1", "m.u1": "d.y0", "s.u": "m.y"})
+    res = simulate(loop, grid=Grid(dt=0.1, T=0.2))
+    np.testing.assert_array_equal(res["d.y0"][-1], [1.0, 2.0])
+    np.testing.assert_array_equal(res["m.y"][-1], [3.0, 1.0, 2.0])
+    np.testing.assert_array_equal(res["s.y"][-1], [2.0, 3.0])
+    with pytest.raises(ValueError, match=r"Selector 's': indices=\(3,\) must be integers in \[0, 2\] \(width=3\)"):
+        Selector("s", width=3, indices=(3,))
+
+
+def test_linear_surface_equals_the_polynomial():
+    from slidingmode.blocks import LinearSurface, LinearSurfaceParams
+
+    rng = np.random.default_rng(0)
+    c = np.array([6.0, 5.0])
+    surf = LinearSurface("s", LinearSurfaceParams(c=c), reference=True)
+    for _ in range(5):
+        x, r = rng.standard_normal(3), rng.standard_normal(3)
+        y = np.zeros(1)
+        surf.output(0.0, np.concatenate([x, r]), surf.kernel_params(), y)
+        e = x - r
+        assert y[0] == pytest.approx(e[2] + 5.0 * e[1] + 6.0 * e[0], rel=1e-14)
+
+
+def test_linear_surface_in_closed_loop_drives_the_error_to_zero():
+    from slidingmode.blocks import (
+        Constant,
+        ConstantParams,
+        Gain,
+        GainParams,
+        Integrator,
+        LinearSurface,
+        LinearSurfaceParams,
+        Mux,
+    )
+
+    # x' = v, v' = -20 sigma, sigma = v + 2 (x - 1): e'' + 20 e' + 40 e = 0, roots -10 +- sqrt(60)
+    loop = Diagram([Integrator("x"), Integrator("v"), Mux("xv", widths=(1, 1)),
+                    Constant("ref", ConstantParams(value=[1.0, 0.0])),
+                    LinearSurface("s", LinearSurfaceParams(c=np.array([2.0])), reference=True),
+                    Gain("k", GainParams(k=-20.0))],
+                   connect={"x.u": "v.y", "xv.u0": "x.y", "xv.u1": "v.y", "s.x": "xv.y", "s.r": "ref.y",
+                            "k.u": "s.sigma", "v.u": "k.y"})
+    res = simulate(loop, grid=Grid(dt=1e-3, T=5.0))
+    e = res["x.y"] - 1.0
+    assert abs(e[-1]) < 2e-4 and abs(res["s.sigma"][-1]) < 1e-5
+    slow = -10.0 + np.sqrt(60.0)  # once the fast mode (e^(-17.7 t)) has gone, e decays at the slow root
+    assert e[3000] / e[2000] == pytest.approx(np.exp(slow * 1.0), rel=1e-6)

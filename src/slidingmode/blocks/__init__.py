@@ -52,13 +52,17 @@ from slidingmode.blocks._sources import (
     StepParams,
 )
 from slidingmode.blocks._static import (
+    Demux,
     Gain,
     GainParams,
+    LinearSurface,
+    LinearSurfaceParams,
     Mux,
     Quantizer,
     QuantizerParams,
     Saturation,
     SaturationParams,
+    Selector,
     Sum,
 )
 from slidingmode.blocks._teleop import TELEOP_BACKWARD, TELEOP_ECHO, TELEOP_FORWARD, Channel, channel
@@ -75,6 +79,7 @@ __all__ = [
     "OutputFeedback", "output_feedback",
     "PID", "PIDParams",
     "SuperTwistingObserver", "SuperTwistingObserverParams", "StepByStepObserver", "StepByStepObserverParams",
+    "Demux", "Selector", "LinearSurface", "LinearSurfaceParams",
 ]
 __all__ += ["MasterImpedance", "MasterImpedanceParams", "SlaveImpedanceSMC", "SlaveImpedanceSMCParams", "SlavePD",
             "SlavePDParams", "Channel", "channel", "TELEOP_FORWARD", "TELEOP_BACKWARD", "TELEOP_ECHO"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from collections.abc import Mapping
@@ -217,8 +218,11 @@ def _n_log(n: int, dec: int) -> int:
 
 
 def _memory_limit(config: SimConfig) -> float:
-    if config.memory_limit is not None:
-        return float(config.memory_limit)
+    return float(config.memory_limit) if config.memory_limit is not None else _half_the_machine()
+
+
+@functools.cache
+def _half_the_machine() -> float:
     try:
         return 0.5 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # not a POSIX system: no estimate of the machine

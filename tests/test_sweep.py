@@ -100,6 +100,18 @@ def test_sweep_mistakes_are_found_before_any_run(monkeypatch):
         plan_sweep("smib3-cl", GRID, case="nope")
 
 
+def test_a_metric_that_is_no_check_is_refused_naming_the_checks(tmp_path, capsys):
+    from slidingmode.cli import main
+
+    with pytest.raises(SweepError, match=r"metric 'peak_to_peak' is not a check .*'peak_to_peak_e_fd'"):
+        sweep("smib3-cl", {"exc.ctrl.alpha": [8.0]}, duration=T, metrics=["peak_to_peak"])
+    store = tmp_path / "s"
+    assert main(["sweep", "smib3-cl", "--grid", "exc.ctrl.alpha=8:9:2", "--duration", "0.5", "--metrics", "ptp",
+                 "--out", str(store)]) == 2
+    assert "metric 'ptp' is not a check" in capsys.readouterr().err
+    assert not store.exists()  # refused at its first chunk: no store left to block a corrected rerun
+
+
 def _same(a, b):
     xr.testing.assert_identical(a.drop_attrs(), b.drop_attrs()) if hasattr(a, "drop_attrs") else \
         xr.testing.assert_equal(a, b)

@@ -237,7 +237,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         todo = store.missing()
         with progress_bar(len(plan.chunks), f"sweep {plan.spec.id}", unit="chunk") as bar:
             bar.update(len(plan.chunks) - len(todo))
-            sw.run_chunks(plan, store, todo, client=client, on_chunk=lambda i: bar.update(1))
+            try:
+                sw.run_chunks(plan, store, todo, client=client, on_chunk=lambda i: bar.update(1))
+            except sw.SweepError as err:  # a --metrics name that is no check (known once a chunk has run)
+                store.discard_if_empty()
+                raise UsageError(_msg(err)) from None
         ds = store.load()
     finally:
         if client is not None:

@@ -420,10 +420,12 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
     info: dict[str, list[str]] = {}
     passed = np.ones(b, dtype=np.int8)
     wanted = task.metrics
+    available: set[str] = set()
     for i in range(b):
         run = res.run(i)
         for chk in case_checks(spec, run).values():
             key = metric_key(chk.name)
+            available.add(key)
             if not chk.passed:
                 passed[i] = 0
             if wanted is not None and key not in wanted:
@@ -444,6 +446,10 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
     out.update(values)
     for s in task.signals:
         out[f"signal:{s}"] = np.asarray(res[s], dtype=float)
+    unknown = [m for m in wanted or () if ":" not in m and m not in available]
+    if unknown:
+        raise SweepError(f"metric {unknown[0]!r} is not a check of {spec.id} case {task.case!r} on this grid; its "
+                         f"checks: {sorted(available)}; or use FUNC:SIGNAL with FUNC in {sorted(SIGNAL_METRICS)}")
     out["_checks"] = info
     out["_time"] = np.asarray(res.time)
     return out
@@ -510,6 +516,17 @@ class SweepStore:
         except OSError as err:
             raise OSError(f"cannot write the sweep store '{path}': {err.strerror or err}") from None
         return store
+
+    def discard_if_empty(self) -> None:
+        """Remove a store that holds no chunk yet (a sweep refused at its first chunk leaves no trace)."""
+        if self.path is None or self.done():
+            return
+        for f in (self.path / "chunks").glob(".chunk-*.tmp"):
+            f.unlink(missing_ok=True)
+        (self.path / "index.json").unlink(missing_ok=True)
+        for d in (self.path / "chunks", self.path):
+            if d.is_dir() and not any(d.iterdir()):
+                d.rmdir()
 
     def chunk_path(self, i: int) -> Path:
         return self.path / "chunks" / f"chunk-{i:06d}.nc"

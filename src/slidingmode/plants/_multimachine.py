@@ -22,7 +22,14 @@ import numpy as np
 from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock
 from slidingmode.params import dims_of, param, paramclass
-from slidingmode.power import PowerCase, classical_equilibrium, internal_emfs, one_axis_equilibrium, power_flow
+from slidingmode.power import (
+    PowerCase,
+    PowerFlow,
+    classical_equilibrium,
+    internal_emfs,
+    one_axis_equilibrium,
+    power_flow,
+)
 from slidingmode.power import reduced_admittance as _reduced_admittance
 
 __all__ = ["MultiMachine", "MultiMachineParams", "Classical", "ClassicalParams", "one_axis_model",
@@ -315,12 +322,8 @@ class Classical(_OnNetwork):
 
 # -- equilibria from the power flow -----------------------------------------------------------------------------------
 
-def _network(case: PowerCase, Y) -> np.ndarray:
-    return _reduced_admittance(power_flow(case)) if Y is None else np.asarray(Y, dtype=complex)
-
-
 def one_axis_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str = "plant", delta=None, Eq=None,
-                   D=None) -> tuple[MultiMachine, np.ndarray, np.ndarray]:
+                   D=None, pf: PowerFlow | None = None) -> tuple[MultiMachine, np.ndarray, np.ndarray]:
     """The one-axis plant of ``case`` at an exact equilibrium on the network ``Y``: ``(plant, x*, E_fd*)``.
 
     Parameters
@@ -334,6 +337,8 @@ def one_axis_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str = 
         chapter's rounded EP1 is :data:`WSCC9_EP1`).
     D : array_like, optional
         Damping replacing the machine table's.
+    pf : PowerFlow, optional
+        The power flow of ``case`` if already solved.
 
     Returns
     -------
@@ -347,10 +352,11 @@ def one_axis_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str = 
     >>> plant.params.P_m.round(5).tolist(), efd.round(4).tolist()
     ([0.71641, 1.63, 0.85], [1.0811, 1.3236, 1.0371])
     """
-    Y = _network(case, Y)
+    pf = power_flow(case) if pf is None and (Y is None or delta is None or Eq is None) else pf
+    Y = _reduced_admittance(pf) if Y is None else np.asarray(Y, dtype=complex)
     m = case.machines
     if delta is None or Eq is None:
-        E = internal_emfs(power_flow(case))
+        E = internal_emfs(pf)
         delta = np.angle(E) if delta is None else delta
         Eq = np.abs(E) if Eq is None else Eq
     delta, Eq = np.asarray(delta, dtype=float), np.asarray(Eq, dtype=float)
@@ -361,9 +367,11 @@ def one_axis_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str = 
     return MultiMachine(name, params, x_eq=x), x, eq["E_fd"]
 
 
-def classical_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str = "plant",
-                    D=None) -> tuple[Classical, np.ndarray]:
+def classical_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str = "plant", D=None,
+                    pf: PowerFlow | None = None) -> tuple[Classical, np.ndarray]:
     """The classical plant of ``case`` at the power flow's equilibrium on ``Y``: ``(plant, x*)``, P_m := P_e(x*).
+
+    ``pf`` is the power flow of ``case`` if already solved.
 
     Examples
     --------
@@ -372,7 +380,7 @@ def classical_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str =
     >>> x[:3].round(6).tolist(), plant.params.E.round(6).tolist()
     ([0.039648, 0.344381, 0.229797], [1.056642, 1.050201, 1.016966])
     """
-    pf = power_flow(case)
+    pf = power_flow(case) if pf is None else pf
     Y = _reduced_admittance(pf) if Y is None else np.asarray(Y, dtype=complex)
     delta, E, Pm = classical_equilibrium(pf, Y)
     m = case.machines

@@ -1,0 +1,808 @@
+"""Power-system scenarios of section 18.2 (MODELS.md §3.1–3.5, §4): SMIB and WSCC 9-bus, faults, excitation control.
+
+- ``smib-cl`` (Fig. 18.2): 6th-order SMIB, output-feedback QC r = 3 + RED n = 2 on δ, from δ* + 0.2 rad;
+- ``smib-fault`` (Fig. 18.3): the same from the equilibrium through the §3.3 three-phase fault;
+- ``wscc9-fault`` (Fig. 18.5): the one-axis WSCC system, one output-feedback excitation loop per
+  machine (decentralized), bolted fault at bus 7 cleared by tripping line 5-7;
+- ``wscc9-fault-noise``: the same with uniform noise on every measured rotor angle;
+- ``wscc9-classical``: the classical model through A&F's fault (open-loop cross-check).
+
+Every case records the rotor angles as ``"plant.delta"`` (one column per machine in the data's order,
+rad). The fault scenarios take ``t_fault`` and ``clear_after`` (fault duration, s); their events are
+named ``"fault"`` and ``"clear"`` (what :func:`slidingmode.analysis.critical_clearing_time` moves).
+Cases beside the chapter's HOSM loop: ``open-loop`` (E_fd = E_fd*) and ``avr-pss`` (static exciter +
+PSS tuned at the operating point, :mod:`slidingmode.scenarios._power_tuning`).
+
+Checks: the general laws (E_fd within E_fd* ± α, settling, the τ³ law of r = 3) for every parameter
+set; MODELS.md §4's [ref] numbers only where the run's parameters are the ones they were produced with.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import math
+
+import numpy as np
+
+from slidingmode.blocks import Constant, ConstantParams, Mux, Noise, NoiseParams, Sum, output_feedback
+from slidingmode.diagram import Diagram, Event
+from slidingmode.engine import Grid, SimConfig
+from slidingmode.plants import (
+    AVRPSS,
+    SMIB6,
+    WSCC9_EP1,
+    ExciterLag,
+    ExciterLagParams,
+    FieldCeiling,
+    FieldCeilingParams,
+    SMIB6Params,
+    classical_model,
+    one_axis_model,
+    smib6_equilibrium,
+)
+from slidingmode.power import fault_sequence, load_case, smib_thevenin
+from slidingmode.results import SimResult
+from slidingmode.scenarios._figures import Panel, compare_cases
+from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
+from slidingmode.scenarios._registry import Check, ScenarioSpec, register
+
+__all__ = ["build_smib_cl", "build_smib_fault", "build_wscc9_fault", "build_wscc9_fault_noise",
+           "build_wscc9_classical", "SMIB_CL", "SMIB_FAULT", "WSCC9_FAULT", "WSCC9_FAULT_NOISE", "WSCC9_CLASSICAL",
+           "CONTROLLERS", "FAULT_EVENT", "CLEAR_EVENT", "DELTA_SIGNAL", "exc_name", "field_voltage"]
+
+CONTROLLERS = ("hosm", "open-loop", "avr-pss")
+PLANT = "plant"
+FAULT_EVENT, CLEAR_EVENT = "fault", "clear"
+DELTA_SIGNAL = "plant.delta"
+LAM, BETA = (2.0, 1.5, 1.1), (1.0, 2.0)  # RED n = 2 and QC r = 3 gains [ch] (MODELS.md §4)
+SMIB_DELTA = 0.744  # rad, the chapter's operating point
+SETTLE_TOL = 0.01  # rad: |δ − δ*| that counts as settled (MODELS.md §4)
+TAU3_MU = 5e4  # rad/s³: last-2-s |δ − δ*| <= μ Ts³ + floor (measured μ ≈ 2.5e4 at 1 ms, 2.7e4 at 0.1 ms)
+TAU3_FLOOR = 1e-7  # rad: what RK4 at h = 1e-4 s and round-off leave below the τ³ law
+
+
+# -- building blocks -----------------------------------------------------------------------------------------------
+
+def _check_controller(name: str, controller: str) -> None:
+    if controller not in CONTROLLERS:
+        raise ValueError(f"{name}: controller={controller!r} must be one of {list(CONTROLLERS)}")
+
+
+def _check_number(name: str, what: str, value, *, lo: float = -math.inf, strict: bool = False, unit: str = "") -> float:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or value < lo or (strict and value == lo):
+        rel = ">" if strict else ">="
+        bound = f" {rel} {lo:g}" if math.isfinite(lo) else ""
+        raise ValueError(f"{name}: {what}={value!r}{f' [{unit}]' if unit else ''} must be a finite number{bound}")
+    return float(value)
+
+
+@functools.lru_cache(maxsize=8)
+def _tuned_smib(params: tuple) -> object:
+    plant = SMIB6(PLANT, SMIB6Params(**dict(params)))
+    x, efd = smib6_equilibrium(plant.params, delta=SMIB_DELTA)
+    return tune_avr_pss(plant, x, np.array([efd]), power="Te", omega_s=plant.params.omega_s,
+                        H=np.array([plant.params.H]))
+
+
+def exc_name(n: int, i: int) -> str:
+    """The excitation subsystem of machine i (0-based) of n: ``"exc"`` for a single machine, else ``"exc<i+1>"``."""
+    return "exc" if n == 1 else f"exc{i + 1}"
+
+
+def _excitation(plant, x: np.ndarray, efd: np.ndarray, delta_star: np.ndarray, *, controller: str, Ts: float,
+                alpha: float, L: float, discretization: str, noise: float, efd_limits, exciter_lag: float,
+                tuning=None) -> tuple[list, dict, dict]:
+    """The excitation side of a loop: blocks, wires and initial states for n machines.
+
+    ``hosm``: per machine i one output-feedback subsystem :func:`exc_name` (RED n = 2 + QC r = 3 on
+    σ_i = δ_i − δ_i*, eqs. 18.19–18.20), E_fd,i = E_fd,i* + α Ψ_2,i (direction −1), stacked by the
+    Mux ``cmd``; ``open-loop``: ``cmd`` is the constant E_fd*; ``avr-pss``: the tuned ``avr``.
+    Then an optional exciter lag ``lag`` and ceiling ``field``; the last one drives ``plant.Efd``.
+    """
+    n = efd.size
+    blocks, connect, x0 = [plant], {}, {PLANT: x}
+    if controller == "open-loop":
+        blocks.append(Constant("cmd", ConstantParams(value=efd)))
+        src = "cmd.y"
+    elif controller == "hosm":
+        blocks += [Constant("ref", ConstantParams(value=delta_star)), Sum("sigma", signs="+-", width=n),
+                   Mux("cmd", widths=(1,) * n)]
+        connect["sigma.u1"] = "ref.y"
+        if noise > 0:
+            blocks.append(Noise("meas", NoiseParams(amplitude=noise), sample_period=Ts, width=n))
+            connect |= {"meas.u": f"{PLANT}.delta", "sigma.u0": "meas.y"}
+        else:
+            connect["sigma.u0"] = f"{PLANT}.delta"
+        for i in range(n):  # decentralized: one differentiator + controller per machine, local σ_i only
+            exc = output_feedback(exc_name(n, i), 3, alpha=alpha, L=L, sample_period=Ts, direction=-1.0,
+                                  u_ff=float(efd[i]), lam=LAM, beta=BETA, discretization=discretization)
+            blocks.append(exc)
+            connect |= {f"{exc.name}.sigma": f"sigma.y[{i}]", f"cmd.u{i}": f"{exc.name}.u"}
+            x0 |= exc.x0(float(x[i] - delta_star[i]))
+        src = "cmd.y"
+    else:
+        avr = AVRPSS("avr", tuning.params)
+        blocks.append(avr)
+        connect |= {"avr.Vt": f"{PLANT}.Vt", "avr.omega": f"{PLANT}.omega"}
+        x0["avr"] = avr.initial_state(tuning.params)
+        src = "avr.Efd"
+    if exciter_lag > 0:
+        blocks.append(ExciterLag("lag", ExciterLagParams(T_E=np.full(n, exciter_lag)), x_eq=efd))
+        connect["lag.u"] = src
+        src = "lag.Efd"
+    if efd_limits is not None:
+        lo, hi = _limits(efd_limits)
+        blocks.append(FieldCeiling("field", FieldCeilingParams(E_min=np.full(n, lo), E_max=np.full(n, hi))))
+        connect["field.u"] = src
+        src = "field.Efd"
+    connect[f"{PLANT}.Efd"] = src
+    return blocks, connect, x0
+
+
+def _limits(efd_limits) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in efd_limits)
+    except (TypeError, ValueError):
+        raise ValueError(f"efd_limits={efd_limits!r} must be None or a pair (E_min, E_max) [pu]") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"efd_limits={efd_limits!r} [pu] must be finite with E_min < E_max")
+    return lo, hi
+
+
+def _common(name: str, *, Ts, alpha, L, discretization, controller, noise=0.0, exciter_lag=0.0) -> None:
+    _check_controller(name, controller)
+    _check_number(name, "Ts", Ts, lo=0.0, strict=True, unit="s")
+    _check_number(name, "alpha", alpha, lo=0.0, strict=True, unit="pu")
+    _check_number(name, "L", L, lo=0.0, strict=True, unit="rad/s³")
+    _check_number(name, "noise", noise, lo=0.0, unit="rad")
+    _check_number(name, "exciter_lag", exciter_lag, lo=0.0, unit="s")
+    if discretization not in ("euler", "taylor", "implicit"):
+        raise ValueError(f"{name}: discretization={discretization!r} must be 'euler', 'taylor' or 'implicit'")
+
+
+def _fault_times(name: str, t_fault, clear_after) -> tuple[float, float]:
+    t_f = _check_number(name, "t_fault", t_fault, lo=0.0, unit="s")
+    d = _check_number(name, "clear_after", clear_after, lo=0.0, unit="s")
+    return t_f, t_f + d
+
+
+# -- SMIB ----------------------------------------------------------------------------------------------------------
+
+def _smib(name, *, Ts, alpha, L, discretization, controller, kick, efd_limits, exciter_lag, events_of=None):
+    plant = SMIB6(PLANT, SMIB6Params())
+    x, efd = smib6_equilibrium(plant.params, delta=SMIB_DELTA)
+    x0 = x.copy()
+    x0[0] += kick
+    tuning = _tuned_smib(tuple(sorted((k, getattr(plant.params, k)) for k in ("H", "X_th")))) \
+        if controller == "avr-pss" else None
+    blocks, connect, init = _excitation(plant, x0, np.array([efd]), np.array([SMIB_DELTA]), controller=controller,
+                                        Ts=Ts, alpha=alpha, L=L, discretization=discretization, noise=0.0,
+                                        efd_limits=efd_limits, exciter_lag=exciter_lag, tuning=tuning)
+    return Diagram(blocks, connect=connect, events=events_of() if events_of else ()), init
+
+
+def build_smib_cl(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0, discretization: str = "euler",
+                  controller: str = "hosm", kick: float = 0.2, efd_limits: tuple | None = None,
+                  exciter_lag: float = 0.0) -> tuple[Diagram, dict]:
+    """Fig. 18.2: the 6th-order SMIB (eqs. 18.1–18.2) from δ* + ``kick`` under the chosen excitation.
+
+    Parameters
+    ----------
+    Ts : float
+        Sample period of the differentiator and the controller [s].
+    alpha : float
+        QC magnitude [pu]: E_fd within E_fd* ± alpha (MODELS.md §4: 20).
+    L : float
+        Differentiator bound [rad/s³] (200 [ch]).
+    discretization : str
+        The differentiator's scheme (``"euler"``, the chapter's).
+    controller : {"hosm", "open-loop", "avr-pss"}
+    kick : float
+        δ(0) − δ* [rad] from the equilibrium (0.2 [assumed]).
+    efd_limits : (float, float), optional
+        A field-voltage ceiling block (E_min, E_max) [pu] (the chapter has none).
+    exciter_lag : float
+        Exciter time constant T_E [s] (0: none; MODELS.md §5 item 2).
+    """
+    _common("build_smib_cl", Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
+            exciter_lag=exciter_lag)
+    _check_number("build_smib_cl", "kick", kick, unit="rad")
+    return _smib("build_smib_cl", Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
+                 kick=kick, efd_limits=efd_limits, exciter_lag=exciter_lag)
+
+
+def build_smib_fault(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0, discretization: str = "euler",
+                     controller: str = "hosm", t_fault: float = 1.0, clear_after: float = 0.1,
+                     fault_at: float = 0.0, fault_r: float = 0.0, fault_x: float = 0.0, trip: str = "line2",
+                     efd_limits: tuple | None = None, exciter_lag: float = 0.0) -> tuple[Diagram, dict]:
+    """Fig. 18.3: the SMIB from its equilibrium through the three-phase fault of MODELS.md §3.3.
+
+    Parameters (besides those of :func:`build_smib_cl`)
+    ----------
+    t_fault : float
+        Fault instant [s] (1.0 [assumed]).
+    clear_after : float
+        Fault duration [s] until ``trip`` is tripped (0.1 [assumed]).
+    fault_at : float
+        Fault position along line 2 from the HV bus, in [0, 1) (0: the sending end).
+    fault_r, fault_x : float
+        Fault impedance R_f + jX_f [pu] (0: bolted).
+    trip : {"line2", "line1"}
+        The line the breakers open at clearing.
+
+    Each stage's Thevenin equivalent comes from :func:`slidingmode.power.smib_thevenin` (nodal reduction);
+    the events ``fault`` and ``clear`` switch the plant's ``V_th``, ``theta_th``, ``R_th``, ``X_th``.
+    """
+    name = "build_smib_fault"
+    _common(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
+            exciter_lag=exciter_lag)
+    t_f, t_c = _fault_times(name, t_fault, clear_after)
+    zf = complex(_check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"), _check_number(name, "fault_x", fault_x,
+                                                                                          unit="pu"))
+    stages = {s: smib_thevenin(s, fault_at=fault_at, fault_impedance=zf, trip=trip).as_params()
+              for s in ("fault", "postfault")}
+
+    def events():
+        return [Event(FAULT_EVENT, at=t_f, set={f"{PLANT}.{k}": v for k, v in stages["fault"].items()}),
+                Event(CLEAR_EVENT, at=t_c, set={f"{PLANT}.{k}": v for k, v in stages["postfault"].items()})]
+
+    return _smib(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller, kick=0.0,
+                 efd_limits=efd_limits, exciter_lag=exciter_lag, events_of=events)
+
+
+# -- WSCC 9-bus ----------------------------------------------------------------------------------------------------
+
+@functools.lru_cache(maxsize=16)
+def _wscc9_sequence(fault_bus: int, trip_line: str, trip_mode: str, fault_r: float, fault_x: float):
+    case = load_case("wscc9")
+    trip = None if trip_line == "none" else trip_line
+    return case, fault_sequence(case, fault_bus=fault_bus, trip_line=trip, trip_mode=trip_mode,
+                                fault_impedance=complex(fault_r, fault_x))
+
+
+@functools.lru_cache(maxsize=8)
+def _tuned_wscc9(equilibrium: str):
+    case, seq = _wscc9_sequence(7, "5-7", "full", 0.0, 0.0)
+    plant, x, efd = _wscc9_plant(case, seq, equilibrium)
+    return tune_avr_pss(plant, x, efd, power="Pe", omega_s=plant.params.omega_s, H=plant.params.H)
+
+
+def _wscc9_plant(case, seq, equilibrium: str):
+    if equilibrium == "chapter":
+        return one_axis_model(case, seq.prefault, delta=WSCC9_EP1["delta"], Eq=WSCC9_EP1["Eq"])
+    return one_axis_model(case, seq.prefault, pf=seq.pf)
+
+
+def _network_events(seq, t_f: float, t_c: float) -> list[Event]:
+    return [Event(FAULT_EVENT, at=t_f, set={f"{PLANT}.G": seq.fault.real, f"{PLANT}.B": seq.fault.imag}),
+            Event(CLEAR_EVENT, at=t_c, set={f"{PLANT}.G": seq.postfault.real, f"{PLANT}.B": seq.postfault.imag})]
+
+
+def _wscc9_network_args(name: str, fault_bus, trip_line, trip_mode, fault_r, fault_x):
+    if not isinstance(fault_bus, int) or isinstance(fault_bus, bool):
+        raise ValueError(f"{name}: fault_bus={fault_bus!r} must be a bus number (int), 1..9")
+    if not isinstance(trip_line, str):
+        raise ValueError(f"{name}: trip_line={trip_line!r} must be a string like '5-7' or 'none'")
+    return (fault_bus, trip_line, trip_mode, _check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"),
+            _check_number(name, "fault_x", fault_x, unit="pu"))
+
+
+def build_wscc9_fault(*, Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0, discretization: str = "euler",
+                      controller: str = "hosm", t_fault: float = 1.0, clear_after: float = 0.083,
+                      fault_bus: int = 7, trip_line: str = "5-7", trip_mode: str = "full", fault_r: float = 0.0,
+                      fault_x: float = 0.0, noise: float = 0.0, equilibrium: str = "chapter",
+                      efd_limits: tuple | None = None, exciter_lag: float = 0.0) -> tuple[Diagram, dict]:
+    """Fig. 18.5: the one-axis WSCC 9-bus system (eq. 18.17) through a fault, decentralized excitation control.
+
+    Parameters
+    ----------
+    Ts, alpha, L, discretization, controller, efd_limits, exciter_lag
+        As :func:`build_smib_cl`; MODELS.md §4: Ts = 1 ms, α = 5 pu [assumed], L = 500 [ch].
+    t_fault, clear_after : float
+        Fault instant and duration [s] (1.0 and 0.083: A&F's 5-cycle case [assumed timing]).
+    fault_bus : int
+        Faulted bus (A&F numbering; 7).
+    trip_line : str
+        Line tripped at clearing, ``"5-7"``; ``"none"`` clears without a trip.
+    trip_mode : {"full", "AF"}
+        What the trip removes (MODELS.md §3.5 step 6).
+    fault_r, fault_x : float
+        Fault impedance [pu] (0: bolted).
+    noise : float
+        Bound of i.i.d. uniform noise on each measured δ_i [rad], sampled every Ts (0: none).
+    equilibrium : {"chapter", "power-flow"}
+        The chapter's rounded EP1 (P_m and E_fd* made exact for it) or the power flow's full precision.
+
+    The reduced networks of the three stages come from :func:`slidingmode.power.fault_sequence`; the
+    events ``fault`` and ``clear`` switch ``plant.G`` and ``plant.B``.
+    """
+    name = "build_wscc9_fault"
+    _common(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller, noise=noise,
+            exciter_lag=exciter_lag)
+    if equilibrium not in ("chapter", "power-flow"):
+        raise ValueError(f"{name}: equilibrium={equilibrium!r} must be 'chapter' or 'power-flow'")
+    t_f, t_c = _fault_times(name, t_fault, clear_after)
+    case, seq = _wscc9_sequence(*_wscc9_network_args(name, fault_bus, trip_line, trip_mode, fault_r, fault_x))
+    plant, x, efd = _wscc9_plant(case, seq, equilibrium)
+    tuning = _tuned_wscc9(equilibrium) if controller == "avr-pss" else None
+    blocks, connect, x0 = _excitation(plant, x, efd, x[:plant.n], controller=controller, Ts=Ts, alpha=alpha, L=L,
+                                      discretization=discretization, noise=noise, efd_limits=efd_limits,
+                                      exciter_lag=exciter_lag, tuning=tuning)
+    return Diagram(blocks, connect=connect, events=_network_events(seq, t_f, t_c)), x0
+
+
+def _with_defaults(build, doc: str, **defaults):
+    """``build`` under another name with other defaults (its signature, hence the scenario's defaults, changed)."""
+    sig = inspect.signature(build)
+
+    @functools.wraps(build)
+    def wrapper(**kw):
+        return build(**kw)
+
+    wrapper.__signature__ = sig.replace(parameters=[p.replace(default=defaults.get(p.name, p.default))
+                                                    for p in sig.parameters.values()])
+    wrapper.__doc__ = doc
+    return wrapper
+
+
+build_wscc9_fault_noise = _with_defaults(
+    build_wscc9_fault, """``wscc9-fault`` with uniform noise ±1e-3 rad on every measured δ_i (MODELS.md §4).
+
+    The parameters of :func:`build_wscc9_fault`, with ``noise = 1e-3`` by default.
+    """, noise=1e-3)
+build_wscc9_fault_noise.__name__ = build_wscc9_fault_noise.__qualname__ = "build_wscc9_fault_noise"
+
+
+def build_wscc9_classical(*, t_fault: float = 0.0, clear_after: float = 0.083, fault_bus: int = 7,
+                          trip_line: str = "5-7", trip_mode: str = "full", fault_r: float = 0.0,
+                          fault_x: float = 0.0) -> tuple[Diagram, dict]:
+    """The classical WSCC 9-bus model at the power flow's equilibrium through A&F's fault (no control).
+
+    Parameters as :func:`build_wscc9_fault` (MODELS.md §4: fault at t = 0 cleared after 0.083 s, ``full``).
+    """
+    name = "build_wscc9_classical"
+    t_f, t_c = _fault_times(name, t_fault, clear_after)
+    case, seq = _wscc9_sequence(*_wscc9_network_args(name, fault_bus, trip_line, trip_mode, fault_r, fault_x))
+    plant, x = classical_model(case, seq.prefault, pf=seq.pf)
+    return Diagram([plant], connect={}, events=_network_events(seq, t_f, t_c)), {PLANT: x}
+
+
+# -- metrics -------------------------------------------------------------------------------------------------------
+
+def _deltas(res: SimResult) -> np.ndarray:
+    """(n, t) rotor angles."""
+    d = res[DELTA_SIGNAL]
+    return d[None, :] if d.ndim == 1 else d.T
+
+
+def _delta_star(res: SimResult) -> np.ndarray:
+    d0 = _deltas(res)[:, 0]
+    return d0 - float(res.meta["scenario_params"].get("kick", 0.0))
+
+
+def _settling(t: np.ndarray, e: np.ndarray, tol: float = SETTLE_TOL) -> float:
+    """The time from which |e| < tol holds to the end (inf if it does not hold at the end)."""
+    bad = np.flatnonzero(np.abs(e) >= tol)
+    if bad.size == 0:
+        return float(t[0])
+    return float(t[bad[-1] + 1]) if bad[-1] + 1 < t.size else math.inf
+
+
+def field_voltage(res: SimResult) -> np.ndarray:
+    """The field voltage applied to the plant, (t,) or (t, n): the source of ``plant.Efd``."""
+    src = res.meta["connections"][f"{PLANT}.Efd"].split("[")[0]
+    return res[src]
+
+
+def _efd_star(res: SimResult) -> np.ndarray:
+    p = res.params[0]
+    sp = res.meta["scenario_params"]
+    if sp["controller"] == "hosm":
+        n = _deltas(res).shape[0]
+        return np.array([float(p[f"{exc_name(n, i)}.ctrl.u_ff"]) for i in range(n)])
+    if sp["controller"] == "open-loop":
+        return np.atleast_1d(np.asarray(p["cmd.value"], dtype=float))
+    return np.atleast_1d(np.asarray(p["avr.E_fd0"], dtype=float))
+
+
+def _sep_deg(res: SimResult) -> np.ndarray:
+    d = _deltas(res)
+    return np.degrees(d.max(axis=0) - d.min(axis=0))
+
+
+def _matches(sp: dict, **want) -> bool:
+    """The run's scenario parameters equal the ones MODELS.md's numbers were produced with."""
+    return all(sp.get(k) == v for k, v in want.items())
+
+
+# -- checks --------------------------------------------------------------------------------------------------------
+
+def _law_checks(res: SimResult, *, tau3_from: float | None) -> list[Check]:
+    """Claims that follow from the parameters: E_fd bounds of the QC law, the τ³ law of r = 3."""
+    sp = res.meta["scenario_params"]
+    out = []
+    if sp["controller"] == "hosm" and sp.get("efd_limits") is None and not sp.get("exciter_lag"):
+        alpha = float(sp["alpha"])
+        dev = np.abs(np.atleast_2d(field_voltage(res).T).T - _efd_star(res))
+        out.append(Check("max |E_fd − E_fd*|", float(dev.max()), hi=alpha + 1e-9, unit="pu",
+                         note=f"QC r = 3: |Ψ_2| <= 1, so E_fd within E_fd* ± alpha = {alpha:g}"))
+    t, T = res.time, res.time[-1]
+    if (tau3_from is not None and sp["controller"] == "hosm" and T >= tau3_from + 2.0
+            and sp["discretization"] in ("euler", "taylor") and not sp.get("noise")):
+        Ts = float(sp["Ts"])
+        e = np.abs(_deltas(res) - _delta_star(res)[:, None])[:, t >= T - 2.0].max()
+        out.append(Check("last 2 s max |δ − δ*|", float(e), hi=TAU3_MU * Ts**3 + TAU3_FLOOR, unit="rad",
+                         note=f"τ³ law of r = 3 (Levant 2005): μ Ts³ + floor, μ = {TAU3_MU:g}, Ts = {Ts:g} s"))
+    return out
+
+
+def _band(name: str, value: float, ref: float, tol: float, unit: str, note: str) -> Check:
+    return Check(name, float(value), lo=ref - tol, hi=ref + tol, unit=unit, note=note)
+
+
+def _smib_cl_checks(res: SimResult) -> list[Check]:
+    sp = res.meta["scenario_params"]
+    t, T = res.time, res.time[-1]
+    d = _deltas(res)[0]
+    e = np.abs(d - _delta_star(res)[0])
+    out = _law_checks(res, tau3_from=2.0)
+    ts = _settling(t, e)
+    if sp["controller"] == "hosm" and T >= 3.0:
+        out.append(Check(f"settling time |δ − δ*| < {SETTLE_TOL:g} rad", ts, hi=2.0 if T >= 4 else math.inf,
+                         unit="s", note="finite-time convergence of the r = 3 sliding mode"))
+    ref = _matches(sp, controller="hosm", alpha=20.0, L=200.0, kick=0.2, discretization="euler", efd_limits=None,
+                   exciter_lag=0.0)
+    if ref and sp["Ts"] == 1e-3 and T >= 2.0:
+        k = int(np.argmin(d))
+        out += [_band("undershoot min δ", d[k], 0.7225, 0.003, "rad", "MODELS.md §4 smib-cl [ref]: 0.7225 rad"),
+                _band("time of the undershoot", t[k], 0.70, 0.05, "s", "MODELS.md §4 smib-cl [ref]: t ≈ 0.70 s"),
+                _band("settling time (MODELS.md)", ts, 1.0, 0.15, "s",
+                      "MODELS.md §4 smib-cl [ref]: |δ − δ*| < 0.01 rad after ≈ 1.0 s")]
+        efd = field_voltage(res)
+        out.append(Check("E_fd reaches both E_fd* ± 20", float(np.ptp(efd)), lo=2 * 20.0 - 1e-6, hi=2 * 20.0 + 1e-9,
+                         unit="pu", note="MODELS.md §4: E_fd bang-bang between E_fd* ± 20"))
+    if sp["controller"] == "open-loop" and T >= 4.0:
+        out.append(Check("open loop settles slower: settling time", ts, lo=3.0, unit="s",
+                         note="[ref] 7.1 s: only the dampers and the flux decay damp the kick (HOSM ≈ 1.0 s)"))
+    if sp["controller"] == "avr-pss" and T >= 4.0:
+        out.append(Check("AVR+PSS settling time", ts, hi=6.0, unit="s",
+                         note="[ref] of this implementation: the tuned stabilizer damps the swing (ζ ≈ 0.26)"))
+    return out
+
+
+def _smib_postfault_equilibrium(sp: dict) -> tuple[np.ndarray, float]:
+    """The equilibrium at δ* on the post-fault network: what the controller must hold after clearing."""
+    zf = complex(float(sp["fault_r"]), float(sp["fault_x"]))
+    th = smib_thevenin("postfault", fault_at=sp["fault_at"], fault_impedance=zf, trip=sp["trip"])
+    return smib6_equilibrium(SMIB6Params(**th.as_params()), delta=SMIB_DELTA)
+
+
+def _smib_fault_checks(res: SimResult) -> list[Check]:
+    sp = res.meta["scenario_params"]
+    t, T = res.time, res.time[-1]
+    d = _deltas(res)[0]
+    e = np.abs(d - SMIB_DELTA)
+    out = _law_checks(res, tau3_from=float(sp["t_fault"]) + float(sp["clear_after"]) + 2.0)
+    base = dict(t_fault=1.0, clear_after=0.1, fault_at=0.0, fault_r=0.0, fault_x=0.0, trip="line2",
+                efd_limits=None, exciter_lag=0.0)
+    after = t >= float(sp["t_fault"])
+    if _matches(sp, controller="hosm", alpha=20.0, L=200.0, discretization="euler", **base) and T >= 4.0:
+        k = int(np.argmax(d))
+        back = t > t[k]
+        kb = int(np.argmin(np.where(back, d, np.inf)))
+        Ts = float(sp["Ts"])
+        note = "MODELS.md §4 smib-fault [ref]"
+        if Ts in (1e-3, 1e-4):
+            out += [_band("first swing max δ", d[k], 1.153, 0.01, "rad", f"{note}: 1.153 rad"),
+                    _band("time of the first swing", t[k], 1.23, 0.03, "s", f"{note}: t ≈ 1.23 s"),
+                    _band("back-swing min δ", d[kb], 0.176, 0.01, "rad", f"{note}: 0.176 rad"),
+                    _band("time of the back-swing", t[kb], 1.61, 0.03, "s", f"{note}: t ≈ 1.61 s"),
+                    _band("settling time (MODELS.md)", _settling(t, e), 3.4, 0.25, "s",
+                          f"{note}: |δ − δ*| < 0.01 rad after ≈ 3.4 s"),
+                    _band("max |ω − ω_s|", np.abs(res[f"{PLANT}.omega"] - 377.0).max(), 4.1, 0.15, "rad/s",
+                          f"{note}: ≈ 4.1 rad/s")]
+            if T >= 6.0:
+                x_post, efd_post = _smib_postfault_equilibrium(sp)
+                if Ts == 1e-3 and res.meta["decimation"] * res.meta["dt"] == Ts:  # one record per hold period
+                    out.append(_band("post-fault mean E_fd (last 2 s)", field_voltage(res)[t >= T - 2.0].mean(),
+                                     efd_post, 0.03, "pu", f"{note}: ≈ 2.32, the post-fault equilibrium's "
+                                     f"E_fd* = {efd_post:.4f} that holds δ* on the weaker network (prefault 2.08)"))
+                out.append(_band("post-fault E'_q (end)", res[f"{PLANT}.x.Eqp"][-1], x_post[2], 0.01, "pu",
+                                 f"{note}: ≈ 1.53, the post-fault equilibrium's E'_q* = {x_post[2]:.4f} "
+                                 "(prefault 1.33)"))
+        elif Ts == 1e-2 and T >= 6.0:
+            out.append(Check("Ts = 10 ms: last 2 s max |δ − δ*|", e[t >= T - 2.0].max(), lo=2e-3, hi=5e-2,
+                             unit="rad", note=f"{note}: settles only to ≈ 1e-2 rad at Ts = 10 ms"))
+    if _matches(sp, controller="open-loop", **base) and T >= 2.0:
+        out.append(_band("open loop: first swing max δ", d[after].max(), 1.40, 0.02, "rad",
+                         "MODELS.md §4 smib-fault [ref]: 1.40 rad"))
+        if T >= 10.0:
+            late = t >= 5.0
+            out += [_band("open loop: min δ over 5-10 s", d[late].min(), 0.733, 0.01, "rad",
+                          "MODELS.md §4 [ref]: lightly damped oscillation between 0.73 and 1.05 rad"),
+                    _band("open loop: max δ over 5-10 s", d[late].max(), 1.047, 0.01, "rad",
+                          "MODELS.md §4 [ref]: lightly damped oscillation between 0.73 and 1.05 rad")]
+    if sp["controller"] == "avr-pss" and T >= 6.0:
+        out.append(Check("AVR+PSS: stable (max δ)", d.max(), hi=math.pi, unit="rad",
+                         note="[ref] of this implementation: first swing survives, the stabilizer damps it"))
+    return out
+
+
+def _wscc9_fault_checks(res: SimResult) -> list[Check]:
+    sp = res.meta["scenario_params"]
+    t, T = res.time, res.time[-1]
+    d = _deltas(res)
+    ds = _delta_star(res)
+    e = np.abs(d - ds[:, None])
+    d21 = np.degrees(d[1] - d[0])
+    t_c = float(sp["t_fault"]) + float(sp["clear_after"])
+    out = _law_checks(res, tau3_from=None)
+    base = dict(t_fault=1.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full", fault_r=0.0,
+                fault_x=0.0, equilibrium="chapter", efd_limits=None, exciter_lag=0.0, discretization="euler",
+                L=500.0)
+    note = "MODELS.md §4 wscc9-fault [ref]"
+    hosm_ref = _matches(sp, controller="hosm", **base)
+    if hosm_ref and not sp["noise"] and T >= 2.0:
+        k = int(np.argmax(d21))
+        if sp["alpha"] == 5.0 and sp["Ts"] == 1e-3:
+            out += [_band("peak δ2 − δ1", d21[k], 69.6, 0.5, "deg", f"{note}: 69.6°"),
+                    _band("time of the peak δ2 − δ1", t[k], 1.37, 0.03, "s", f"{note}: t ≈ 1.37 s")]
+            efd = field_voltage(res)
+            out += [_band("min E_fd", efd.min(), -3.9, 0.15, "pu", f"{note}: E_fd within [−3.9, 6.3]"),
+                    _band("max E_fd", efd.max(), 6.3, 0.15, "pu", f"{note}: E_fd within [−3.9, 6.3]")]
+            if T >= 8.0:
+                ts = [_settling(t, e[i]) for i in range(3)]
+                out += [Check("first settling time |δ_i − δ_i*| < 0.01", min(ts), lo=3.2, unit="s",
+                              note=f"{note}: settled after 3.5-5.1 s"),
+                        Check("last settling time |δ_i − δ_i*| < 0.01", max(ts), hi=5.4, unit="s",
+                              note=f"{note}: settled after 3.5-5.1 s")]
+                last = e[:, t >= T - 2.0].max(axis=1)
+                for i, hi in enumerate((1.5e-2, 3e-4, 2e-4)):
+                    out.append(Check(f"last 2 s max |δ{i + 1} − δ{i + 1}*|", last[i], hi=hi, unit="rad",
+                                     note=f"{note}: (7e-3, 1.2e-4, 6e-5) at Ts = 1 ms"))
+                for i, v in enumerate((0.86, 1.37, 1.18)):
+                    out.append(_band(f"post-fault E'_q{i + 1} (end)", res[f"{PLANT}.x.Eq{i + 1}"][-1], v, 0.05, "pu",
+                                     f"{note}: ≈ (0.86, 1.37, 1.18), the values that hold δ* post-fault"))
+        if sp["alpha"] == 5.0 and sp["Ts"] == 1e-4 and T >= 8.0:
+            out.append(Check("Ts = 0.1 ms: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), hi=2e-5, unit="rad",
+                             note=f"{note}: <= 2e-5 at Ts = 0.1 ms"))
+        if sp["alpha"] == 10.0 and sp["Ts"] == 1e-3:
+            out.append(_band("alpha 10: peak δ2 − δ1", d21[k], 56.0, 1.0, "deg", f"{note}: alpha 10, 56°"))
+            if T >= 5.0:
+                out.append(Check("alpha 10: last settling time", max(_settling(t, e[i]) for i in range(3)), hi=3.6,
+                                 unit="s", note=f"{note}: alpha 10 settled by 3.4 s"))
+        if sp["alpha"] == 2.0 and sp["Ts"] == 1e-3 and T >= 10.0:
+            out.append(Check("alpha 2: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), lo=SETTLE_TOL,
+                             unit="rad", note=f"{note}: alpha 2 not settled in 10 s"))
+    if hosm_ref and sp["noise"] == 1e-3 and sp["alpha"] == 5.0 and sp["Ts"] == 1e-3 and T >= 2.0:
+        nn = "MODELS.md §4 wscc9-fault-noise"
+        out.append(Check("noise: peak δ2 − δ1", d21.max(), lo=65.0, hi=78.0, unit="deg",
+                         note=f"{nn} [ref]: ≈ 74° (one noise realization; 67.5-73.6° over seeds 0-15 here)"))
+        if T >= 8.0:
+            out.append(Check("noise: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), hi=0.05, unit="rad",
+                             note=f"{nn}: <= 0.035 rad for its realization; 0.017-0.047 over seeds 0-15 here "
+                                  "(the §2.2 noise law, ≈ 35-50 ε)"))
+    if _matches(sp, controller="open-loop", **{k: v for k, v in base.items() if k not in ("discretization", "L")}):
+        if T >= 1.2:
+            kc = int(np.searchsorted(t, t_c - 1e-9))
+            out.append(_band("open loop: E'_q2 at clearing", res[f"{PLANT}.x.Eq2"][kc], 0.994, 0.003, "pu",
+                             f"{note}: E'_q2 falls from 1.050 to 0.994 during the 83 ms fault"))
+        if T >= 3.1:
+            out += [_band("open loop: δ2 − δ1 at t = 1.5 s", d21[np.searchsorted(t, 1.5 - 1e-9)], 103.0, 2.0, "deg",
+                          f"{note}: ≈ 103° (t ≈ 1.5 s)"),
+                    _band("open loop: δ2 − δ1 at t = 3 s", d21[np.searchsorted(t, 3.0 - 1e-9)], 109.0, 2.0, "deg",
+                          f"{note}: ≈ 109° (t ≈ 3 s)")]
+        if T >= 6.0:
+            slip = np.flatnonzero(_sep_deg(res) > 180.0)
+            out.append(_band("open loop: pole slip (separation > 180°) at", t[slip[0]] if slip.size else math.inf,
+                             4.5, 0.5, "s", f"{note}: loses synchronism, slips a pole near t ≈ 4.5 s"))
+    if sp["controller"] == "avr-pss" and T >= 6.0:
+        out.append(Check("AVR+PSS: max rotor-angle separation", _sep_deg(res).max(), hi=180.0, unit="deg",
+                         note="[ref] of this implementation: the tuned AVR+PSS keeps synchronism"))
+    return out
+
+
+def _classical_energy_residual(res: SimResult) -> float:
+    """Post-fault energy balance of the undamped classical model: KE + PE + conductance work, its range [pu·s]."""
+    from scipy.integrate import cumulative_simpson
+
+    sp = res.meta["scenario_params"]
+    p = res.params[0]
+    t = res.time
+    t_c = float(sp["t_fault"]) + float(sp["clear_after"])
+    k = t >= t_c - 1e-12
+    H, Pm, E = (np.asarray(p[f"{PLANT}.{f}"], dtype=float) for f in ("H", "P_m", "E"))
+    G = np.asarray(p[f"{CLEAR_EVENT}.set.{PLANT}.G"], dtype=float)
+    B = np.asarray(p[f"{CLEAR_EVENT}.set.{PLANT}.B"], dtype=float)
+    ws = float(p[f"{PLANT}.omega_s"])
+    n = H.size
+    d = np.array([res[f"{PLANT}.x.delta{i + 1}"][k] for i in range(n)])
+    w = np.array([res[f"{PLANT}.x.omega{i + 1}"][k] for i in range(n)]) - ws
+    V = 0.5 * np.sum((2 * H / ws)[:, None] * w**2, axis=0) - np.sum((Pm - E**2 * np.diag(G))[:, None] * d, axis=0)
+    for i in range(n):
+        for j in range(i + 1, n):
+            V -= E[i] * E[j] * B[i, j] * np.cos(d[i] - d[j])
+            f = E[i] * E[j] * G[i, j] * np.cos(d[i] - d[j]) * (w[i] + w[j])
+            V += cumulative_simpson(f, x=t[k], initial=0.0)
+    return float(np.ptp(V))
+
+
+def _classical_checks(res: SimResult) -> list[Check]:
+    sp = res.meta["scenario_params"]
+    T = res.time[-1]
+    d = _deltas(res)
+    out = []
+    if T >= 1.0 and _matches(sp, t_fault=0.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full",
+                             fault_r=0.0, fault_x=0.0):
+        note = "MODELS.md §4 wscc9-classical [verified]; ANDES GENCLS 85.527°, 60.735°"
+        out += [_band("peak δ2 − δ1", np.degrees(d[1] - d[0]).max(), 85.53, 0.05, "deg", f"{note}: 85.53°"),
+                _band("peak δ3 − δ1", np.degrees(d[2] - d[0]).max(), 60.73, 0.05, "deg", f"{note}: 60.73°")]
+    if T >= float(sp["t_fault"]) + float(sp["clear_after"]) + 0.5 and res.params[0][f"{PLANT}.D"] is not None:
+        if np.all(np.asarray(res.params[0][f"{PLANT}.D"]) == 0):
+            out.append(Check("post-fault energy balance (range)", _classical_energy_residual(res), hi=1e-6,
+                             unit="pu", note="D = 0: kinetic + potential energy + transfer-conductance work is "
+                                             "constant between events (RK4; Simpson's rule on the 1 ms record)"))
+    return out
+
+
+# -- figures -------------------------------------------------------------------------------------------------------
+
+def _labels(results):
+    labels, styles = {}, {}
+    for case, res in results.items():
+        sp = res.meta["scenario_params"]
+        if sp.get("controller") == "open-loop":
+            labels[case], styles[case] = f"{case} (E_fd = E_fd*)", {"color": "0.45", "lw": 0.9}
+        elif sp.get("controller") == "avr-pss":
+            labels[case], styles[case] = f"{case} (static exciter + PSS, tuned)", {"color": "tab:green", "lw": 0.9}
+        elif "Ts" in sp:
+            labels[case] = f"{case} (Ts = {sp['Ts'] * 1e3:g} ms, α = {sp['alpha']:g})"
+    return labels, styles
+
+
+def _draw_smib(spec):
+    def draw(results):
+        first = next(iter(results.values()))
+        ws = float(first.params[0][f"{PLANT}.omega_s"])
+        labels, styles = _labels(results)
+        panels = [Panel("δ [rad]", lambda r: r[DELTA_SIGNAL], reference=lambda r: SMIB_DELTA),
+                  Panel("ω − ω_s [rad/s]", lambda r: r[f"{PLANT}.omega"] - ws),
+                  Panel("E'_q [pu]", lambda r: r[f"{PLANT}.x.Eqp"]),
+                  Panel("E_fd [pu]", field_voltage),
+                  Panel("|δ − δ*| [rad]", lambda r: np.abs(r[DELTA_SIGNAL] - SMIB_DELTA), log=True)]
+        return compare_cases(results, panels, labels=labels, styles=styles,
+                             title=f"{first.meta['scenario']}: {spec().title} (cf. Fig. {spec().figure})")
+    return draw
+
+
+def _draw_multi(spec):
+    """Rows δ_i − δ_1 (deg), ω_i − ω_s, E'_q,i, E_fd,i; one column per machine; every case in the same axes."""
+    def draw(results):
+        import matplotlib.pyplot as plt
+
+        first = next(iter(results.values()))
+        n = _deltas(first).shape[0]
+        ws = float(first.params[0][f"{PLANT}.omega_s"])
+        classical = f"{PLANT}.x.Eq1" not in first
+        rows = [("δ_i − δ_1 [deg]", lambda r, i: np.degrees(_deltas(r)[i] - _deltas(r)[0])),
+                ("ω_i − ω_s [rad/s]", lambda r, i: r[f"{PLANT}.x.omega{i + 1}"] - ws)]
+        if not classical:
+            rows += [("E'_q,i [pu]", lambda r, i: r[f"{PLANT}.x.Eq{i + 1}"]),
+                     ("E_fd,i [pu]", lambda r, i: np.atleast_2d(field_voltage(r).T).T[:, i]
+                      if np.ndim(field_voltage(r)) > 1 else field_voltage(r))]
+        labels, styles = _labels(results)
+        fig, axes = plt.subplots(len(rows), n, sharex=True, figsize=(4.0 * n, 2.1 * len(rows) + 1.0), squeeze=False)
+        handles = {}
+        for r_i, (label, fn) in enumerate(rows):
+            for i in range(n):
+                ax = axes[r_i, i]
+                for k, (case, res) in enumerate(results.items()):
+                    if r_i == 0 and i == 0:
+                        continue
+                    (line,) = ax.plot(res.time, fn(res, i), label=labels.get(case, case), lw=0.8,
+                                      zorder=3 - 0.1 * k, **styles.get(case, {}))
+                    handles.setdefault(case, line)
+                ax.grid(alpha=0.3)
+                if i == 0:
+                    ax.set_ylabel(label, fontsize=9)
+                if r_i == 0:
+                    ax.set_title(f"G{i + 1}", fontsize=9)
+        axes[0, 0].text(0.5, 0.5, "reference machine", ha="center", va="center", transform=axes[0, 0].transAxes)
+        for ax in axes[-1]:
+            ax.set_xlabel("time t [s]")
+        fig.suptitle(f"{first.meta['scenario']}: {spec().title} (cf. Fig. {spec().figure})", fontsize=10)
+        fig.legend(list(handles.values()), [labels.get(c, c) for c in handles], loc="upper center", fontsize=8,
+                   ncol=min(len(handles), 3), frameon=False, bbox_to_anchor=(0.5, 0.965))
+        fig.tight_layout(rect=(0, 0, 1, 0.93))
+        return fig
+    return draw
+
+
+# -- registry ------------------------------------------------------------------------------------------------------
+
+_CONFIG = SimConfig(integrator="rk4", record=None, decimation=10)  # every signal (the cases differ in blocks), 1 ms
+_PLANT_ATOL_SMIB = {f"{PLANT}.x.delta": 1e-6, f"{PLANT}.x.omega": 1e-4, f"{PLANT}.x.Eqp": 1e-5}
+_PLANT_ATOL_MULTI = {f"{PLANT}.x.{v}{i}": a for v, a in (("delta", 1e-6), ("omega", 1e-4), ("Eq", 1e-5))
+                     for i in (1, 2, 3)}
+
+SMIB_CL = register(ScenarioSpec(
+    id="smib-cl@v1",
+    title="6th-order SMIB, output-feedback QC r=3 + RED n=2 on the rotor angle",
+    figure="18.2",
+    equations=("18.1", "18.2", "18.15", "18.16", "18.18"),
+    build=build_smib_cl,
+    cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "open-loop": {"controller": "open-loop"},
+           "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
+    draw=_draw_smib(lambda: SMIB_CL),
+    checks=_smib_cl_checks,
+    grid=Grid(dt=1e-4, T=10.0),
+    quick_grid=Grid(dt=1e-4, T=1.5),
+    config=_CONFIG,
+    # bang-bang E_fd: one ulp at a switch moves the control trace; the plant state stays within these bounds
+    reference_atol=_PLANT_ATOL_SMIB,
+))
+
+SMIB_FAULT = register(ScenarioSpec(
+    id="smib-fault@v1",
+    title="6th-order SMIB through a three-phase fault cleared by tripping line 2",
+    figure="18.3",
+    equations=("18.1", "18.2", "18.15", "18.16", "18.18"),
+    build=build_smib_fault,
+    cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "hosm-slow": {"Ts": 1e-2}, "open-loop": {"controller": "open-loop"},
+           "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
+    draw=_draw_smib(lambda: SMIB_FAULT),
+    checks=_smib_fault_checks,
+    grid=Grid(dt=1e-4, T=10.0),
+    quick_grid=Grid(dt=1e-4, T=1.5),
+    config=_CONFIG,
+    reference_atol=_PLANT_ATOL_SMIB,
+))
+
+WSCC9_FAULT = register(ScenarioSpec(
+    id="wscc9-fault@v1",
+    title="WSCC 9-bus one-axis, decentralized QC r=3 + RED n=2 excitation, fault at bus 7 cleared by 5-7",
+    figure="18.5",
+    equations=("18.17", "18.19", "18.20"),
+    build=build_wscc9_fault,
+    cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "hosm-a10": {"alpha": 10.0}, "hosm-a2": {"alpha": 2.0},
+           "open-loop": {"controller": "open-loop"},
+           "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
+    draw=_draw_multi(lambda: WSCC9_FAULT),
+    checks=_wscc9_fault_checks,
+    grid=Grid(dt=1e-4, T=10.0),
+    quick_grid=Grid(dt=1e-4, T=1.5),
+    config=_CONFIG,
+    reference_atol=_PLANT_ATOL_MULTI,
+))
+
+WSCC9_FAULT_NOISE = register(ScenarioSpec(
+    id="wscc9-fault-noise@v1",
+    title="wscc9-fault with uniform noise ±1e-3 rad on every measured rotor angle",
+    figure="18.5 (noise claim)",
+    equations=("18.17", "18.19", "18.20"),
+    build=build_wscc9_fault_noise,
+    cases={"hosm": {}, "open-loop": {"controller": "open-loop"},
+           "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
+    draw=_draw_multi(lambda: WSCC9_FAULT_NOISE),
+    checks=_wscc9_fault_checks,
+    grid=Grid(dt=1e-4, T=10.0),
+    quick_grid=Grid(dt=1e-4, T=1.5),
+    config=_CONFIG,
+    reference_atol=_PLANT_ATOL_MULTI,
+))
+
+WSCC9_CLASSICAL = register(ScenarioSpec(
+    id="wscc9-classical@v1",
+    title="WSCC 9-bus classical model, fault at bus 7 at t = 0 cleared after 83 ms by 5-7 (open loop)",
+    figure="cross-check",
+    equations=("18.17",),
+    build=build_wscc9_classical,
+    cases={"open-loop": {}},
+    draw=_draw_multi(lambda: WSCC9_CLASSICAL),
+    checks=_classical_checks,
+    grid=Grid(dt=1e-4, T=4.0),
+    quick_grid=Grid(dt=1e-4, T=1.0),
+    config=SimConfig(integrator="rk4", record=None, decimation=10),
+))

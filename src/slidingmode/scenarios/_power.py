@@ -78,9 +78,10 @@ def _check_number(name: str, what: str, value, *, lo: float = -math.inf, strict:
     return float(value)
 
 
-@functools.lru_cache(maxsize=8)
-def _tuned_smib(params: tuple) -> object:
-    plant = SMIB6(PLANT, SMIB6Params(**dict(params)))
+@functools.lru_cache(maxsize=1)
+def _tuned_smib():
+    """The AVR + PSS tuned at the chapter's SMIB operating point (the plant's defaults, δ* = 0.744)."""
+    plant = SMIB6(PLANT, SMIB6Params())
     x, efd = smib6_equilibrium(plant.params, delta=SMIB_DELTA)
     return tune_avr_pss(plant, x, np.array([efd]), power="Te", omega_s=plant.params.omega_s,
                         H=np.array([plant.params.H]))
@@ -175,8 +176,7 @@ def _smib(name, *, Ts, alpha, L, discretization, controller, kick, efd_limits, e
     x, efd = smib6_equilibrium(plant.params, delta=SMIB_DELTA)
     x0 = x.copy()
     x0[0] += kick
-    tuning = _tuned_smib(tuple(sorted((k, getattr(plant.params, k)) for k in ("H", "X_th")))) \
-        if controller == "avr-pss" else None
+    tuning = _tuned_smib() if controller == "avr-pss" else None
     blocks, connect, init = _excitation(plant, x0, np.array([efd]), np.array([SMIB_DELTA]), controller=controller,
                                         Ts=Ts, alpha=alpha, L=L, discretization=discretization, noise=0.0,
                                         efd_limits=efd_limits, exciter_lag=exciter_lag, tuning=tuning)
@@ -544,7 +544,7 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
                 L=500.0)
     note = "MODELS.md §4 wscc9-fault [ref]"
     hosm_ref = _matches(sp, controller="hosm", **base)
-    if hosm_ref and not sp["noise"] and T >= 2.0:
+    if hosm_ref and not sp["noise"] and T >= 1.5:  # the first swing peaks at 1.37 s
         k = int(np.argmax(d21))
         if sp["alpha"] == 5.0 and sp["Ts"] == 1e-3:
             out += [_band("peak δ2 − δ1", d21[k], 69.6, 0.5, "deg", f"{note}: 69.6°"),
@@ -637,9 +637,10 @@ def _classical_checks(res: SimResult) -> list[Check]:
     if T >= 1.0 and _matches(sp, t_fault=0.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full",
                              fault_r=0.0, fault_x=0.0):
         note = "MODELS.md §4 wscc9-classical [verified]; ANDES GENCLS 85.527°, 60.735°"
-        out += [_band("peak δ2 − δ1", np.degrees(d[1] - d[0]).max(), 85.53, 0.05, "deg", f"{note}: 85.53°"),
-                _band("peak δ3 − δ1", np.degrees(d[2] - d[0]).max(), 60.73, 0.05, "deg", f"{note}: 60.73°")]
-    if T >= float(sp["t_fault"]) + float(sp["clear_after"]) + 0.5 and res.params[0][f"{PLANT}.D"] is not None:
+        out.append(_band("peak δ2 − δ1", np.degrees(d[1] - d[0]).max(), 85.53, 0.05, "deg", f"{note}: 85.53°"))
+        if T >= 4.0:  # δ3 − δ1 peaks in a later swing: MODELS.md's 4 s horizon
+            out.append(_band("peak δ3 − δ1", np.degrees(d[2] - d[0]).max(), 60.73, 0.05, "deg", f"{note}: 60.73°"))
+    if T >= float(sp["t_fault"]) + float(sp["clear_after"]) + 0.5:
         if np.all(np.asarray(res.params[0][f"{PLANT}.D"]) == 0):
             out.append(Check("post-fault energy balance (range)", _classical_energy_residual(res), hi=1e-6,
                              unit="pu", note="D = 0: kinetic + potential energy + transfer-conductance work is "
@@ -656,7 +657,7 @@ def _labels(results):
         if sp.get("controller") == "open-loop":
             labels[case], styles[case] = f"{case} (E_fd = E_fd*)", {"color": "0.45", "lw": 0.9}
         elif sp.get("controller") == "avr-pss":
-            labels[case], styles[case] = f"{case} (static exciter + PSS, tuned)", {"color": "tab:green", "lw": 0.9}
+            labels[case], styles[case] = f"{case} (static exciter + PSS, tuned)", {"color": "tab:purple", "lw": 0.9}
         elif "Ts" in sp:
             labels[case] = f"{case} (Ts = {sp['Ts'] * 1e3:g} ms, α = {sp['alpha']:g})"
     return labels, styles
@@ -678,7 +679,7 @@ def _draw_smib(spec):
 
 
 def _draw_multi(spec):
-    """Rows δ_i − δ_1 (deg), ω_i − ω_s, E'_q,i, E_fd,i; one column per machine; every case in the same axes."""
+    """Rows δ_i, ω_i − ω_s, E'_q,i, E_fd,i (all nine states and the inputs); one column per machine."""
     def draw(results):
         import matplotlib.pyplot as plt
 
@@ -686,7 +687,7 @@ def _draw_multi(spec):
         n = _deltas(first).shape[0]
         ws = float(first.params[0][f"{PLANT}.omega_s"])
         classical = f"{PLANT}.x.Eq1" not in first
-        rows = [("δ_i − δ_1 [deg]", lambda r, i: np.degrees(_deltas(r)[i] - _deltas(r)[0])),
+        rows = [("δ_i [rad]", lambda r, i: _deltas(r)[i]),
                 ("ω_i − ω_s [rad/s]", lambda r, i: r[f"{PLANT}.x.omega{i + 1}"] - ws)]
         if not classical:
             rows += [("E'_q,i [pu]", lambda r, i: r[f"{PLANT}.x.Eq{i + 1}"]),
@@ -699,17 +700,20 @@ def _draw_multi(spec):
             for i in range(n):
                 ax = axes[r_i, i]
                 for k, (case, res) in enumerate(results.items()):
-                    if r_i == 0 and i == 0:
-                        continue
-                    (line,) = ax.plot(res.time, fn(res, i), label=labels.get(case, case), lw=0.8,
-                                      zorder=3 - 0.1 * k, **styles.get(case, {}))
+                    style = {"lw": 0.8, "zorder": 3 - 0.1 * k, **styles.get(case, {})}
+                    (line,) = ax.plot(res.time, fn(res, i), label=labels.get(case, case), **style)
                     handles.setdefault(case, line)
+                bounded = [fn(res, i) for res in results.values() if _sep_deg(res).max() < 180.0]
+                if r_i < 2 and bounded and len(bounded) < len(results):  # a case that loses synchronism runs away:
+                    lo = min(float(np.min(v)) for v in bounded)  # keep the axes on the cases that do not
+                    hi = max(float(np.max(v)) for v in bounded)
+                    pad = 0.1 * (hi - lo) + 1e-9
+                    ax.set_ylim(lo - pad, hi + pad)
                 ax.grid(alpha=0.3)
                 if i == 0:
                     ax.set_ylabel(label, fontsize=9)
                 if r_i == 0:
                     ax.set_title(f"G{i + 1}", fontsize=9)
-        axes[0, 0].text(0.5, 0.5, "reference machine", ha="center", va="center", transform=axes[0, 0].transAxes)
         for ax in axes[-1]:
             ax.set_xlabel("time t [s]")
         fig.suptitle(f"{first.meta['scenario']}: {spec().title} (cf. Fig. {spec().figure})", fontsize=10)

@@ -549,10 +549,10 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
         if sp["alpha"] == 5.0 and sp["Ts"] == 1e-3:
             out += [_band("peak δ2 − δ1", d21[k], 69.6, 0.5, "deg", f"{note}: 69.6°"),
                     _band("time of the peak δ2 − δ1", t[k], 1.37, 0.03, "s", f"{note}: t ≈ 1.37 s")]
-            efd = field_voltage(res)
-            out += [_band("min E_fd", efd.min(), -3.9, 0.15, "pu", f"{note}: E_fd within [−3.9, 6.3]"),
-                    _band("max E_fd", efd.max(), 6.3, 0.15, "pu", f"{note}: E_fd within [−3.9, 6.3]")]
-            if T >= 8.0:
+            if T >= 8.0:  # the E_fd range and the settling are properties of the whole run
+                efd = field_voltage(res)
+                out += [_band("min E_fd", efd.min(), -3.9, 0.15, "pu", f"{note}: E_fd within [−3.9, 6.3]"),
+                        _band("max E_fd", efd.max(), 6.3, 0.15, "pu", f"{note}: E_fd within [−3.9, 6.3]")]
                 ts = [_settling(t, e[i]) for i in range(3)]
                 out += [Check("first settling time |δ_i − δ_i*| < 0.01", min(ts), lo=3.2, unit="s",
                               note=f"{note}: settled after 3.5-5.1 s"),

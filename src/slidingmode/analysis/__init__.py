@@ -3,7 +3,7 @@
 Every metric accepts ``(t, x)`` arrays with time on the last axis, or ``(result, "block.port")``.
 """
 
-from slidingmode.analysis._cct import CCTResult, critical_clearing_time, rotor_angle_separation
+from slidingmode.analysis._cct import CCTResult, critical_clearing_time
 from slidingmode.analysis._metrics import (
     LogLogFit,
     control_effort,
@@ -21,4 +21,4 @@ __all__ = [
     "total_variation", "high_frequency_amplitude", "rms_error", "max_error", "settling_time",
     "reaching_time", "control_effort", "theory_ratio", "loglog_fit", "LogLogFit",
 ]
-__all__ += ["critical_clearing_time", "CCTResult", "rotor_angle_separation"]
+__all__ += ["critical_clearing_time", "CCTResult"]

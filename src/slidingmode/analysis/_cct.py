@@ -28,9 +28,10 @@ import numpy as np
 
 from slidingmode.blocks import ContinuousBlock
 from slidingmode.engine import Grid, SimConfig, simulate
+from slidingmode.power import rotor_angle_separation
 from slidingmode.scenarios import ScenarioSpec, get_scenario
 
-__all__ = ["CCTResult", "critical_clearing_time", "rotor_angle_separation"]
+__all__ = ["CCTResult", "critical_clearing_time"]
 
 FAULT, CLEAR = "fault", "clear"
 
@@ -85,18 +86,6 @@ def _angle_signal(diagram) -> str:
         raise ValueError(f"critical_clearing_time: the diagram needs exactly one plant with a 'delta' output "
                          f"(the rotor angles), found {hits}")
     return hits[0]
-
-
-def rotor_angle_separation(delta: np.ndarray) -> np.ndarray:
-    """max_i δ_i − min_i δ_i over the machine axis (the last), or |δ| for one machine (against the infinite bus).
-
-    >>> rotor_angle_separation(np.array([[0.1, 0.5, -0.2], [0.0, 0.0, 0.0]])).tolist()
-    [0.7, 0.0]
-    """
-    d = np.asarray(delta, dtype=float)
-    if d.shape[-1] == 1:
-        return np.abs(d[..., 0])
-    return d.max(axis=-1) - d.min(axis=-1)
 
 
 def critical_clearing_time(scenario: str | ScenarioSpec, *, case: str | None = None, lo: float = 0.0,

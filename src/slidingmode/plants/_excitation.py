@@ -34,17 +34,18 @@ from slidingmode.params import dims_of, param, paramclass
 __all__ = ["FieldCeiling", "FieldCeilingParams", "ExciterLag", "ExciterLagParams", "AVRPSS", "AVRPSSParams"]
 
 
-class _PerMachine:
-    """n from the parameters' shapes; a parameter change must keep it."""
+class PerMachine:
+    """Blocks with one entry per machine: n from the parameters' shapes (dimension ``"n"``), fixed when built."""
 
-    def _n(self, params) -> int:
+    def machines(self, params) -> int:
+        """The number of machines the parameters (or the class defaults) describe."""
         return dims_of(params if params is not None else self.Params())["n"]
 
     def check_params(self, params) -> None:
         n = dims_of(params)["n"]
         if n != self.n:
             raise ValueError(f"{type(self).__name__} '{self.name}': parameters for {n} machines; the block was "
-                             f"built for {self.n}")
+                             f"built for {self.n} (build a new block to change the number of machines)")
 
 
 @paramclass
@@ -68,7 +69,7 @@ def field_ceiling_output(t, u, p, y):
         y[j] = min(p.E_max[j], max(p.E_min[j], u[j]))
 
 
-class FieldCeiling(_PerMachine, StaticBlock):
+class FieldCeiling(PerMachine, StaticBlock):
     """E_fd,i = min(E_max,i, max(E_min,i, u_i)): the exciters' ceiling, one entry per machine.
 
     Ports: input ``u`` (n) [pu], output ``Efd`` (n) [pu].
@@ -85,7 +86,7 @@ class FieldCeiling(_PerMachine, StaticBlock):
     output = staticmethod(field_ceiling_output)
 
     def __init__(self, name: str, params: FieldCeilingParams | None = None) -> None:
-        self.n = self._n(params)
+        self.n = self.machines(params)
         self.inputs, self.outputs = {"u": self.n}, {"Efd": self.n}
         super().__init__(name, params)
 
@@ -113,7 +114,7 @@ def exciter_lag_output(t, x, u, p, y):
         y[j] = x[j]
 
 
-class ExciterLag(_PerMachine, ContinuousBlock):
+class ExciterLag(PerMachine, ContinuousBlock):
     """First-order exciter T_E,i dE_fd,i/dt = u_i − E_fd,i per machine (MODELS.md §5 item 2).
 
     Ports: input ``u`` (n) [pu] (the commanded field voltage), output ``Efd`` (n) [pu].
@@ -130,7 +131,7 @@ class ExciterLag(_PerMachine, ContinuousBlock):
     output = staticmethod(exciter_lag_output)
 
     def __init__(self, name: str, params: ExciterLagParams | None = None, *, x_eq=None) -> None:
-        self.n = self._n(params)
+        self.n = self.machines(params)
         self.inputs, self.outputs = {"u": self.n}, {"Efd": self.n}
         self.states = tuple(f"Efd{i + 1}" for i in range(self.n))
         self.x_eq = None if x_eq is None else np.array(x_eq, dtype=float).reshape(self.n)
@@ -197,7 +198,7 @@ def avr_pss_output(t, x, u, p, y):
         y[n + i] = vs
 
 
-class AVRPSS(_PerMachine, ContinuousBlock):
+class AVRPSS(PerMachine, ContinuousBlock):
     """Static exciter with voltage transducer and a speed-input lead-lag stabilizer, one per machine.
 
     Ports: inputs ``Vt`` (n) [pu] and ``omega`` (n) [rad/s, absolute]; outputs
@@ -228,7 +229,7 @@ class AVRPSS(_PerMachine, ContinuousBlock):
     feedthrough = True
 
     def __init__(self, name: str, params: AVRPSSParams | None = None) -> None:
-        self.n = self._n(params)
+        self.n = self.machines(params)
         n = self.n
         self.inputs = {"Vt": n, "omega": n}
         self.outputs = {"Efd": n, "Vs": n}

@@ -21,7 +21,8 @@ import numpy as np
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock
-from slidingmode.params import dims_of, param, paramclass
+from slidingmode.params import param, paramclass
+from slidingmode.plants._excitation import PerMachine
 from slidingmode.power import (
     PowerCase,
     PowerFlow,
@@ -197,15 +198,13 @@ def classical_output(t, x, u, p, y):
 
 # -- blocks --------------------------------------------------------------------------------------------------------
 
-class _OnNetwork(ContinuousBlock):
+class _OnNetwork(PerMachine, ContinuousBlock):
     """Common part: n from the parameters' shapes, an optional equilibrium state for ``initial_state``."""
 
     _per_machine: tuple[str, ...] = ()
 
     def __init__(self, name: str, params, x_eq=None) -> None:
-        params = self.Params() if params is None else params
-        n = dims_of(params)["n"]
-        self.n = n
+        self.n = n = self.machines(params)
         self.states = tuple(f"{v}{i + 1}" for v in self._per_machine for i in range(n))
         if x_eq is not None:
             x_eq = np.array(x_eq, dtype=float)
@@ -214,12 +213,6 @@ class _OnNetwork(ContinuousBlock):
                                  f"{len(self.states)} states {self.states[:3]}...")
         self.x_eq = x_eq
         super().__init__(name, params)
-
-    def check_params(self, params) -> None:
-        n = dims_of(params)["n"]
-        if n != self.n:
-            raise ValueError(f"{type(self).__name__} '{self.name}': parameters for {n} machines; the block was "
-                             f"built for {self.n} (build a new block to change the number of machines)")
 
 
 class MultiMachine(_OnNetwork):
@@ -261,7 +254,7 @@ class MultiMachine(_OnNetwork):
     _per_machine = ("delta", "omega", "Eq")
 
     def __init__(self, name: str, params: MultiMachineParams | None = None, *, x_eq=None) -> None:
-        n = dims_of(params if params is not None else MultiMachineParams())["n"]
+        n = self.machines(params)
         self.inputs = {"Efd": n}
         self.outputs = {"delta": n, "omega": n, "Pe": n, "Id": n, "Iq": n, "Vt": n}
         super().__init__(name, params, x_eq)
@@ -304,7 +297,7 @@ class Classical(_OnNetwork):
     _per_machine = ("delta", "omega")
 
     def __init__(self, name: str, params: ClassicalParams | None = None, *, x_eq=None) -> None:
-        n = dims_of(params if params is not None else ClassicalParams())["n"]
+        n = self.machines(params)
         self.inputs = {}
         self.outputs = {"delta": n, "omega": n, "Pe": n}
         super().__init__(name, params, x_eq)

@@ -64,16 +64,23 @@ class SMIB6Params:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _flux_shares(p):
+    """(k_d1, k_d2, k_q1, k_q2): the shares of E'_q, ψ_1d (d-axis) and E'_d, ψ_2q (q-axis) in the sub-transient EMF."""
+    kd1 = (p.X_dpp - p.X_ls) / (p.X_dp - p.X_ls)
+    kd2 = (p.X_dp - p.X_dpp) / (p.X_dp - p.X_ls)
+    kq1 = (p.X_qpp - p.X_ls) / (p.X_qp - p.X_ls)
+    kq2 = (p.X_qp - p.X_qpp) / (p.X_qp - p.X_ls)
+    return kd1, kd2, kq1, kq2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _smib6_currents(delta, eqp, edp, psi1d, psi2q, p):
     """(I_d, I_q) from the two stator/network equations of (18.2), corrected (MODELS.md §3.1): a 2×2 solve.
 
     R I_d − (X''_q + X) I_q = k_q1 E'_d − k_q2 ψ_2q − V_th sin(δ − θ_th)
     (X''_d + X) I_d + R I_q = k_d1 E'_q + k_d2 ψ_1d − V_th cos(δ − θ_th)
     """
-    kd1 = (p.X_dpp - p.X_ls) / (p.X_dp - p.X_ls)
-    kd2 = (p.X_dp - p.X_dpp) / (p.X_dp - p.X_ls)
-    kq1 = (p.X_qpp - p.X_ls) / (p.X_qp - p.X_ls)
-    kq2 = (p.X_qp - p.X_qpp) / (p.X_qp - p.X_ls)
+    kd1, kd2, kq1, kq2 = _flux_shares(p)
     r = p.R_s + p.R_th
     a = p.X_qpp + p.X_th
     c = p.X_dpp + p.X_th
@@ -91,10 +98,7 @@ def _smib6_torque(eqp, edp, psi1d, psi2q, i_d, i_q, p):
 
     k_d1 E'_q I_q + k_d2 ψ_1d I_q + k_q1 E'_d I_d − k_q2 ψ_2q I_d + (X''_q − X''_d) I_d I_q
     """
-    kd1 = (p.X_dpp - p.X_ls) / (p.X_dp - p.X_ls)
-    kd2 = (p.X_dp - p.X_dpp) / (p.X_dp - p.X_ls)
-    kq1 = (p.X_qpp - p.X_ls) / (p.X_qp - p.X_ls)
-    kq2 = (p.X_qp - p.X_qpp) / (p.X_qp - p.X_ls)
+    kd1, kd2, kq1, kq2 = _flux_shares(p)
     return (kd1 * eqp * i_q + kd2 * psi1d * i_q + kq1 * edp * i_d - kq2 * psi2q * i_d
             + (p.X_qpp - p.X_dpp) * i_d * i_q)
 

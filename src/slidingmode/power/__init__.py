@@ -33,10 +33,11 @@ from slidingmode.power._reduce import (
     machine_currents,
     one_axis_equilibrium,
     reduced_admittance,
+    rotor_angle_separation,
     smib_thevenin,
 )
 
 __all__ = ["PowerCase", "MachineTable", "TYPICAL_MACHINE", "load_case", "case_from_ppc", "PowerFlow", "power_flow",
            "bus_admittance", "internal_emfs", "load_admittances", "kron_reduce", "reduced_admittance",
            "FaultSequence", "fault_sequence", "machine_currents", "electrical_power", "classical_equilibrium",
-           "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES"]
+           "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES", "rotor_angle_separation"]

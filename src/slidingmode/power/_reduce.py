@@ -28,7 +28,7 @@ from slidingmode.power._flow import PowerFlow, bus_admittance, power_flow
 
 __all__ = ["internal_emfs", "load_admittances", "kron_reduce", "reduced_admittance", "FaultSequence",
            "fault_sequence", "machine_currents", "electrical_power", "classical_equilibrium",
-           "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES"]
+           "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES", "rotor_angle_separation"]
 
 TRIP_MODES = ("full", "AF")
 
@@ -281,6 +281,18 @@ def one_axis_equilibrium(Y: np.ndarray, delta: np.ndarray, Eq: np.ndarray, X_d: 
     delta, Eq = np.asarray(delta, dtype=float), np.asarray(Eq, dtype=float)
     i_d, i_q = machine_currents(Y, delta, Eq)
     return {"P_m": Eq * i_q, "E_fd": Eq + (np.asarray(X_d) - np.asarray(X_dp)) * i_d, "I_d": i_d, "I_q": i_q}
+
+
+def rotor_angle_separation(delta: np.ndarray) -> np.ndarray:
+    """max_i δ_i − min_i δ_i over the machine axis (the last), or |δ| for one machine (against the infinite bus).
+
+    >>> rotor_angle_separation(np.array([[0.1, 0.5, -0.2], [0.0, 0.0, 0.0]])).tolist()
+    [0.7, 0.0]
+    """
+    d = np.asarray(delta, dtype=float)
+    if d.shape[-1] == 1:
+        return np.abs(d[..., 0])
+    return d.max(axis=-1) - d.min(axis=-1)
 
 
 # -- single machine, infinite bus (MODELS.md §3.3) ----------------------------------------------------------------

@@ -41,7 +41,7 @@ from slidingmode.plants import (
     one_axis_model,
     smib6_equilibrium,
 )
-from slidingmode.power import fault_sequence, load_case, smib_thevenin
+from slidingmode.power import fault_sequence, load_case, rotor_angle_separation, smib_thevenin
 from slidingmode.results import SimResult
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
@@ -171,7 +171,7 @@ def _fault_times(name: str, t_fault, clear_after) -> tuple[float, float]:
 
 # -- SMIB ----------------------------------------------------------------------------------------------------------
 
-def _smib(name, *, Ts, alpha, L, discretization, controller, kick, efd_limits, exciter_lag, events_of=None):
+def _smib(*, Ts, alpha, L, discretization, controller, kick, efd_limits, exciter_lag, events_of=None):
     plant = SMIB6(PLANT, SMIB6Params())
     x, efd = smib6_equilibrium(plant.params, delta=SMIB_DELTA)
     x0 = x.copy()
@@ -209,7 +209,7 @@ def build_smib_cl(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0, di
     _common("build_smib_cl", Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
             exciter_lag=exciter_lag)
     _check_number("build_smib_cl", "kick", kick, unit="rad")
-    return _smib("build_smib_cl", Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
+    return _smib(Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
                  kick=kick, efd_limits=efd_limits, exciter_lag=exciter_lag)
 
 
@@ -248,7 +248,7 @@ def build_smib_fault(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0,
         return [Event(FAULT_EVENT, at=t_f, set={f"{PLANT}.{k}": v for k, v in stages["fault"].items()}),
                 Event(CLEAR_EVENT, at=t_c, set={f"{PLANT}.{k}": v for k, v in stages["postfault"].items()})]
 
-    return _smib(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller, kick=0.0,
+    return _smib(Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller, kick=0.0,
                  efd_limits=efd_limits, exciter_lag=exciter_lag, events_of=events)
 
 
@@ -408,8 +408,13 @@ def _efd_star(res: SimResult) -> np.ndarray:
 
 
 def _sep_deg(res: SimResult) -> np.ndarray:
-    d = _deltas(res)
-    return np.degrees(d.max(axis=0) - d.min(axis=0))
+    """Rotor-angle separation over time [deg]: the CCT's criterion (``power.rotor_angle_separation``)."""
+    return np.degrees(rotor_angle_separation(_deltas(res).T))
+
+
+def _columns(v: np.ndarray) -> np.ndarray:
+    """A signal as (t, n) columns, also for one machine."""
+    return v[:, None] if v.ndim == 1 else v
 
 
 def _matches(sp: dict, **want) -> bool:
@@ -425,7 +430,7 @@ def _law_checks(res: SimResult, *, tau3_from: float | None) -> list[Check]:
     out = []
     if sp["controller"] == "hosm" and sp.get("efd_limits") is None and not sp.get("exciter_lag"):
         alpha = float(sp["alpha"])
-        dev = np.abs(np.atleast_2d(field_voltage(res).T).T - _efd_star(res))
+        dev = np.abs(_columns(field_voltage(res)) - _efd_star(res))
         out.append(Check("max |E_fd − E_fd*|", float(dev.max()), hi=alpha + 1e-9, unit="pu",
                          note=f"QC r = 3: |Ψ_2| <= 1, so E_fd within E_fd* ± alpha = {alpha:g}"))
     t, T = res.time, res.time[-1]
@@ -691,8 +696,7 @@ def _draw_multi(spec):
                 ("ω_i − ω_s [rad/s]", lambda r, i: r[f"{PLANT}.x.omega{i + 1}"] - ws)]
         if not classical:
             rows += [("E'_q,i [pu]", lambda r, i: r[f"{PLANT}.x.Eq{i + 1}"]),
-                     ("E_fd,i [pu]", lambda r, i: np.atleast_2d(field_voltage(r).T).T[:, i]
-                      if np.ndim(field_voltage(r)) > 1 else field_voltage(r))]
+                     ("E_fd,i [pu]", lambda r, i: _columns(field_voltage(r))[:, i])]
         labels, styles = _labels(results)
         fig, axes = plt.subplots(len(rows), n, sharex=True, figsize=(4.0 * n, 2.1 * len(rows) + 1.0), squeeze=False)
         handles = {}

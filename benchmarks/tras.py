@@ -34,11 +34,11 @@ import statistics
 import time
 
 import numpy as np
+from engine import LoopClock  # benchmarks/engine.py: times the compiled call inside simulate
 from numba import njit
 
 from slidingmode import Grid, SimConfig, simulate
 from slidingmode.algorithms import recursive_coefficients
-from slidingmode.engine import _codegen
 from slidingmode.plants._tras import RPM_TO_RAD_S
 from slidingmode.scenarios import build_tras_inteco_r3, get_scenario
 
@@ -225,33 +225,6 @@ def hand_args(diagram):
 
 
 # ------------------------------------------------------------------ measurement helpers
-class LoopClock:
-    """Times the engine's compiled call inside ``simulate`` by wrapping ``CompiledLoop.__call__``."""
-
-    def __init__(self) -> None:
-        self.calls: list[tuple[float, float]] = []
-
-    def __enter__(self) -> LoopClock:
-        cls = getattr(_codegen, "CompiledLoop", None)
-        if cls is None:
-            raise RuntimeError("benchmarks/tras.py: slidingmode.engine._codegen.CompiledLoop is gone; "
-                               "point LoopClock at the engine's compiled call")
-        self._cls, self._orig = cls, cls.__call__
-        orig, calls = self._orig, self.calls
-
-        def timed(obj, *args, **kw):
-            t0 = clock()
-            out = orig(obj, *args, **kw)
-            calls.append((t0, clock()))
-            return out
-
-        cls.__call__ = timed
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._cls.__call__ = self._orig
-
-
 def engine_call(diagram, x0, grid, cfg):
     """One ``simulate`` call: (result, whole call [s], compiled call [s])."""
     with LoopClock() as lc:

@@ -339,3 +339,84 @@ def test_linear_surface_in_closed_loop_drives_the_error_to_zero():
     assert abs(e[-1]) < 2e-4 and abs(res["s.sigma"][-1]) < 1e-5
     slow = -10.0 + np.sqrt(60.0)  # once the fast mode (e^(-17.7 t)) has gone, e decays at the slow root
     assert e[3000] / e[2000] == pytest.approx(np.exp(slow * 1.0), rel=1e-6)
+
+
+# -- progress of long runs and batches -------------------------------------------------------------------------
+
+def test_progress_bar_counts_every_step_and_changes_nothing(capsys):
+    grid = Grid(dt=0.01, T=1.0)
+    x0 = {"x": [[1.0], [0.5], [0.25]]}
+    plain = simulate(_growth(), x0, grid=grid)
+    shown = simulate(_growth(), x0, grid=grid, progress=True)
+    err = capsys.readouterr().err
+    assert "100%" in err and "300/300" in err and "3 runs" in err
+    np.testing.assert_array_equal(shown["x.y"], plain["x.y"])
+    with pytest.raises(TypeError, match="progress='yes' must be True or False"):
+        simulate(_growth(), x0, grid=grid, progress="yes")
+
+
+def test_progress_counts_finished_runs_whole_and_running_ones_by_their_last_recorded_step():
+    from slidingmode.engine._progress import Progress
+
+    STAT = np.array([[0.0, 100, 0, 0], [1.0, 40, 0, 0], [-1.0, 70, 0, 0], [-1.0, 0, 0, 0]])
+    assert Progress(STAT, 100).steps_done() == 100 + 100 + 70  # the diverged run is done too
+
+
+def test_the_compiled_loop_lets_a_watcher_thread_see_its_progress():
+    """The loop releases the GIL and writes its step as it goes: without either, no intermediate step is seen."""
+    import threading
+
+    from slidingmode import SimConfig
+    from slidingmode.engine._simulate import execute, prepare
+
+    grid = Grid(dt=1e-7, T=4.0)
+    prep = prepare(_growth(), {"x": [1e-9]}, grid=grid, config=SimConfig(decimation=1000))
+    execute(prepare(_growth(), {"x": [1e-9]}, grid=Grid(dt=0.1, T=0.2), config=SimConfig(decimation=1000)))
+    worker = threading.Thread(target=execute, args=(prep,))
+    seen = set()
+    worker.start()
+    while worker.is_alive():
+        seen.add(float(prep.arrays.STAT[0, 1]))
+    worker.join()
+    assert prep.arrays.STAT[0, 0] == 0.0 and prep.arrays.STAT[0, 1] == grid.n
+    assert any(0 < s < grid.n for s in seen), sorted(seen)[:5]
+
+
+# -- messages for the wrong container ---------------------------------------------------------------------------
+
+def test_run_index_out_of_range_names_the_batch_size():
+    res = simulate(_growth(), {"x": [[1.0], [2.0], [3.0]]}, grid=Grid(dt=0.1, T=0.2))
+    assert res.run(-1)["x.y"][0] == 3.0
+    with pytest.raises(IndexError, match=r"run 3 out of range for a batch of 3 runs \(0..2\)"):
+        res.run(3)
+    with pytest.raises(TypeError, match=r"i=1.5 must be an integer run index in 0..2"):
+        res.run(1.5)
+
+
+def test_a_single_block_where_a_list_is_expected_says_so():
+    from slidingmode import Subsystem
+    from slidingmode.blocks import Integrator
+
+    with pytest.raises(TypeError, match=r"Diagram: blocks must be a list .* got a single Integrator 'x'; "
+                                        r"pass a list: \[x, ...\]"):
+        Diagram(Integrator("x"), connect={})
+    with pytest.raises(TypeError, match=r"Subsystem 's': blocks must be a list .* got a single Gain 'g'"):
+        Subsystem("s", Gain("g"), connect={})
+
+
+def test_params_of_another_diagram_are_refused_and_a_twin_diagram_s_accepted():
+    grid = Grid(dt=0.1, T=0.2)
+    twin = _growth()
+    P = twin.params.with_values({"k.k": 2.0})
+    np.testing.assert_allclose(simulate(_growth(), {"x": [1.0]}, grid=grid, params=P)["x.y"],
+                               simulate(twin, {"x": [1.0]}, grid=grid, params=P)["x.y"])
+    other = Diagram([Gain("h", GainParams(k=1.0))], connect={"h.u": "h.y"}, check=False)
+    with pytest.raises(ValueError, match=r"simulate: params were made for another diagram: blocks \['h'\] "
+                                         r"\(this diagram has \['k', 'x'\]\); use diagram.params"):
+        simulate(_growth(), grid=grid, params=other.params)
+
+
+def test_x0_given_as_a_list_says_what_was_expected():
+    with pytest.raises(TypeError, match=r"x0 must be a mapping \{'block': state vector\} or "
+                                        r"\{'block.x.state': value\}, got list \[1.0\]"):
+        simulate(_growth(), [1.0], grid=Grid(dt=0.1, T=0.2))

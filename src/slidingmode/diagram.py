@@ -95,8 +95,10 @@ class DiagramParams:
     def __init__(self, base: Mapping[str, Any], event_times: Mapping[str, Any],
                  overrides: Mapping[str, Any] | None = None,
                  event_sets: Mapping[str, Mapping[str, Any]] | None = None, *,
-                 groups: Mapping[str, list[str]] | None = None) -> None:
+                 groups: Mapping[str, list[str]] | None = None, origin: object = None) -> None:
         self._base = dict(base)
+        #: the diagram these parameters were made for (shared by with_values; simulate compares it)
+        self._origin = object() if origin is None else origin
         self._event_times = dict(event_times)
         self._over: dict[str, Any] = dict(overrides or {})
         self._sets = {e: dict(v) for e, v in (event_sets or {}).items()}  # checked values, maybe batched
@@ -200,7 +202,8 @@ class DiagramParams:
                     dataclasses.replace(self._base[bname], **{fname: over[key]})
             except (ValueError, TypeError) as err:
                 raise type(err)(f"{err} (parameter {key!r})") from None
-        new = DiagramParams(self._base, self._event_times, over, self._sets, groups=self._groups)
+        new = DiagramParams(self._base, self._event_times, over, self._sets, groups=self._groups,
+                            origin=self._origin)
         new.batch_size  # noqa: B018 - raises on inconsistent batch lengths
         return new
 
@@ -226,6 +229,34 @@ class DiagramParams:
     def __repr__(self) -> str:
         return f"DiagramParams({len(self.keys())} parameters, batch_size={self.batch_size})"
 
+    def check_fits(self, diagram: Diagram) -> None:
+        """Raise unless these parameters have the blocks and events of ``diagram`` (made for it, or for a twin).
+
+        Examples
+        --------
+        >>> from slidingmode.blocks import Gain
+        >>> a = Diagram([Gain("g")], connect={"g.u": "g.y"}, check=False)
+        >>> b = Diagram([Gain("h")], connect={"h.u": "h.y"}, check=False)
+        >>> a.params.with_values({"g.k": 2.0}).check_fits(a)
+        >>> try:
+        ...     b.params.check_fits(a)
+        ... except ValueError as err:
+        ...     print(str(err).split(";")[0])
+        params were made for another diagram: blocks ['h'] (this diagram has ['g'])
+        """
+        if self._origin is diagram.params._origin:
+            return
+        mine = {k: type(v) for k, v in self._base.items()}
+        theirs = {k: type(b.params) for k, b in diagram.blocks.items()}
+        events, their_events = sorted(self._event_times), sorted(diagram.params._event_times)
+        if mine != theirs or events != their_events:
+            differ = sorted(k for k in mine.keys() | theirs.keys() if mine.get(k) is not theirs.get(k))
+            what = (f"blocks {sorted(mine)} (this diagram has {sorted(theirs)})" if mine.keys() != theirs.keys()
+                    else f"parameter classes differ for {differ}" if differ
+                    else f"events {events} (this diagram has {their_events})")
+            raise ValueError(f"params were made for another diagram: {what}; use diagram.params or "
+                             "diagram.params.with_values({...})")
+
 
 class Diagram:
     """Blocks wired by named signals, with optional parameter events.
@@ -250,7 +281,7 @@ class Diagram:
 
     def __init__(self, blocks: Iterable[Block | Subsystem], connect: Mapping[str, str], *,
                  events: Iterable[Event] = (), check: bool = True) -> None:
-        net = Network(list(blocks), connect, where="Diagram")
+        net = Network(blocks, connect, where="Diagram")
         self._net = net
         #: every leaf block by path; blocks inside subsystems are copies named by their path
         self.blocks: dict[str, Block] = {p: flattened(b, p) for p, b in net.blocks.items()}

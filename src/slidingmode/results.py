@@ -213,6 +213,12 @@ class SimResult:
         """Run ``i`` of a batch as an unbatched result."""
         if not self.batch_shape:
             raise IndexError("SimResult.run: this result is not a batch")
+        B = self.batch_shape[0]
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"SimResult.run: i={i!r} must be an integer run index in 0..{B - 1} "
+                            "(select(...) takes several runs)")
+        if not -B <= i < B:
+            raise IndexError(f"SimResult.run: run {i} out of range for a batch of {B} runs (0..{B - 1})")
         return SimResult(self.time, {k: v[i] for k, v in self.signals.items()}, self.status[i],
                          self.messages[i], _as_runparams(self.params).select([i]),
                          {**self.meta, "seeds": [self.meta["seeds"][i]]})

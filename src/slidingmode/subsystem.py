@@ -71,6 +71,15 @@ class _Either:
         return key in self.a or key in self.b
 
 
+def member_list(items: Iterable[Block | Subsystem], where: str) -> tuple:
+    """``items`` as a tuple, refusing a single block or subsystem given where a list is expected."""
+    if isinstance(items, (Block, Subsystem, str)) or not isinstance(items, Iterable):
+        one = f"a single {type(items).__name__} {getattr(items, 'name', items)!r}"
+        raise TypeError(f"{where}: blocks must be a list of blocks and subsystems, got {one}; "
+                        f"pass a list: [{getattr(items, 'name', 'block')}, ...]")
+    return tuple(items)
+
+
 class Network:
     """Blocks and subsystems flattened to leaf paths, with their wiring resolved.
 
@@ -90,6 +99,7 @@ class Network:
     """
 
     def __init__(self, items: Iterable[Block | Subsystem], connect: Mapping[str, str], *, where: str) -> None:
+        items = member_list(items, where)
         self.where = where
         self.members: dict[str, Block | Subsystem] = {}
         self.blocks: dict[str, Block] = {}
@@ -277,9 +287,9 @@ class Subsystem:
             raise ValueError(f"Subsystem: name={name!r} must be an identifier "
                              "(letters, digits, underscore; not starting with a digit)")
         self.name = name
-        self.blocks = tuple(blocks)
-        self.connect = dict(connect)
         where = f"Subsystem '{name}'"
+        self.blocks = member_list(blocks, where)
+        self.connect = dict(connect)
         net = Network(self.blocks, self.connect, where=where)
         in_map: dict[str, tuple[Target, ...]] = {}
         widths: dict[str, int] = {}

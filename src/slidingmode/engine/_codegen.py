@@ -284,7 +284,8 @@ def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
     L += _checks(plan)
     L += _bound_checks(bounds)
     L += ["        if rec:",
-          "            r += 1"]
+          "            r += 1",
+          "            STAT[i, 1] = k"]  # progress: the last recorded step (read by simulate(progress=True))
     L += _record_lines(plan, record)
     L += ["        if bad >= 0:",
           "            STAT[i, 0] = 1.0",
@@ -349,11 +350,12 @@ class CompiledLoop:
     def _call(self, args: tuple, parallel: bool) -> None:
         if parallel:
             if self._parallel is None:
-                self._parallel = njit(parallel=True, error_model="numpy", cache=self._cached)(self._ns["run_batch"])
+                self._parallel = njit(parallel=True, nogil=True, error_model="numpy",
+                                      cache=self._cached)(self._ns["run_batch"])
             self._parallel(*args)
         else:
             if self._serial is None:
-                self._serial = njit(error_model="numpy", cache=self._cached)(self._ns["run_serial"])
+                self._serial = njit(nogil=True, error_model="numpy", cache=self._cached)(self._ns["run_serial"])
             self._serial(*args)
 
 
@@ -390,7 +392,7 @@ def compiled_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
             for j, kern in enumerate(s.kernels):
                 ns[f"K{s.index}_{j}"] = _inline(kern)
         ns, cached = load_loop(src, ns)
-        ns["run_one"] = njit(error_model="numpy", cache=cached)(ns["run_one"])
+        ns["run_one"] = njit(nogil=True, error_model="numpy", cache=cached)(ns["run_one"])
         fn = _CACHE[key] = CompiledLoop(ns, src, cached)
         fn.blocks = plan.blocks
     return fn

@@ -96,6 +96,7 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
         r = REC.shape[1] - 1 if (k == n and k % dec) else k // dec  # the last row written
         if k % dec == 0 or k == n:  # 4. record (t = T always)
             REC[i, r] = np.concatenate([sig[RSIG], xc[RXC], xd[RXD]])
+            STAT[i, 1] = k  # progress, as the compiled loop reports it
         if bad >= 0 or oob >= 0:
             STAT[i] = (1.0, k, bad, 0.0) if bad >= 0 else (2.0, k, oob, value)
             REC[i, r + 1:] = np.nan

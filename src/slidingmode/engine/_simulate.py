@@ -20,6 +20,7 @@ from slidingmode.engine._codegen import compiled_runner
 from slidingmode.engine._grid import Grid, SimConfig, multiple_of
 from slidingmode.engine._plan import Plan, make_plan
 from slidingmode.engine._prepare import RunArrays, prepare_arrays
+from slidingmode.engine._progress import Progress
 from slidingmode.engine._reference import run_reference
 from slidingmode.results import STATUS_MESSAGES, RunParams, SimResult
 
@@ -30,7 +31,7 @@ BACKENDS = ("numba", "numpy")
 
 def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid,
              params: DiagramParams | None = None, config: SimConfig = SimConfig(),
-             seed: int | Any = 0, backend: str = "numba") -> SimResult:
+             seed: int | Any = 0, backend: str = "numba", progress: bool = False) -> SimResult:
     """Simulate a diagram on a fixed grid; a batch when any input carries a leading run axis.
 
     Parameters
@@ -53,6 +54,10 @@ def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Gri
     backend : {"numba", "numpy"}
         ``"numba"``: the fused compiled loop (parallel over the batch);
         ``"numpy"``: the reference Python interpreter (slow; for checking).
+    progress : bool
+        Show a progress bar (tqdm, on stderr) over the steps of every run
+        while the loop runs; it costs the loop nothing (the loop records its
+        step anyway; a watcher thread reads it).
 
     Returns
     -------
@@ -79,8 +84,10 @@ def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Gri
         raise TypeError(f"simulate: config must be a SimConfig, got {type(config).__name__}")
     if backend not in BACKENDS:
         raise ValueError(f"simulate: backend={backend!r}; expected one of {list(BACKENDS)}")
+    if not isinstance(progress, bool):
+        raise TypeError(f"simulate: progress={progress!r} must be True or False")
     prepared = prepare(diagram, x0, grid=grid, params=params, config=config, seed=seed, backend=backend)
-    execute(prepared)
+    execute(prepared, progress=progress)
     return assemble(prepared)
 
 
@@ -108,6 +115,13 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
     if not isinstance(params, DiagramParams):
         raise TypeError(f"simulate: params must be DiagramParams (diagram.params.with_values(...)), "
                         f"got {type(params).__name__}")
+    try:
+        params.check_fits(diagram)
+    except ValueError as err:
+        raise ValueError(f"simulate: {err}") from None
+    if x0 is not None and not isinstance(x0, Mapping):
+        raise TypeError(f"simulate: x0 must be a mapping {{'block': state vector}} or {{'block.x.state': value}}, "
+                        f"got {type(x0).__name__} {x0!r:.60}")
     plan = _cached_plan(diagram, config.integrator)
     x0 = dict(x0 or {})
     seeds = np.asarray(seed)
@@ -131,8 +145,19 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
     return Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
 
 
-def execute(prepared: Prepared) -> None:
-    """Step 2 of :func:`simulate`: run the compiled loop (or the reference interpreter) in place."""
+def execute(prepared: Prepared, *, progress: bool = False) -> None:
+    """Step 2 of :func:`simulate`: run the compiled loop (or the reference interpreter) in place.
+
+    ``progress=True`` shows a bar over the steps of every run while it runs (:class:`._progress.Progress`).
+    """
+    if progress:
+        with Progress(prepared.arrays.STAT, prepared.grid.n):
+            _execute(prepared)
+    else:
+        _execute(prepared)
+
+
+def _execute(prepared: Prepared) -> None:
     args = prepared.arrays.args()
     if prepared.backend == "numpy":
         run_reference(prepared.plan, *args)

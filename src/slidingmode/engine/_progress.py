@@ -1,0 +1,63 @@
+"""Progress of a running batch: a thread reads the steps the loop has recorded while it runs.
+
+The compiled loop releases the GIL (``nogil``) and writes the last recorded
+step of run ``i`` into ``STAT[i, 1]`` (status ``STAT[i, 0]`` stays -1 until
+the run ends), so a watcher thread can show a bar over ``B * n`` steps
+without the loop doing anything else. The bar is tqdm's (a core dependency).
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Progress"]
+
+
+class Progress:
+    """Context manager: a tqdm bar over the steps of every run in ``STAT`` while the loop fills it.
+
+    Parameters
+    ----------
+    STAT : ndarray, shape (B, 4)
+        The loop's status array (column 0: -1 while running; column 1: last recorded step).
+    n : int
+        Steps per run.
+    desc : str
+        Bar label.
+    interval : float
+        Seconds between two reads of ``STAT``.
+    """
+
+    def __init__(self, STAT: np.ndarray, n: int, desc: str = "simulate", interval: float = 0.2) -> None:
+        self.STAT, self.n, self.desc, self.interval = STAT, int(n), desc, float(interval)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.bar: Any = None
+
+    def steps_done(self) -> int:
+        """Steps completed over the batch (a finished run counts all of its ``n`` steps)."""
+        finished = self.STAT[:, 0] >= 0
+        return int(self.n * np.count_nonzero(finished) + np.sum(self.STAT[~finished, 1]))
+
+    def _watch(self) -> None:
+        while not self._stop.wait(self.interval):
+            self.bar.update(self.steps_done() - self.bar.n)
+
+    def __enter__(self) -> Progress:
+        from tqdm.auto import tqdm
+
+        B = self.STAT.shape[0]
+        self.bar = tqdm(total=B * self.n, desc=self.desc, unit="step", unit_scale=True, dynamic_ncols=True,
+                        postfix=f"{B} run{'s' if B > 1 else ''}")
+        self._thread = threading.Thread(target=self._watch, name="slidingmode-progress", daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.bar.update(self.steps_done() - self.bar.n)
+        self.bar.close()

@@ -420,3 +420,32 @@ def test_x0_given_as_a_list_says_what_was_expected():
     with pytest.raises(TypeError, match=r"x0 must be a mapping \{'block': state vector\} or "
                                         r"\{'block.x.state': value\}, got list \[1.0\]"):
         simulate(_growth(), [1.0], grid=Grid(dt=0.1, T=0.2))
+
+
+# -- units of signals ---------------------------------------------------------------------------------------------
+
+def test_units_name_a_port_or_state_of_the_block_and_a_string():
+    Osc = _osc_class(good_deriv)
+    with pytest.raises(ValueError, match=r"Bad 'plant': units key 'x.x3' is not a port or state of the block; "
+                                         r"valid keys are \['u', 'y', 'x.x1', 'x.x2'\]"):
+        type("Bad", (Osc,), {"units": {"y": "m", "x.x3": "m"}})("plant")
+    with pytest.raises(ValueError, match=r"units key 'x1' is not a port"):  # a state needs its 'x.' prefix
+        type("Bad", (Osc,), {"units": {"x1": "m"}})("plant")
+    with pytest.raises(TypeError, match=r"Bad 'plant': units\['y'\]=1.0 must be a non-empty string"):
+        type("Bad", (Osc,), {"units": {"y": 1.0}})("plant")
+    assert Osc("plant").units == {}
+
+
+def test_signal_units_use_the_names_results_use_and_follow_subsystem_ports():
+    from slidingmode import Subsystem
+
+    Osc = type("Osc", (_osc_class(good_deriv),), {"units": {"u": "N", "y": "m", "x.x1": "m", "x.x2": "m/s"}})
+    loop = Subsystem("loop", [Osc("plant"), Gain("k", GainParams(k=-1.0))],
+                     connect={"k.u": "plant.y", "plant.u": "k.y"}, outputs={"pos": "plant.y", "force": "k.y"})
+    d = Diagram([loop], connect={})
+    units = d.signal_units()
+    # the input 'u' is not a signal; the gain's output has no unit of its own, nor has the port aliasing it
+    assert units == {"loop.plant.y": "m", "loop.plant.x.x1": "m", "loop.plant.x.x2": "m/s", "loop.pos": "m"}
+    res = simulate(d, {"loop.plant": [1.0, 0.0]}, grid=Grid(dt=0.01, T=0.05), backend="numpy")
+    for key in units:
+        np.testing.assert_array_equal(res[key][:1], [1.0] if key != "loop.plant.x.x2" else [0.0])

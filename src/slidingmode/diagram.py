@@ -338,6 +338,36 @@ class Diagram:
         """
         return self._net.source(text)
 
+    def signal_units(self) -> dict[str, str]:
+        """Units of the diagram's signals that the blocks declare (:attr:`Block.units <slidingmode.blocks.Block>`).
+
+        Keys are the names results use: ``"<block path>.<output>"``,
+        ``"<block path>.x.<state>"`` and subsystem output ports
+        (``"g2.exc.u"``) that select a leaf output with a unit. Signals
+        without a declared unit (a gain's output, whose unit depends on what
+        is wired) are absent.
+
+        Examples
+        --------
+        >>> from slidingmode.blocks import Constant, ConstantParams
+        >>> from slidingmode.plants import SMIB3
+        >>> gen = Subsystem("g1", [SMIB3("m")], connect={}, inputs={"Efd": "m.Efd"}, outputs={"angle": "m.delta"})
+        >>> d = Diagram([gen, Constant("efd", ConstantParams(value=[2.0]))], connect={"g1.Efd": "efd.y"})
+        >>> units = d.signal_units()
+        >>> units["g1.m.delta"], units["g1.m.x.omega"], units["g1.angle"], "efd.y" in units
+        ('rad', 'rad/s', 'rad', False)
+        """
+        out: dict[str, str] = {}
+        for path, block in self.blocks.items():
+            for key, unit in block.units.items():
+                if key in block.outputs or key.startswith("x."):
+                    out[f"{path}.{key}"] = unit
+        for alias, ref in self.aliases.items():
+            unit = out.get(f"{ref.block}.{ref.port}")
+            if unit is not None:
+                out[alias] = unit
+        return out
+
     def _check_connected(self) -> None:
         for t in self._net.unfed():
             via = self._net.feeding(t)

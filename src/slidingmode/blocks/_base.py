@@ -42,7 +42,8 @@ import collections
 import enum
 import keyword
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
@@ -114,7 +115,14 @@ class Block:
 
     Subclasses set ``Params`` (a :func:`~slidingmode.params.paramclass`) and, in
     ``__init__``, the ordered dicts ``inputs`` and ``outputs`` (port name →
-    width) and the tuple ``states`` of state names.
+    width) and the tuple ``states`` of state names. Optionally, ``units``
+    (a class attribute, or set in ``__init__`` before ``super().__init__``
+    when the names depend on the structure) maps port names and
+    ``"x.<state>"`` to the unit of that signal (``{"delta": "rad",
+    "x.omega": "rad/s"}``); a unit applies to every component of the port.
+    Leave out signals whose unit depends on what is wired (a gain, a sum).
+    :meth:`Diagram.signal_units <slidingmode.Diagram.signal_units>` collects
+    the units of a diagram's outputs and states.
     """
 
     kind: ClassVar[BlockKind]
@@ -131,6 +139,8 @@ class Block:
     recordable by name, but not recorded by default."""
     uses_seed: ClassVar[bool] = False
     """The initial state comes from the run's seed through :meth:`seeded_state`, never from ``x0``."""
+    units: Mapping[str, str] = MappingProxyType({})
+    """Units of the block's signals by port name and ``"x.<state>"`` (default: none declared)."""
 
     def __init__(self, name: str, params: Any = None) -> None:
         if not isinstance(name, str) or not _NAME.match(name):
@@ -145,10 +155,26 @@ class Block:
         self.inputs: dict[str, int] = getattr(self, "inputs", {})
         self.outputs: dict[str, int] = getattr(self, "outputs", {})
         self.states: tuple[str, ...] = getattr(self, "states", ())
+        self.units: dict[str, str] = self._checked_units(self.units)
         self.params = params
         self.check_params(params)
         self._layout = tuple((k, a.shape) for k, a in zip(self.kernel_values(params), self._kernel_arrays(params)))
         check_kernels(self)  # callable, static, the contract's arguments, no returned value (KernelError)
+
+    def _checked_units(self, units: Any) -> dict[str, str]:
+        """``units`` as a dict, or the error naming the block, the key and the valid keys."""
+        who = f"{type(self).__name__} '{self.name}'"
+        if not isinstance(units, Mapping):
+            raise TypeError(f"{who}: units must be a mapping {{port or 'x.<state>': unit}}, got "
+                            f"{type(units).__name__}")
+        valid = list(dict.fromkeys([*self.inputs, *self.outputs, *(f"x.{s}" for s in self.states)]))
+        for key, unit in units.items():
+            if key not in valid:
+                raise ValueError(f"{who}: units key {key!r} is not a port or state of the block; valid keys are "
+                                 f"{valid}")
+            if not isinstance(unit, str) or not unit:
+                raise TypeError(f"{who}: units[{key!r}]={unit!r} must be a non-empty string (e.g. 'rad/s')")
+        return dict(units)
 
     # -- hooks a block may override -------------------------------------------------
     def check_params(self, params: Any) -> None:
@@ -237,7 +263,9 @@ class ContinuousBlock(Block):
     :func:`~slidingmode.params.paramclass`, read in the kernels as ``p.name``),
     ``states`` (names), and in ``__init__`` the ports ``self.inputs`` /
     ``self.outputs`` (name -> width; ``u`` is the inputs concatenated in order,
-    ``y`` the outputs), then calls ``super().__init__(name, params)``. Two
+    ``y`` the outputs), then calls ``super().__init__(name, params)``;
+    optionally ``units`` (port name or ``"x.<state>"`` -> unit, see
+    :class:`Block`), and the docstring names every port and state. Two
     static kernels, compiled by Numba (numbers, NumPy arrays and ``math``; no
     Python objects):
 
@@ -265,9 +293,10 @@ class ContinuousBlock(Block):
     ...     m: float = param(1.0, unit="kg", doc="mass", gt=0)
     ...     k: float = param(4.0, unit="N/m", doc="stiffness", gt=0)
     >>> class Spring(ContinuousBlock):
-    ...     "Mass on a spring. Ports: in ``F`` [N]; out ``pos`` [m]."
+    ...     "Mass on a spring. Ports: in ``F`` [N]; out ``pos`` [m]. States ``x`` [m], ``v`` [m/s]."
     ...     Params = SpringParams
     ...     states = ("x", "v")
+    ...     units = {"F": "N", "pos": "m", "x.x": "m", "x.v": "m/s"}
     ...     def __init__(self, name, params=None):
     ...         self.inputs, self.outputs = {"F": 1}, {"pos": 1}
     ...         super().__init__(name, params)
@@ -283,6 +312,8 @@ class ContinuousBlock(Block):
     >>> res = simulate(loop, grid=Grid(dt=1e-3, T=1.0))
     >>> round(float(res["spring.pos"][-1]), 6)   # 1 - cos(2 t) at t = 1
     1.416147
+    >>> loop.signal_units()
+    {'spring.pos': 'm', 'spring.x.x': 'm', 'spring.x.v': 'm/s'}
     >>> check_block(Spring("spring"))
     """
 
@@ -347,6 +378,8 @@ class DiscreteBlock(Block):
     ``output_kernel(x, p, y)`` (outputs from the state alone) and
     ``update(x, u, p, tau)``. ``tau`` is the sample period [s]. Kernels
     return nothing; :func:`slidingmode.check_block` checks a new block.
+    Units of the signals (optional) and the docstring's ports and states as
+    for :class:`ContinuousBlock`.
 
     Examples
     --------
@@ -358,7 +391,7 @@ class DiscreteBlock(Block):
     ...     y[0] = x[0]
     ...     x[0] += tau * p.k * u[0]
     >>> class Accumulator(DiscreteBlock):
-    ...     "Sampled integrator. Ports: in ``u``; out ``y`` (the state before the update)."
+    ...     "Sampled integrator. Ports: in ``u``; out ``y`` (the state before the update). State ``s``."
     ...     Params = GainParams
     ...     kernels = {None: accumulate}
     ...     states = ("s",)
@@ -447,8 +480,9 @@ class StaticBlock(Block):
 
     The contract: ports in ``__init__`` and one static kernel
     ``output(t, u, p, y)`` that writes the outputs into ``y`` and returns
-    nothing; set ``time_dependent = True`` if it reads ``t`` (a source). See
-    :class:`ContinuousBlock` for a complete example.
+    nothing; set ``time_dependent = True`` if it reads ``t`` (a source);
+    optionally ``units`` (see :class:`Block`). See :class:`ContinuousBlock`
+    for a complete example.
     """
 
     kind = BlockKind.STATIC

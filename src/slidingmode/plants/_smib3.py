@@ -109,6 +109,8 @@ class SMIB3(ContinuousBlock):
     """
 
     Params = SMIB3Params
+    units = {"Efd": "pu", "delta": "rad", "omega": "rad/s", "Te": "pu", "Vt": "pu",
+             "x.delta": "rad", "x.omega": "rad/s", "x.Eq": "pu"}
     deriv = staticmethod(smib3_deriv)
     output = staticmethod(smib3_output)
 

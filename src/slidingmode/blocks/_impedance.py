@@ -54,6 +54,7 @@ class MasterImpedance(DiscreteBlock):
     """
 
     Params = MasterImpedanceParams
+    units = {"x": "m", "v": "m/s", "f_h": "N", "f_e_d": "N", "u": "N"}
     kernels = {None: master_impedance_update}
     feedthrough = True
 
@@ -134,6 +135,9 @@ class SlaveImpedanceSMC(DiscreteBlock):
     """
 
     Params = SlaveImpedanceSMCParams
+    units = {"x": "m", "v": "m/s", "a": "m/s²", "f_e": "N", "x_m_d": "m", "v_m_d": "m/s", "a_m_d": "m/s²",
+             "f_h_d": "N", "f_e_dd": "N", "u": "N", "I_e": "N", "Omega": "m/s", "x.S1": "N·s", "x.S2": "s",
+             "x.S3": "s²"}
     kernels = {("model", "euler"): slave_impedance_update, ("acceleration", "euler"): slave_impedance_acc_update}
     feedthrough = True
 
@@ -176,6 +180,7 @@ class SlavePD(DiscreteBlock):
     """
 
     Params = SlavePDParams
+    units = {"x": "m", "v": "m/s", "x_m_d": "m", "v_m_d": "m/s", "u": "N"}
     kernels = {None: slave_pd_update}
     feedthrough = True
 

@@ -41,6 +41,10 @@ class PerMachine:
         """The number of machines the parameters (or the class defaults) describe."""
         return dims_of(params if params is not None else self.Params())["n"]
 
+    def per_machine_units(self, ports: dict[str, str], states: dict[str, str]) -> dict[str, str]:
+        """``units`` of the block: ``ports`` and, for each ``{stem: unit}`` of ``states``, ``x.<stem><i>``, i = 1..n."""
+        return {**ports, **{f"x.{stem}{i + 1}": unit for stem, unit in states.items() for i in range(self.n)}}
+
     def check_params(self, params) -> None:
         n = dims_of(params)["n"]
         if n != self.n:
@@ -88,6 +92,7 @@ class FieldCeiling(PerMachine, StaticBlock):
     def __init__(self, name: str, params: FieldCeilingParams | None = None) -> None:
         self.n = self.machines(params)
         self.inputs, self.outputs = {"u": self.n}, {"Efd": self.n}
+        self.units = {"u": "pu", "Efd": "pu"}
         super().__init__(name, params)
 
     @classmethod
@@ -134,6 +139,7 @@ class ExciterLag(PerMachine, ContinuousBlock):
         self.n = self.machines(params)
         self.inputs, self.outputs = {"u": self.n}, {"Efd": self.n}
         self.states = tuple(f"Efd{i + 1}" for i in range(self.n))
+        self.units = self.per_machine_units({"u": "pu", "Efd": "pu"}, {"Efd": "pu"})
         self.x_eq = None if x_eq is None else np.array(x_eq, dtype=float).reshape(self.n)
         super().__init__(name, params)
 
@@ -234,6 +240,8 @@ class AVRPSS(PerMachine, ContinuousBlock):
         self.inputs = {"Vt": n, "omega": n}
         self.outputs = {"Efd": n, "Vs": n}
         self.states = tuple(f"{v}{i + 1}" for v in ("Vm", "w", "l1_", "l2_") for i in range(n))
+        self.units = self.per_machine_units({"Vt": "pu", "omega": "rad/s", "Efd": "pu", "Vs": "pu"},
+                                            {"Vm": "pu", "w": "pu", "l1_": "pu", "l2_": "pu"})
         super().__init__(name, params)
 
     def initial_state(self, params: AVRPSSParams) -> np.ndarray:

@@ -201,11 +201,13 @@ def classical_output(t, x, u, p, y):
 class _OnNetwork(PerMachine, ContinuousBlock):
     """Common part: n from the parameters' shapes, an optional equilibrium state for ``initial_state``."""
 
-    _per_machine: tuple[str, ...] = ()
+    _per_machine: dict[str, str] = {}  # state stem -> unit (states <stem>1..n)
+    _port_units: dict[str, str] = {}
 
     def __init__(self, name: str, params, x_eq=None) -> None:
         self.n = n = self.machines(params)
         self.states = tuple(f"{v}{i + 1}" for v in self._per_machine for i in range(n))
+        self.units = self.per_machine_units(self._port_units, self._per_machine)
         if x_eq is not None:
             x_eq = np.array(x_eq, dtype=float)
             if x_eq.shape != (len(self.states),):
@@ -251,7 +253,8 @@ class MultiMachine(_OnNetwork):
     Params = MultiMachineParams
     deriv = staticmethod(multimachine_deriv)
     output = staticmethod(multimachine_output)
-    _per_machine = ("delta", "omega", "Eq")
+    _per_machine = {"delta": "rad", "omega": "rad/s", "Eq": "pu"}
+    _port_units = {"Efd": "pu", "delta": "rad", "omega": "rad/s", "Pe": "pu", "Id": "pu", "Iq": "pu", "Vt": "pu"}
 
     def __init__(self, name: str, params: MultiMachineParams | None = None, *, x_eq=None) -> None:
         n = self.machines(params)
@@ -294,7 +297,8 @@ class Classical(_OnNetwork):
     Params = ClassicalParams
     deriv = staticmethod(classical_deriv)
     output = staticmethod(classical_output)
-    _per_machine = ("delta", "omega")
+    _per_machine = {"delta": "rad", "omega": "rad/s"}
+    _port_units = {"delta": "rad", "omega": "rad/s", "Pe": "pu"}
 
     def __init__(self, name: str, params: ClassicalParams | None = None, *, x_eq=None) -> None:
         n = self.machines(params)

@@ -170,6 +170,8 @@ class SMIB6(ContinuousBlock):
     """
 
     Params = SMIB6Params
+    units = {"Efd": "pu", "delta": "rad", "omega": "rad/s", "Te": "pu", "Vt": "pu", "x.delta": "rad",
+             "x.omega": "rad/s", "x.Eqp": "pu", "x.Edp": "pu", "x.psi1d": "pu", "x.psi2q": "pu"}
     deriv = staticmethod(smib6_deriv)
     output = staticmethod(smib6_output)
 

@@ -65,6 +65,9 @@ def mass_damper_output(t, x, u, p, y):
     y[1] = x[1]
 
 
+_MASS_DAMPER_UNITS = {"u": "N", "f": "N", "pos": "m", "vel": "m/s", "x.x": "m", "x.v": "m/s"}
+
+
 def _with_sign(values: dict[str, float], force: str) -> dict[str, float]:
     """The kernel values of both mass-damper blocks: the fields and ``f_sign`` (+1 applied, −1 reaction)."""
     return {**values, "f_sign": 1.0 if force == "applied" else -1.0}
@@ -98,6 +101,7 @@ class MassDamper(ContinuousBlock):
     """
 
     Params = MassDamperParams
+    units = _MASS_DAMPER_UNITS
     deriv = staticmethod(mass_damper_deriv)
     output = staticmethod(mass_damper_output)
 
@@ -141,7 +145,8 @@ class MassDamperSemiImplicit(DiscreteBlock):
     """:class:`MassDamper` stepped by semi-implicit Euler at its sample period (MODELS.md §4 ``teleop-free``).
 
     The same equation (one text), ports, states, parameters and ``force`` argument as
-    :class:`MassDamper`, as a discrete block: at each sample instant t_k its outputs are read from
+    :class:`MassDamper` (inputs ``u``, ``f`` [N]; outputs ``pos`` [m], ``vel`` [m/s]; states ``x`` [m],
+    ``v`` [m/s]), as a discrete block: at each sample instant t_k its outputs are read from
     ``x_k``, and after the engine's pass it takes one step ``v += τ v̇``, ``x += τ v`` with the inputs
     of t_k held (the chapter's simulations: every block at dt = 1e-4 s). Set ``sample_period`` to the
     grid's ``dt``. First order, like explicit Euler, and symplectic for the undamped oscillator.
@@ -157,6 +162,7 @@ class MassDamperSemiImplicit(DiscreteBlock):
     """
 
     Params = MassDamperParams
+    units = _MASS_DAMPER_UNITS
     kernels = {"semi_implicit": mass_damper_semi_implicit_update}
     output_kernel = staticmethod(mass_damper_semi_implicit_output)
     feedthrough = False
@@ -230,6 +236,7 @@ class HumanOperator(StaticBlock):
     """
 
     Params = HumanOperatorParams
+    units = {"pos": "m", "vel": "m/s", "f": "N", "x_d": "m", "v_d": "m/s"}
     output = staticmethod(human_output)
     time_dependent = True
 
@@ -295,6 +302,7 @@ class Environment(StaticBlock):
     """
 
     Params = EnvironmentParams
+    units = {"pos": "m", "vel": "m/s", "f": "N"}
     output = staticmethod(environment_output)
 
     def __init__(self, name: str, params: EnvironmentParams | None = None, *, model: str = "wall") -> None:

@@ -264,6 +264,8 @@ def tras_semi_implicit_update(x, u, p, tau):
 _STATES = ("theta", "Omega_v", "psi", "Omega_h", "ubar_v", "ubar_h")
 _INPUTS = {"uv": 1, "uh": 1}
 _OUTPUTS = {"theta": 1, "psi": 1, "omega_v": 1, "omega_h": 1}
+_UNITS = {"uv": "-", "uh": "-", "theta": "rad", "psi": "rad", "omega_v": "rpm", "omega_h": "rpm", "x.theta": "rad",
+          "x.Omega_v": "rad/s", "x.psi": "rad", "x.Omega_h": "rad/s", "x.ubar_v": "-", "x.ubar_h": "-"}
 
 
 class TRAS(ContinuousBlock):
@@ -309,6 +311,7 @@ class TRAS(ContinuousBlock):
     """
 
     Params = TRASParams
+    units = _UNITS
     deriv = staticmethod(tras_deriv)
     output = staticmethod(tras_output)
 
@@ -324,7 +327,9 @@ class TRAS(ContinuousBlock):
 class TRASSemiImplicit(DiscreteBlock):
     """The TRAS stepped semi-implicitly in the damping at its sample period (MODELS.md §4 ``tras-seed``).
 
-    The same equations, ports, states and parameters as :class:`TRAS` (one text, :func:`_tras_terms`), but a
+    The same equations, ports, states and parameters as :class:`TRAS` (one text, :func:`_tras_terms`): inputs
+    ``uv``, ``uh`` [-]; outputs ``theta``, ``psi`` [rad], ``omega_v``, ``omega_h`` [rpm]; states ``theta``,
+    ``Omega_v``, ``psi``, ``Omega_h``, ``ubar_v``, ``ubar_h``. But a
     discrete block: at each sample instant t_k its outputs are read from x_k, and after the engine's pass it
     takes one step of length ``sample_period`` with the inputs of t_k held
     (:func:`tras_semi_implicit_update`). Set ``sample_period`` to the plant step h (the grid's ``dt`` for a
@@ -340,6 +345,7 @@ class TRASSemiImplicit(DiscreteBlock):
     """
 
     Params = TRASParams
+    units = _UNITS
     kernels = {"semi_implicit": tras_semi_implicit_update}
     output_kernel = staticmethod(tras_semi_implicit_output)
     feedthrough = False

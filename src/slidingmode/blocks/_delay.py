@@ -84,9 +84,10 @@ def delay_through_update(x, u, p, tau, y):
 class Delay(DiscreteBlock):
     """Transport delay of ``n = delay / sample_period`` whole samples: ``y_k = u_(k-n)`` (``initial`` for k < n).
 
+    Ports: in ``u``; out ``y`` (both of width ``width``, the unit of ``u``).
     Sampled at its sample instants, the output held between them. The ring
-    buffer and its write slot are the block's state (no hidden memory; not
-    recorded by default). The buffer holds ``max_delay / sample_period``
+    buffer ``buf<i>`` and its write slot ``index`` are the block's states (no
+    hidden memory; not recorded by default). The buffer holds ``max_delay / sample_period``
     samples of every input component: that is the block's structure. The delay
     is a parameter, so a delay sweep is one batch with one compiled loop, and
     an :class:`~slidingmode.Event` may switch it during a run.

@@ -190,7 +190,7 @@ class SuperTwistingDifferentiator(DiscreteBlock):
     """Super-twisting differentiator (STD, chapter eq. (18.23)) with absolute gains.
 
     ``z0' = -k_sqrt ⌈z_0 - f⌋^(1/2) + z_1``, ``z1' = -k_sign sign(z_0 - f)``.
-    Input ``f``, output ``z`` (width 2), states ``z0, z1``. Discretizations
+    Input ``f``, output ``z`` (width 2), states ``z0``, ``z1``. Discretizations
     ``euler`` (equal to Levant's Taylor scheme for n = 1) and ``implicit``
     (closed form, Acary & Brogliato; MODELS.md §2.3), the kernels of
     :class:`Levant` with order 1 (``p.k = (k_sqrt, k_sign)``, see :meth:`kernel_values`).

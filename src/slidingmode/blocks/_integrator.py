@@ -23,6 +23,8 @@ def integrator_output(t, x, u, p, y):
 class Integrator(ContinuousBlock):
     """``dx/dt = u``, ``y = x`` (width ``width``), e.g. the chain σ^(r) = u of Levant's laws.
 
+    Ports: in ``u``; out ``y`` (both of width ``width``). States ``x<j>``, j = 0..width-1.
+
     Examples
     --------
     >>> Integrator("x", width=2).states

@@ -47,6 +47,10 @@ class Noise(DiscreteBlock):
     block's state, so every run is reproducible and a batch run equals the
     single run.
 
+    Ports: in ``u``; out ``y`` (both of width ``width``, the unit of ``u``).
+    States ``key_hi``, ``key_lo`` (the key) and ``count`` (the sample counter),
+    recorded only when named (``"meas.x.count"``).
+
     Examples
     --------
     >>> n = Noise("meas", NoiseParams(amplitude=1e-3), sample_period=1e-3, distribution="gaussian")

@@ -54,7 +54,7 @@ class SuperTwistingObserver(DiscreteBlock):
     Inputs ``y`` (width 1, the measured x1) and, with ``nominal=True``, ``F_hat`` (width 1,
     the nominal F; otherwise F̂ = 0). Output ``x_hat`` (width 2) = (x̂1, x̂2) from the state just
     produced (``euler``: labelled t_(k+1); ``implicit``: labelled t_k, MODELS.md §1).
-    States ``x1_hat, x2_hat``. Kernel parameters ``p.alpha``, ``p.lam``.
+    States ``x1_hat``, ``x2_hat``. Kernel parameters ``p.alpha``, ``p.lam``.
 
     Parameters
     ----------
@@ -140,7 +140,7 @@ class StepByStepObserver(DiscreteBlock):
 
     Input ``y`` (width 1, measured x1). Outputs, from the pre-update state (labelled t_k):
     ``v`` (velocity: x̃2, or x̂2 with ``velocity="hat"``) and ``a`` (acceleration: x̂̇2, or Θ̃
-    while E2 = 1). States ``x1_hat, x2_tilde, x2_hat, theta``.
+    while E2 = 1). States ``x1_hat``, ``x2_tilde``, ``x2_hat``, ``theta`` (Θ̃).
 
     Parameters
     ----------

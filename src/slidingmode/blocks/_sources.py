@@ -39,6 +39,8 @@ def constant_output(t, u, p, y):
 class Constant(StaticBlock):
     """Constant output; its width is the length of ``value``.
 
+    Ports: no input; out ``y`` (width ``len(value)``, the unit of ``value``).
+
     Examples
     --------
     >>> Constant("ref", ConstantParams(value=[0.744])).outputs
@@ -78,6 +80,8 @@ def step_output(t, u, p, y):
 class Step(_Source):
     """Step from ``before`` to ``after`` at ``t0`` (value ``after`` at ``t = t0``).
 
+    Ports: no input; out ``y`` (width 1).
+
     Examples
     --------
     >>> Step("r", StepParams(t0=1.0)).params.after
@@ -108,6 +112,8 @@ def sine_output(t, u, p, y):
 class Sine(_Source):
     """``y = offset + amplitude sin(2π f t + phase)``.
 
+    Ports: no input; out ``y`` (width 1).
+
     Examples
     --------
     >>> Sine("d", SineParams(amplitude=0.5, frequency=1 / (2 * 3.141592653589793))).params.amplitude
@@ -131,7 +137,7 @@ def square_output(t, u, p, y):
 class Square(_Source):
     """``y = offset + amplitude sq(2π f t + phase)``, ``sq(φ) = +1`` if ``sin φ >= 0`` else ``-1``.
 
-    This is the chapter's azimuth reference shape (MODELS.md §3.6).
+    This is the chapter's azimuth reference shape (MODELS.md §3.6). Ports: no input; out ``y`` (width 1).
 
     Examples
     --------
@@ -170,7 +176,7 @@ class FunctionSource(StaticBlock):
 
     ``fn`` takes a float and returns a float; it is compiled with ``numba.njit``
     (restrictions: scalar math, no Python objects). The same compiled function
-    serves every run and every backend.
+    serves every run and every backend. Ports: no input; out ``y`` (width 1).
 
     Examples
     --------

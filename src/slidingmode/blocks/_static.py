@@ -37,6 +37,8 @@ def gain_output(t, u, p, y):
 class Gain(StaticBlock):
     """``y = k u`` element-wise.
 
+    Ports: in ``u``; out ``y`` (both of width ``width``).
+
     Examples
     --------
     >>> Gain("g", GainParams(k=2.0), width=3).outputs
@@ -71,8 +73,8 @@ def sum_output(t, u, p, y):
 class Sum(StaticBlock):
     """``y = Σ_i s_i u_i`` with signs given as a string such as ``"+-"``.
 
-    Inputs are ``u0``, ``u1``, … in sign order, each of the same width. The kernel reads
-    the signs as the array ``p.signs`` (:meth:`kernel_values`).
+    Ports: in ``u<i>`` (``u0``, ``u1``, … in sign order, each of width ``width``); out ``y``. The
+    kernel reads the signs as the array ``p.signs`` (:meth:`kernel_values`).
 
     Examples
     --------
@@ -116,6 +118,8 @@ def saturation_output(t, u, p, y):
 class Saturation(StaticBlock):
     """``y = max(-limit, min(limit, u))`` element-wise.
 
+    Ports: in ``u``; out ``y`` (both of width ``width``).
+
     Examples
     --------
     >>> Saturation("amp", SaturationParams(limit=-2.0))
@@ -152,6 +156,8 @@ def quantizer_output(t, u, p, y):
 class Quantizer(StaticBlock):
     """Uniform quantizer ``y = q ⌊u/q + 1/2⌋`` (round half up), e.g. an encoder.
 
+    Ports: in ``u``; out ``y`` (both of width ``width``).
+
     Examples
     --------
     >>> import numpy as np
@@ -181,7 +187,7 @@ def mux_output(t, u, p, y):
 
 
 class Mux(StaticBlock):
-    """Stack several inputs into one vector: inputs ``u0``, ``u1``, … of the given widths, output ``y``.
+    """Stack several inputs into one vector: inputs ``u<i>`` (``u0``, ``u1``, …) of the given widths, output ``y``.
 
     Examples
     --------

@@ -25,6 +25,8 @@ def chain_output(t, x, u, p, y):
 class IntegratorChain(ContinuousBlock):
     """``σ^(r) = u`` with output ``y = (σ, σ̇, …, σ^(r-1))`` (width r), states ``s0..s(r-1)``.
 
+    Ports: in ``u`` (width 1); out ``y`` (width r). States ``s<i>`` = σ^(i), i = 0..r-1.
+
     With ``u = d(t) + u_c`` (a disturbance summed in the diagram) this is the
     uncertain system of eq. (18.8) with ``K_m = K_M = 1`` and ``C = sup|d|``.
 

@@ -449,3 +449,13 @@ def test_signal_units_use_the_names_results_use_and_follow_subsystem_ports():
     res = simulate(d, {"loop.plant": [1.0, 0.0]}, grid=Grid(dt=0.01, T=0.05), backend="numpy")
     for key in units:
         np.testing.assert_array_equal(res[key][:1], [1.0] if key != "loop.plant.x.x2" else [0.0])
+
+
+def test_results_carry_the_units_the_blocks_declare():
+    from slidingmode.blocks import Constant, ConstantParams
+    from slidingmode.plants import SMIB3
+
+    d = Diagram([SMIB3("m"), Constant("efd", ConstantParams(value=[2.0]))], connect={"m.Efd": "efd.y"})
+    units = simulate(d, grid=Grid(dt=1e-3, T=0.01)).meta["units"]
+    assert units["m.delta"] == units["m.x.delta"] == "rad" and units["m.x.omega"] == "rad/s"
+    assert "efd.y" not in units  # a constant's unit is whatever it feeds: not declared, not guessed

@@ -133,7 +133,7 @@ class SimResult:
     signals : dict of str to ndarray
         Recorded signals, see the module docstring for keys and shapes.
     status : ndarray of str, shape (*batch,)
-        ``"ok"`` or ``"diverged"`` per run.
+        ``"ok"``, ``"diverged"`` or ``"out_of_bounds"`` per run (:data:`STATUS_MESSAGES`).
     messages : ndarray of str, shape (*batch,)
         Human-readable status: where and when a run diverged.
     params : RunParams (a sequence of dict)
@@ -141,7 +141,8 @@ class SimResult:
         ``{"event.at": time}`` and ``{"event.set.block.field": value}`` for the events.
     meta : dict
         Engine step, duration, integrator, sample periods, discretizations and
-        law variants of the discrete blocks, seeds, backend and versions.
+        law variants of the discrete blocks, seeds, backend and versions;
+        ``meta["units"]`` maps signal names to the units their blocks declare.
     """
 
     time: np.ndarray

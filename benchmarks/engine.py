@@ -329,9 +329,13 @@ def di_hand(x0, w0, n, dec, dt, tau, xref, csig, S, REC):
 
 # ------------------------------------------------------------------ measurement helpers
 class LoopClock:
-    """Times the engine's compiled call inside ``simulate`` by wrapping ``CompiledLoop.__call__``."""
+    """Times the engine's compiled call inside ``simulate`` by wrapping ``CompiledLoop.__call__``.
 
-    def __init__(self) -> None:
+    ``clock_fn`` defaults to the thread's CPU time; the other benchmarks import this class.
+    """
+
+    def __init__(self, clock_fn=None) -> None:
+        self.clock = clock_fn or clock
         self.calls: list[tuple[float, float]] = []
 
     def __enter__(self) -> LoopClock:
@@ -340,12 +344,12 @@ class LoopClock:
             raise RuntimeError("benchmarks/engine.py: slidingmode.engine._codegen.CompiledLoop is gone; "
                                "point LoopClock at the engine's compiled call")
         self._cls, self._orig = cls, cls.__call__
-        orig, calls = self._orig, self.calls
+        orig, calls, c = self._orig, self.calls, self.clock
 
         def timed(obj, *args, **kw):
-            t0 = clock()
+            t0 = c()
             out = orig(obj, *args, **kw)
-            calls.append((t0, clock()))
+            calls.append((t0, c()))
             return out
 
         cls.__call__ = timed
@@ -357,6 +361,11 @@ class LoopClock:
     def last(self) -> float:
         t0, t1 = self.calls[-1]
         return t1 - t0
+
+    @property
+    def total(self) -> float:
+        """Time in every compiled call so far."""
+        return sum(t1 - t0 for t0, t1 in self.calls)
 
 
 def engine_call(loop, x0, grid, cfg, params=None):

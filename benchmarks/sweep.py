@@ -36,6 +36,7 @@ import tempfile
 import time
 
 import numpy as np
+from engine import LoopClock  # benchmarks/engine.py: times the compiled call inside simulate
 
 from slidingmode.engine import Grid
 from slidingmode.scenarios import case_checks, prepare_scenario
@@ -44,29 +45,6 @@ from slidingmode.sweep import plan_sweep, run_chunk, sweep
 RECORD = ["plant.delta", "sigma.y", "exc.ctrl.u"]
 METRICS = None  # every check, plus the signal metric below
 EXTRA = ["rms:sigma.y"]
-
-
-class LoopClock:
-    """Wall time spent in the engine's compiled calls (``CompiledLoop.__call__`` wrapped), summed."""
-
-    def __enter__(self) -> LoopClock:
-        from slidingmode.engine import _codegen
-
-        self.total, self._cls = 0.0, _codegen.CompiledLoop
-        orig = self._orig = self._cls.__call__
-
-        def timed(obj, *a, **k):
-            t0 = time.perf_counter()
-            try:
-                return orig(obj, *a, **k)
-            finally:
-                self.total += time.perf_counter() - t0
-
-        self._cls.__call__ = timed
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._cls.__call__ = self._orig
 
 
 def best(f, repeat):
@@ -109,7 +87,7 @@ def main() -> None:
     config = dataclasses.replace(spec.config, record=tuple(RECORD))
     from slidingmode.engine import simulate
 
-    with LoopClock() as clk:
+    with LoopClock(time.perf_counter) as clk:
         t_batch, res = best(lambda: simulate(diagram, x0, grid=prep.grid, params=P, config=config,
                                              seed=plan.seeds), args.repeat)
     loop_batch = clk.total / args.repeat
@@ -122,7 +100,7 @@ def main() -> None:
     t_checks, _ = best(checks_all, args.repeat)
 
     # (b) the local sweep
-    with LoopClock() as clk:
+    with LoopClock(time.perf_counter) as clk:
         t_local, ds_local = best(lambda: sweep("smib3-cl", grid, metrics=None, **kw), args.repeat)
     loop_local = clk.total / args.repeat
 

@@ -33,6 +33,7 @@ import time
 
 import numba
 import numpy as np
+from engine import LoopClock  # benchmarks/engine.py: times the compiled call inside simulate
 from numba import njit, prange
 
 from slidingmode import Grid, simulate
@@ -199,28 +200,6 @@ def hand_args(d, delays, grid, dec, full):
 
 
 # ------------------------------------------------------------------ helpers
-class LoopClock:
-    """Times the engine's compiled call inside ``simulate`` (``CompiledLoop.__call__`` wrapped)."""
-
-    def __init__(self, clock_fn) -> None:
-        self.clock, self.calls = clock_fn, []
-
-    def __enter__(self) -> LoopClock:
-        cls = _codegen.CompiledLoop
-        self._cls, orig, calls, c = cls, cls.__call__, self.calls, self.clock
-        self._orig = orig
-
-        def timed(obj, *args, **kw):
-            t0 = c()
-            out = orig(obj, *args, **kw)
-            calls.append(c() - t0)
-            return out
-
-        cls.__call__ = timed
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._cls.__call__ = self._orig
 
 
 def engine(d, x0, grid, cfg, params=None, clock_fn=clock):
@@ -229,7 +208,7 @@ def engine(d, x0, grid, cfg, params=None, clock_fn=clock):
         t0 = clock_fn()
         res = simulate(d, x0, grid=grid, config=cfg, params=params)
         t1 = clock_fn()
-    return res, t1 - t0, lc.calls[-1]
+    return res, t1 - t0, lc.last()
 
 
 def check_identical(what, res, cols, REC, batched):

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["KernelError", "check_kernels", "diagnose", "kernel_roles", "SIGNATURES"]
+__all__ = ["KernelError", "check_kernels", "compile_failure", "diagnose", "kernel_roles", "SIGNATURES"]
 
 #: the contract's signature of each kernel role, as the error messages show it
 SIGNATURES = {
@@ -182,11 +182,31 @@ def _name_line(fn: Callable, msg: str) -> int | None:
     return first + min(uses) - 1 if uses else None
 
 
+def compile_failure(fn: Callable, err: Exception) -> str:
+    """`` (line N of FILE: `source`):`` and the first lines of Numba's message, for ``fn`` that failed to compile."""
+    msg = _ANSI.sub("", str(err))
+    file = getattr(getattr(fn, "__code__", None), "co_filename", None)
+    hits = [(f, int(n)) for f, n in _LINE.findall(msg) + _AT.findall(msg)]
+    line = next((n for f, n in reversed(hits) if f == file), None) or _name_line(fn, msg)
+    rows = [r for r in msg.strip().splitlines() if r.strip()]
+    head = "\n".join(rows[:5] + [r for r in rows[5:] if r.strip().startswith("During: typing")][:1])
+    at = f" (line {line} of {file}: `{_source_line(file, line)}`)" if line else ""
+    return f"{at}:\n{textwrap.indent(head, '    ')}"
+
+
 def diagnose(blocks: Any) -> KernelError | None:
-    """Compile each kernel of each block on its own with the loop's argument types; the first failure, or None."""
+    """Compile each kernel of each block on its own with the loop's argument types; the first failure, or None.
+
+    A block may diagnose itself first: a ``diagnose()`` method returning a :class:`KernelError` or None (a
+    :class:`~slidingmode.blocks.FunctionPlant` compiles the user's ``f`` and ``h``, which its kernels call).
+    """
     import numba
 
     for block in blocks:
+        own = getattr(block, "diagnose", None)
+        found = own() if callable(own) else None
+        if found is not None:
+            return found
         kind = str(getattr(block.kind, "value", block.kind))
         for attr, role, k in kernel_roles(block):
             fn = _py(k)
@@ -197,15 +217,7 @@ def diagnose(blocks: Any) -> KernelError | None:
                 disp.compile(types_)
                 rtype = disp.overloads[types_].signature.return_type
             except Exception as err:  # noqa: BLE001 - any failure is reported with the block and the kernel
-                msg = _ANSI.sub("", str(err))
-                file = getattr(getattr(fn, "__code__", None), "co_filename", None)
-                hits = [(f, int(n)) for f, n in _LINE.findall(msg) + _AT.findall(msg)]
-                line = next((n for f, n in reversed(hits) if f == file), None) or _name_line(fn, msg)
-                rows = [r for r in msg.strip().splitlines() if r.strip()]
-                head = "\n".join(rows[:5] + [r for r in rows[5:] if r.strip().startswith("During: typing")][:1])
-                at = f" (line {line} of {file}: `{_source_line(file, line)}`)" if line else ""
-                body = textwrap.indent(head, "    ")
-                return KernelError(f"{_who(block)}: kernel {attr} does not compile{at}:\n{body}"
+                return KernelError(f"{_who(block)}: kernel {attr} does not compile{compile_failure(fn, err)}"
                                    f"\nKernels are compiled by Numba in nopython mode (numbers, NumPy arrays, math; "
                                    f"no Python objects); {_expected(kind, role)}")
             if rtype != numba.types.none:

@@ -23,6 +23,7 @@ from slidingmode.blocks._differentiators import (
     SuperTwistingDifferentiator,
     SuperTwistingDifferentiatorParams,
 )
+from slidingmode.blocks._function import FunctionPlant
 from slidingmode.blocks._impedance import (
     MasterImpedance,
     MasterImpedanceParams,
@@ -79,7 +80,7 @@ __all__ = [
     "OutputFeedback", "output_feedback",
     "PID", "PIDParams",
     "SuperTwistingObserver", "SuperTwistingObserverParams", "StepByStepObserver", "StepByStepObserverParams",
-    "Demux", "Selector", "LinearSurface", "LinearSurfaceParams",
+    "Demux", "Selector", "LinearSurface", "LinearSurfaceParams", "FunctionPlant",
 ]
 __all__ += ["MasterImpedance", "MasterImpedanceParams", "SlaveImpedanceSMC", "SlaveImpedanceSMCParams", "SlavePD",
             "SlavePDParams", "Channel", "channel", "TELEOP_FORWARD", "TELEOP_BACKWARD", "TELEOP_ECHO"]

@@ -43,6 +43,11 @@ __all__ = ["PSSTuning", "tune_avr_pss", "EXCITER_CEILING", "K_A", "T_R", "T_W", 
 K_A, T_R = 200.0, 0.02  # exciter gain and transducer time constant [lit: Kundur Example 12.4]
 T_W, T_LAG = 1.4, 0.05  # washout [lit: Kundur Example 13.2] and the lead-lags' lag time constant [assumed]
 TARGET_DAMPING = 0.25  # damping ratio sought on every oscillatory mode [assumed; common practice 0.1-0.3]
+#: |λ| [1/s] below which a mode is the network's rotational invariance, not a stability question: without an
+#: infinite bus a common shift of every rotor angle (and, with uniform damping, of every speed) is an
+#: equilibrium too, a double zero eigenvalue that the finite-difference Jacobian splits into ±O(√ε) ≈ ±3e-6
+#: (its sign depends on the LAPACK build); any real mode this slow is irrelevant over a 20 s horizon anyway
+ZERO_MODE = 1e-4
 EXCITER_CEILING = (-6.4, 7.0)  # pu [lit: Kundur Example 13.2]
 K_GRID = np.logspace(-2.0, 2.5, 91)
 
@@ -202,7 +207,7 @@ def tune_avr_pss(plant: ContinuousBlock, x: np.ndarray, efd: np.ndarray, *, powe
         P = dataclasses.replace(base, K_s=K * np.asarray(H, dtype=float) / np.abs(g), T_1=T1, T_3=T1)
         fk, zk = _loop(plant, P, x)
         lk = np.linalg.eigvals(_jacobian(fk, zk))
-        if np.max(lk.real) > 1e-9:
+        if np.max(lk.real[np.abs(lk) > ZERO_MODE]) > 1e-9:
             continue
         zeta = _damping(lk)
         if best is None or zeta > best[1]:

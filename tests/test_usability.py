@@ -459,3 +459,35 @@ def test_results_carry_the_units_the_blocks_declare():
     units = simulate(d, grid=Grid(dt=1e-3, T=0.01)).meta["units"]
     assert units["m.delta"] == units["m.x.delta"] == "rad" and units["m.x.omega"] == "rad/s"
     assert "efd.y" not in units  # a constant's unit is whatever it feeds: not declared, not guessed
+
+
+# -- scenario bounds ---------------------------------------------------------------------------------------------
+
+def test_every_scenario_declares_bounds_that_name_signals_of_each_of_its_cases():
+    from slidingmode.engine._simulate import _cached_bounds, _cached_plan
+    from slidingmode.scenarios import list_scenarios
+
+    for spec in list_scenarios():
+        assert spec.bounds, f"{spec.id} declares no bounds"
+        assert dict((n, (lo, hi)) for n, lo, hi in spec.config.bounds) == spec.bounds
+        for case in spec.cases:
+            diagram, _ = spec.build(**spec.case_params(case))
+            _cached_bounds(_cached_plan(diagram, spec.config.integrator), spec.config.bounds, diagram)  # KeyError
+
+
+def test_a_scenario_run_that_leaves_its_bounds_fails_naming_the_signal():
+    from slidingmode.scenarios import Check, ScenarioSpec, run_scenario
+
+    def build(k: float = 1.0):
+        return _growth(k), {"x": [1.0]}
+
+    spec = ScenarioSpec(id="growth-test@v1", title="x' = k x", figure="-", equations=(), build=build,
+                        cases={"slow": {"k": 0.1}, "fast": {}}, draw=lambda results: None,
+                        checks=lambda res: [Check("final x", float(res["x.y"][-1]), hi=1e9, unit="-")],
+                        grid=Grid(dt=0.01, T=3.0), quick_grid=Grid(dt=0.01, T=3.0), bounds={"x.y": (-5.0, 5.0)},
+                        references=lambda res: {"x.y": 1.0})
+    sres = run_scenario(spec)
+    slow, fast = sres.results["slow"], sres.results["fast"]
+    assert slow.status == "ok" and slow.meta["references"] == {"x.y": 1.0}
+    assert fast.status == "out_of_bounds" and fast.messages.startswith("out_of_bounds: x.y = 5.0")
+    assert not sres.passed

@@ -163,7 +163,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # from here on the inputs are valid: an exception is an internal error
     with progress_bar(len(prep.cases), spec.id) as bar:
         steps = _Steps(bar)
-        sres = prep.run(steps)
+        sres = prep.run(steps, bars=_interactive())
         steps.done()
         summary = save_outputs(sres, out, fmt=args.format, save=save)
     grid_text = f"dt = {summary['grid']['dt']:g} s, T = {summary['grid']['T']:g} s"
@@ -192,7 +192,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     with progress_bar(n_cases, "reproduce") as bar:
         steps = _Steps(bar)
         index, entries = reproduce([s.id for s in specs], quick=args.quick, out=args.out,
-                                   progress=lambda scenario, case: steps(f"{scenario}: {case}"))
+                                   progress=lambda scenario, case: steps(f"{scenario}: {case}"), bars=_interactive())
         steps.done()
     width = max(len(e.spec.id) for e in entries)
     for e in entries:

@@ -311,7 +311,8 @@ def render_report(entries: Sequence[ReportEntry], path: str | Path, *, quick: bo
 
 def reproduce(names: Sequence[str] | None = None, *, quick: bool = False, out: str | Path = "out",
               progress: Callable[[str, str], None] | None = None,
-              on_prepared: Callable[[list], None] | None = None) -> tuple[Path, list[ReportEntry]]:
+              on_prepared: Callable[[list], None] | None = None,
+              bars: bool = False) -> tuple[Path, list[ReportEntry]]:
     """Run every registered scenario (or ``names``), save each figure and metrics, render ``index.html``.
 
     Every scenario is resolved and built before any runs (a bad name or an
@@ -330,6 +331,8 @@ def reproduce(names: Sequence[str] | None = None, *, quick: bool = False, out: s
         ``progress(scenario_id, case)`` before each case is simulated.
     on_prepared : callable, optional
         Called with the list of prepared scenarios once all are built.
+    bars : bool
+        Show each run's progress bar (``simulate(progress=True)``).
 
     Returns
     -------
@@ -349,7 +352,7 @@ def reproduce(names: Sequence[str] | None = None, *, quick: bool = False, out: s
     entries = []
     for prep in prepared:
         try:
-            sres = prep.run(None if progress is None else (lambda c, i=prep.spec.id: progress(i, c)))
+            sres = prep.run(None if progress is None else (lambda c, i=prep.spec.id: progress(i, c)), bars=bars)
             entries.append(ReportEntry(prep.spec, save_outputs(sres, folder)))
         except Exception as err:  # reported in the page; the other scenarios still run
             entries.append(ReportEntry(prep.spec, None, f"{type(err).__name__}: {err}"))

@@ -50,8 +50,9 @@ class Progress:
         from tqdm.auto import tqdm
 
         B = self.STAT.shape[0]
+        # leave=None: the bar stays when it is the only one, and goes when nested under the CLI's bar of cases
         self.bar = tqdm(total=B * self.n, desc=self.desc, unit="step", unit_scale=True, dynamic_ncols=True,
-                        postfix=f"{B} run{'s' if B > 1 else ''}")
+                        leave=None, postfix=f"{B} run{'s' if B > 1 else ''}")
         self._thread = threading.Thread(target=self._watch, name="slidingmode-progress", daemon=True)
         self._thread.start()
         return self

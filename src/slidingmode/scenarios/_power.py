@@ -46,6 +46,7 @@ from slidingmode.results import SimResult
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
+from slidingmode.scenarios._smib3 import machine_bounds
 
 __all__ = ["build_smib_cl", "build_smib_fault", "build_wscc9_fault", "build_wscc9_fault_noise",
            "build_wscc9_classical", "SMIB_CL", "SMIB_FAULT", "WSCC9_FAULT", "WSCC9_FAULT_NOISE", "WSCC9_CLASSICAL",
@@ -750,6 +751,8 @@ SMIB_CL = register(ScenarioSpec(
     config=_CONFIG,
     # bang-bang E_fd: one ulp at a switch moves the control trace; the plant state stays within these bounds
     reference_atol=_PLANT_ATOL_SMIB,
+    bounds=machine_bounds(PLANT),
+    references=lambda res: {DELTA_SIGNAL: SMIB_DELTA},
 ))
 
 SMIB_FAULT = register(ScenarioSpec(
@@ -766,6 +769,8 @@ SMIB_FAULT = register(ScenarioSpec(
     quick_grid=Grid(dt=1e-4, T=1.5),
     config=_CONFIG,
     reference_atol=_PLANT_ATOL_SMIB,
+    bounds=machine_bounds(PLANT),
+    references=lambda res: {DELTA_SIGNAL: SMIB_DELTA},
 ))
 
 WSCC9_FAULT = register(ScenarioSpec(
@@ -783,6 +788,7 @@ WSCC9_FAULT = register(ScenarioSpec(
     quick_grid=Grid(dt=1e-4, T=1.5),
     config=_CONFIG,
     reference_atol=_PLANT_ATOL_MULTI,
+    bounds=machine_bounds(PLANT),
 ))
 
 WSCC9_FAULT_NOISE = register(ScenarioSpec(
@@ -799,6 +805,7 @@ WSCC9_FAULT_NOISE = register(ScenarioSpec(
     quick_grid=Grid(dt=1e-4, T=1.5),
     config=_CONFIG,
     reference_atol=_PLANT_ATOL_MULTI,
+    bounds=machine_bounds(PLANT),
 ))
 
 WSCC9_CLASSICAL = register(ScenarioSpec(
@@ -813,4 +820,5 @@ WSCC9_CLASSICAL = register(ScenarioSpec(
     grid=Grid(dt=1e-4, T=4.0),
     quick_grid=Grid(dt=1e-4, T=1.0),
     config=SimConfig(integrator="rk4", record=None, decimation=10),
+    bounds=machine_bounds(PLANT),
 ))

@@ -171,6 +171,15 @@ class ScenarioSpec:
         the signals compared between the compiled and the reference backend and
         the absolute bound each must stay within (the documented bound). Empty:
         every recorded signal must agree to 1e-10 relative.
+    bounds : dict of str to (float, float)
+        The physically sensible range of signals or states every case has
+        (``{"plant.x.delta": (-10.0, 10.0)}``): a run that leaves one stops
+        with status ``"out_of_bounds"`` (naming the signal, value and time)
+        and the scenario fails, instead of a runaway trace passing as ``"ok"``.
+        Merged into :attr:`config` (``SimConfig.bounds``).
+    references : callable, optional
+        ``references(result) -> {signal: set point}`` of one case, stored in
+        ``result.meta["references"]`` (``plot_signals`` draws them).
     """
 
     id: str
@@ -186,6 +195,8 @@ class ScenarioSpec:
     config: SimConfig = SimConfig()
     seed: int = 0
     reference_atol: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    bounds: Mapping[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
+    references: Callable[[SimResult], Mapping[str, Any]] | None = None
 
     def __post_init__(self) -> None:
         if not re.fullmatch(r"[a-z0-9][a-z0-9-]*@v[0-9]+", self.id):
@@ -204,6 +215,10 @@ class ScenarioSpec:
             cases[case] = dict(over)
         object.__setattr__(self, "cases", cases)
         object.__setattr__(self, "reference_atol", dict(self.reference_atol))
+        if self.bounds:
+            bounds = {**{n: (lo, hi) for n, lo, hi in self.config.bounds or ()}, **self.bounds}
+            object.__setattr__(self, "config", dataclasses.replace(self.config, bounds=bounds))
+            object.__setattr__(self, "bounds", {n: (lo, hi) for n, lo, hi in self.config.bounds})
 
     @property
     def name(self) -> str:
@@ -430,7 +445,7 @@ class PreparedScenario:
     def cases(self) -> tuple[str, ...]:
         return tuple(self.diagrams)
 
-    def run(self, progress: Callable[[str], None] | None = None) -> ScenarioResult:
+    def run(self, progress: Callable[[str], None] | None = None, *, bars: bool = False) -> ScenarioResult:
         """Simulate every case and evaluate its checks.
 
         Parameters
@@ -438,6 +453,8 @@ class PreparedScenario:
         progress : callable, optional
             Called with each case name right before that case is simulated
             (compilation, where it happens, is part of its first run).
+        bars : bool
+            Show each run's progress bar (``simulate(progress=True)``).
         """
         t_start = time.perf_counter()
         spec = self.spec
@@ -447,11 +464,13 @@ class PreparedScenario:
                 progress(c)
             t0 = time.perf_counter()
             res = simulate(diagram, x0, grid=self.grid, params=dparams, config=spec.config, seed=self.seed,
-                           backend=self.backend)
+                           backend=self.backend, progress=bars)
             res.meta["scenario"] = spec.id
             res.meta["scenario_case"] = c
             res.meta["scenario_params"] = dict(self.params[c])
             res.meta["scenario_overrides"] = {k: _plain(v) for k, v in self.overrides[c].items()}
+            if spec.references is not None:
+                res.meta["references"] = {k: _plain(v) for k, v in spec.references(res).items()}
             results[c], checks[c], walls[c] = res, case_checks(spec, res), time.perf_counter() - t0
         return ScenarioResult(spec, bool(self.quick), results, dict(self.params), checks,
                               self.prepare_time + time.perf_counter() - t_start, walls,

@@ -137,6 +137,18 @@ def _draw(results):
                          title=f"{first.meta['scenario']}: {SMIB3_CL.title} (cf. Fig. {SMIB3_CL.figure})")
 
 
+def machine_bounds(plant: str, omega_s: float = 377.0) -> dict[str, tuple[float, float]]:
+    """The range a synchronous machine's outputs stay in, as :attr:`ScenarioSpec.bounds`.
+
+    Rotor speeds within ±50 % of synchronous: no machine survives that
+    overspeed, so a run beyond it is a runaway (a wrong-sign controller drives
+    δ to 10⁵ rad with every value finite). Rotor angles within ±1000 rad
+    (≈ 160 pole slips), so a machine that loses synchronism still slips its
+    poles inside them and is judged by the checks, not stopped.
+    """
+    return {f"{plant}.omega": (0.5 * omega_s, 1.5 * omega_s), f"{plant}.delta": (-1e3, 1e3)}
+
+
 SMIB3_CL = register(ScenarioSpec(
     id="smib3-cl@v1",
     title="one-axis SMIB, output-feedback QC r=3 + RED n=2 on the rotor angle",
@@ -151,4 +163,6 @@ SMIB3_CL = register(ScenarioSpec(
     config=SimConfig(integrator="rk4", record=None, decimation=10),  # every signal: the cases differ in blocks
     # bang-bang E_fd: one ulp at a switch moves the control trace; the plant state stays within these bounds
     reference_atol={"plant.x.delta": 1e-7, "plant.x.omega": 1e-5, "plant.x.Eq": 1e-5},
+    bounds=machine_bounds("plant"),
+    references=lambda res: {"plant.delta": _delta_star(res)},
 ))

@@ -462,12 +462,14 @@ _GRID, _QUICK = Grid(dt=1e-4, T=30.0), Grid(dt=1e-4, T=2.5)  # quick: 0.5 s of m
 # any two runs stay within what the tracking bands allow: |Δx_m| <= 1 mm (twice the quick-horizon master error
 # with margin), |Δx_s| <= |Δx_m^d| + 2 · 2.2 mm (twice the slave band). In practice both backends agree bitwise.
 REFERENCE_ATOL = {X_M: 1e-3, X_S: 5e-3}
+#: both arms stay within ±10 m (20 times the operator's 0.5 m stroke): a run past that is a runaway
+BOUNDS = {X_M: (-10.0, 10.0), X_S: (-10.0, 10.0)}
 
 def _spec(id: str, title: str, figure: str, equations: tuple[str, ...], cases: dict) -> ScenarioSpec:
     """A teleoperation scenario: cases of :func:`build_teleop`, the same figure, checks, grids and recording."""
     return register(ScenarioSpec(id=id, title=title, figure=figure, equations=equations, build=build_teleop,
                                  cases=cases, draw=_draw, checks=_checks, grid=_GRID, quick_grid=_QUICK,
-                                 config=_CONFIG, reference_atol=REFERENCE_ATOL))
+                                 config=_CONFIG, reference_atol=REFERENCE_ATOL, bounds=BOUNDS))
 
 
 TELEOP_FREE = _spec(

@@ -18,6 +18,7 @@ from slidingmode.engine import Grid, SimConfig, simulate
 from slidingmode.results import SimResult
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
 from slidingmode.scenarios._teleop import (
+    BOUNDS,
     MAX_DELAY,
     REFERENCE_ATOL,
     U_S,
@@ -197,6 +198,7 @@ TELEOP_DELAY = register(ScenarioSpec(
     quick_grid=_QUICK,
     config=SWEEP_CONFIG,
     reference_atol=REFERENCE_ATOL,  # as teleop-free (chattering loops)
+    bounds=BOUNDS,
 ))
 
 TELEOP_MASS = register(ScenarioSpec(
@@ -212,4 +214,5 @@ TELEOP_MASS = register(ScenarioSpec(
     quick_grid=_QUICK,
     config=SWEEP_CONFIG,
     reference_atol=REFERENCE_ATOL,
+    bounds=BOUNDS,
 ))

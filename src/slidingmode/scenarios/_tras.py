@@ -649,6 +649,8 @@ def _draw(spec_of):
 _CONFIG = SimConfig(integrator="rk4", record=None, decimation=10)
 # bang-bang PWM: one ulp at a switch moves the control trace; the plant angles stay within these over the quick grid
 _ATOL = {f"{PLANT}.theta": 1e-6, f"{PLANT}.psi": 1e-6}
+# the beam stands vertical at |θ| = π/2 and has turned half round at |ψ| = π (the rig stops it well before both)
+_BOUNDS = {f"{PLANT}.theta": (-math.pi / 2, math.pi / 2), f"{PLANT}.psi": (-math.pi, math.pi)}
 
 TRAS_SEED = register(ScenarioSpec(
     id="tras-seed@v1",
@@ -663,6 +665,7 @@ TRAS_SEED = register(ScenarioSpec(
     quick_grid=Grid(dt=1e-4, T=1.0),
     config=_CONFIG,
     reference_atol=_ATOL,
+    bounds=_BOUNDS,
 ))
 
 TRAS_INTECO = register(ScenarioSpec(
@@ -678,6 +681,7 @@ TRAS_INTECO = register(ScenarioSpec(
     quick_grid=Grid(dt=1e-4, T=1.0),
     config=_CONFIG,
     reference_atol=_ATOL,
+    bounds=_BOUNDS,
 ))
 
 TRAS_INTECO_R3 = register(ScenarioSpec(
@@ -693,4 +697,5 @@ TRAS_INTECO_R3 = register(ScenarioSpec(
     quick_grid=Grid(dt=1e-4, T=1.0),
     config=_CONFIG,
     reference_atol=_ATOL,
+    bounds=_BOUNDS,
 ))

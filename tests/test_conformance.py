@@ -1,8 +1,10 @@
 """Conformance suite over every registered block (STYLE P12).
 
-Each block class that provides ``example()`` is checked: sizes, kernel purity,
-parameter validation and pickling, a run inside a harness diagram that stays
-finite, batch == single, and Numba == NumPy reference.
+Each block class that provides ``example()`` passes :func:`slidingmode.check_block` (the kernel contract,
+deterministic kernels that leave their inputs alone, a finite run on smooth inputs, Numba == NumPy reference,
+a run in a batch == the run alone), and the checks it leaves to the library: sizes and the parameter layout,
+NumPy's error model in library kernels, documented, validated and picklable parameters, and docstrings that
+name every port and state, with valid units.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import pickle
+import re
 
 import numpy as np
 import pytest
@@ -19,9 +22,11 @@ from hypothesis import strategies as st
 import slidingmode
 import slidingmode.blocks
 import slidingmode.plants
-from slidingmode import Diagram, Grid, SimConfig, simulate
-from slidingmode.blocks import Block, StaticBlock
+from slidingmode import check_block
+from slidingmode.blocks import Block
+from slidingmode.blocks._contract import kernel_roles
 from slidingmode.params import field_info, fields_of
+from slidingmode.plants import IntegratorChain
 
 
 def _all_subclasses(cls):
@@ -44,97 +49,56 @@ def test_registry_is_not_empty():
     assert {"Gain", "Sum", "Saturation", "Quantizer", "Constant", "Sine", "Noise", "Delay", "SMIB3"} <= names
 
 
-def harness_output(t, u, p, y):
-    for j in range(y.shape[0]):
-        y[j] = 0.3 * math.sin((j + 1) * 7.0 * t + 0.2) + 0.05 * (j + 1)
-
-
-class Harness(StaticBlock):
-    """Smooth test signal of any width."""
-
-    time_dependent = True
-    output = staticmethod(harness_output)
-
-    def __init__(self, name, width):
-        self.inputs, self.outputs = {}, {"y": width}
-        super().__init__(name)
-
-
-def harness(block):
-    blocks = [block]
-    connect = {}
-    for port, w in block.inputs.items():
-        src = Harness(f"src_{port}", w)
-        blocks.append(src)
-        connect[f"{block.name}.{port}"] = f"src_{port}.y"
-    return Diagram(blocks, connect=connect)
-
-
-def _kernel_calls(block):
-    """(kernel, args, indices of the output arrays) with fresh random-ish arguments."""
-    rng = np.random.default_rng(1)
-    x = np.array(block.initial_state(block.params), dtype=float)
-    u = 0.1 + 0.3 * rng.standard_normal(sum(block.inputs.values()))
-    p = block.kernel_params()
-    y = np.zeros(sum(block.outputs.values()))
-    if block.kind == "continuous":
-        return [(block.output, (0.1, x, u, p, y), (4,)), (block.deriv, (0.1, x, u, p, np.zeros(x.size)), (4,))]
-    if block.kind == "static":
-        return [(block.output, (0.1, u, p, y), (3,))]
-    tau = block.sample_period
-    if block.feedthrough:
-        return [(block.update, (x, u, p, tau, y), (0, 4))]
-    return [(block.output_kernel, (x, p, y), (2,)), (block.update, (x, u, p, tau), (0,))]
-
-
-def _copy(a):
-    """A deep copy of a kernel argument: arrays, and the arrays inside the named parameter tuple."""
-    if isinstance(a, np.ndarray):
-        return np.copy(a)
-    if isinstance(a, tuple):
-        return type(a)(*[_copy(v) for v in a])
-    return a
-
-
-def _flat(a):
-    """Arrays as they are, a named parameter tuple as one flat vector (None for scalars)."""
-    if isinstance(a, np.ndarray):
-        return a
-    if isinstance(a, tuple):
-        return np.concatenate([np.ravel(v) for v in a]) if a else np.zeros(0)
-    return None
+@pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)
+def test_passes_check_block(cls):
+    check_block(cls.example())
 
 
 @pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)
-def test_sizes_and_pure_kernels(cls):
+def test_sizes_and_parameter_layout(cls):
     block = cls.example()
     assert len(np.atleast_1d(block.initial_state(block.params))) == len(block.states) or not block.states
     assert block.packed_size() == len(block.pack(block.params))
     p = block.kernel_params()
     assert p._fields == tuple(name for name, _ in block.layout)
     assert [np.shape(v) for v in p] == [shape for _, shape in block.layout]
-    np.testing.assert_array_equal(_flat(p), block.pack(block.params))  # the tuple holds the packed values
-    for kernel, args, outs in _kernel_calls(block):
-        a1 = [_copy(a) for a in args]
-        a2 = [_copy(a) for a in args]
-        kernel(*a1)
-        kernel(*a2)
-        for j, (v1, v2, v0) in enumerate(zip(a1, a2, args)):
-            f1, f2, f0 = _flat(v1), _flat(v2), _flat(v0)
-            if f0 is not None:
-                np.testing.assert_array_equal(f1, f2)  # deterministic
-                if j not in outs:
-                    np.testing.assert_array_equal(f1, f0)  # inputs and parameters untouched
-                assert np.all(np.isfinite(f1))
+    flat = np.concatenate([np.ravel(v) for v in p]) if p else np.zeros(0)
+    np.testing.assert_array_equal(flat, block.pack(block.params))  # the tuple holds the packed values
 
 
 @pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)
 def test_library_kernels_never_raise_on_division(cls):
     """Library kernels use NumPy's error model: x/0 gives inf/NaN (caught as divergence), never an exception."""
-    block = cls.example()
-    for kernel, _, _ in _kernel_calls(block):
+    for _, _, kernel in kernel_roles(cls.example()):
         if hasattr(kernel, "targetoptions") and kernel.py_func.__module__.startswith("slidingmode."):
             assert kernel.targetoptions.get("error_model") == "numpy", kernel
+
+
+def _named(doc: str, name: str) -> bool:
+    """``name`` is a literal in ``doc``; an indexed name (``delta2``) may be written ``delta<i>`` or ``delta1..n``."""
+    if f"``{name}``" in doc:
+        return True
+    stem = name.rstrip("0123456789")
+    return stem != name and re.search(rf"``{re.escape(stem)}(<\w+>|\d+\.\.\w+)``", doc) is not None
+
+
+#: blocks whose every signal has a fixed physical unit: the plants (an integrator chain is dimensionless by
+#: construction) and the teleoperation controllers
+PHYSICAL = [c for c in BLOCKS if c is not IntegratorChain
+            and c.__module__.startswith(("slidingmode.plants.", "slidingmode.blocks._impedance"))]
+
+
+@pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)
+def test_docstring_names_every_port_and_state_and_units_name_them(cls):
+    block = cls.example()
+    names = [*block.inputs, *block.outputs, *block.states]
+    missing = [n for n in names if not _named(cls.__doc__ or "", n)]
+    assert not missing, f"{cls.__name__}'s docstring does not name {missing} (write each as ``name``)"
+    keys = {*block.inputs, *block.outputs, *(f"x.{s}" for s in block.states)}
+    assert set(block.units) <= keys, set(block.units) - keys
+    assert all(isinstance(u, str) and u for u in block.units.values())
+    if cls in PHYSICAL:
+        assert keys <= set(block.units), f"{cls.__name__} declares no unit for {sorted(keys - set(block.units))}"
 
 
 @pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)
@@ -148,22 +112,6 @@ def test_params_pickle_and_document(cls):
         for f in fields_of(type(P)):
             setattr(P, f.name, 1.0)
         raise dataclasses.FrozenInstanceError  # classes without fields
-
-
-@pytest.mark.parametrize("cls", BLOCKS, ids=lambda c: c.__name__)
-def test_runs_in_engine_batch_equals_single_and_matches_reference(cls):
-    block = cls.example()
-    loop = harness(block)
-    grid = Grid(dt=1e-4, T=0.02)
-    one = simulate(loop, grid=grid, seed=3)
-    assert one.ok, one.messages
-    # serial batch path (the parallel path is exercised in test_engine): same compiled run_one, less compiling
-    batch = simulate(loop, grid=grid, seed=[5, 3], config=SimConfig(threads=1))
-    ref = simulate(loop, grid=grid, seed=3, backend="numpy")
-    for key in one.signals:
-        assert np.all(np.isfinite(one[key])), key
-        np.testing.assert_array_equal(batch[key][1], one[key])
-        np.testing.assert_allclose(ref[key], one[key], rtol=1e-9, atol=1e-11, err_msg=key)
 
 
 def _bounded_fields():

@@ -285,6 +285,15 @@ def test_check_block_catches_a_kernel_that_changes_its_inputs():
         check_block(Pass("pass"))
 
 
+@pytest.mark.parametrize("deriv", [undefined_deriv, typing_deriv])
+def test_check_block_names_a_kernel_that_does_not_compile(deriv):
+    from slidingmode import check_block
+
+    line = deriv.__code__.co_firstlineno + 2
+    with pytest.raises(KernelError, match=rf"Osc 'plant': kernel deriv does not compile \(line {line} "):
+        check_block(_osc_class(deriv)("plant"))
+
+
 # -- the blocks users reach for -------------------------------------------------------------------------------
 
 def test_demux_undoes_mux_and_selector_picks_components_in_a_diagram():

@@ -45,12 +45,14 @@ def check_block(block: Block, *, duration: float = 0.02, dt: float = 1e-4, seed:
     """Check a block against the kernel contract; raise naming the block and what is wrong, else return None.
 
     The checks: the kernels follow the contract (callable, static, the
-    contract's arguments, nothing returned) and compile with the argument
-    types the engine passes; called twice on the same arguments they give the
-    same results and leave their inputs and parameters untouched; the block
+    contract's arguments, nothing returned); called twice on the same
+    arguments they give the same results and leave their inputs and
+    parameters untouched; they compile in the fused loop (a kernel that does
+    not is named, with its line); the block
     runs for ``duration`` seconds on smooth inputs under the NumPy reference
     backend (which raises on a write past the end of an array) and under the
-    compiled loop, with finite values that agree to round-off.
+    compiled loop, with finite values that agree to round-off; and a run of a
+    batch of two (another seed beside it) gives exactly the run alone.
 
     Parameters
     ----------
@@ -68,7 +70,8 @@ def check_block(block: Block, *, duration: float = 0.02, dt: float = 1e-4, seed:
         A kernel breaks the contract or does not compile.
     AssertionError
         A kernel writes outside its arrays, is not deterministic, changes its
-        inputs, produces non-finite values, or the two backends disagree.
+        inputs, produces non-finite values, the two backends disagree, or a
+        run depends on the other runs of its batch.
 
     Examples
     --------
@@ -80,10 +83,7 @@ def check_block(block: Block, *, duration: float = 0.02, dt: float = 1e-4, seed:
         raise TypeError(f"check_block: expected a Block, got {type(block).__name__}")
     who = f"check_block: {type(block).__name__} '{block.name}'"
     check_kernels(block)
-    bad = diagnose([block])
-    if bad is not None:
-        raise bad
-    _check_calls(block, who)
+    _check_calls(block, who)  # as Python first (a write past an array's end raises there), then compiled in the loop
     blocks, connect = [block], {}
     for port, w in block.inputs.items():
         blocks.append(_Harness(f"src_{port}", w))
@@ -96,18 +96,29 @@ def check_block(block: Block, *, duration: float = 0.02, dt: float = 1e-4, seed:
         raise AssertionError(f"{who}: a kernel indexes outside its arrays ({err}); kernels may write only "
                              f"y[0:{sum(block.outputs.values())}] (the outputs' total width) and "
                              f"dx/x[0:{len(block.states)}] (the states)") from None
-    one = simulate(loop, grid=grid, seed=seed, config=SimConfig(threads=1))
+    serial = SimConfig(threads=1)  # the batch runs the same compiled loop as the single run: nothing more to compile
+    one = simulate(loop, grid=grid, seed=seed, config=serial)
+    batch = simulate(loop, grid=grid, seed=[seed + 1, seed], config=serial)
     if not ref.ok:
         raise AssertionError(f"{who}: {ref.messages} on smooth inputs")
     for key in ref.signals:
+        if not np.all(np.isfinite(ref[key])):
+            raise AssertionError(f"{who}: signal {key!r} takes non-finite values on smooth inputs")
         if not np.allclose(ref[key], one[key], rtol=1e-9, atol=1e-11, equal_nan=True):
             err = float(np.nanmax(np.abs(ref[key] - one[key])))
             raise AssertionError(f"{who}: signal {key!r} differs between the compiled loop and the NumPy reference "
                                  f"by {err:.3g} (a write past the end of an array, or state kept outside x?)")
+        if not np.array_equal(batch[key][1], one[key], equal_nan=True):
+            raise AssertionError(f"{who}: signal {key!r} of a run inside a batch differs from the same run alone "
+                                 "(state or randomness kept outside x and the run's seed?)")
 
 
 def _check_calls(block: Block, who: str) -> None:
-    """Each kernel twice on the same arguments: same results, inputs and parameters untouched, finite."""
+    """Each kernel twice on the same arguments, as Python: same results, inputs and parameters untouched, finite.
+
+    The compiled kernels are compared with these at the level of the loop (the NumPy reference against the
+    compiled run); compiling each kernel on its own as well would double the compile time of a check.
+    """
     rng = np.random.default_rng(1)
     x = np.array(block.initial_state(block.params), dtype=float).reshape(len(block.states))
     if block.uses_seed:
@@ -124,16 +135,22 @@ def _check_calls(block: Block, who: str) -> None:
         a1, a2 = [_copy(a) for a in args], [_copy(a) for a in args]
         try:
             _py(kernel)(*a1)
+            _py(kernel)(*a2)
         except IndexError as err:
             raise AssertionError(f"{who}: kernel {attr} indexes outside its arrays ({err})") from None
-        kernel(*a2)
+        except Exception as err:  # e.g. an undefined name, or a function it calls that does not compile
+            found = diagnose([block])
+            if found is not None:
+                raise found from None
+            raise AssertionError(f"{who}: kernel {attr} raises {type(err).__name__} ({err}) on ordinary arguments; "
+                                 "kernels must not raise") from err
         for j, (v1, v2, v0) in enumerate(zip(a1, a2, args)):
             f1, f2, f0 = _flat(v1), _flat(v2), _flat(v0)
             if f0 is None:
                 continue
             if not np.allclose(f1, f2, rtol=1e-12, atol=0.0, equal_nan=True):
                 raise AssertionError(f"{who}: kernel {attr} gives different results on the same arguments "
-                                     "(state kept outside x, or the Python and compiled kernels differ)")
+                                     "(state kept outside x?)")
             if j not in outs and not np.array_equal(f1, f0):
                 names = SIGNATURES[(str(block.kind), role)][1].strip("()").split(", ")
                 raise AssertionError(f"{who}: kernel {attr} changes its argument {names[j]!r}; it may write only "

@@ -140,13 +140,15 @@ def _draw(results):
 def machine_bounds(plant: str, omega_s: float = 377.0) -> dict[str, tuple[float, float]]:
     """The range a synchronous machine's outputs stay in, as :attr:`ScenarioSpec.bounds`.
 
-    Rotor speeds within ±50 % of synchronous: no machine survives that
-    overspeed, so a run beyond it is a runaway (a wrong-sign controller drives
-    δ to 10⁵ rad with every value finite). Rotor angles within ±1000 rad
-    (≈ 160 pole slips), so a machine that loses synchronism still slips its
-    poles inside them and is judged by the checks, not stopped.
+    Rotor speeds in (0, 3 ω_s) and angles within ±10⁴ rad (≈ 1600 pole
+    slips): a run past them is outside any model here (a wrong-sign
+    controller drives δ to 10⁵ rad with every value finite). They are loose on
+    purpose: a machine that loses synchronism without a governor accelerates
+    at about ω_s P_m / (2H) ≈ 50 rad/s² (the 9-bus open loop after its pole
+    slip) and is judged by the scenario's checks, not stopped, for the first
+    ≈ 15 s of its runaway.
     """
-    return {f"{plant}.omega": (0.5 * omega_s, 1.5 * omega_s), f"{plant}.delta": (-1e3, 1e3)}
+    return {f"{plant}.omega": (0.0, 3.0 * omega_s), f"{plant}.delta": (-1e4, 1e4)}
 
 
 SMIB3_CL = register(ScenarioSpec(

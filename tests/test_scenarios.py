@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from slidingmode import Grid
 from slidingmode.cli import main
 from slidingmode.scenarios import (
     Check,
@@ -35,10 +36,17 @@ def test_registry_lookup():
         get_scenario("nope")
 
 
+# The reference interpreter runs every step in Python (about 1 min per quick TRAS scenario): the TRAS loops
+# have no event and their checks no horizon, so the two backends are compared over the first 0.3 s only
+REFERENCE_T = {"tras-seed@v1": 0.3, "tras-inteco@v1": 0.3, "tras-inteco-r3@v1": 0.3}
+
+
 @pytest.mark.parametrize("spec", SPECS, ids=lambda s: s.id)
 def test_compiled_equals_reference(spec):
-    a = run_scenario(spec, quick=True)
-    b = run_scenario(spec, quick=True, backend="numpy")
+    q = spec.quick_grid
+    grid = Grid(dt=q.dt, T=REFERENCE_T.get(spec.id, q.T))
+    a = run_scenario(spec, quick=True, grid=grid)
+    b = run_scenario(spec, quick=True, grid=grid, backend="numpy")
     assert a.cases == b.cases == tuple(spec.cases)
     for case in spec.cases:
         ra, rb = a[case], b[case]

@@ -152,12 +152,17 @@ def _draw_sweep(results, *, key: str, xlabel: str, scale: float):
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7.5, 6.0))
     first = next(iter(results.values()))
     after = SWEEP_AFTER if first.time[-1] > SWEEP_AFTER + 1.0 else 0.0  # a quick run: its whole horizon
+    positive = False
     for i, (case, res) in enumerate(results.items()):
         x = run_values(res, key) * scale
         m = teleop_metrics(res, after=after)
-        axes[0].semilogy(x, 1e3 * np.asarray(m["slave_rms"]), "o-", ms=3, color=f"C{i}", label=f"{case}: RMS")
-        axes[0].semilogy(x, 1e3 * np.asarray(m["slave_max"]), "--", lw=0.8, color=f"C{i}", label=f"{case}: max")
+        rms, peak = 1e3 * np.asarray(m["slave_rms"]), 1e3 * np.asarray(m["slave_max"])
+        positive |= bool(np.any(rms > 0) or np.any(peak > 0))
+        axes[0].plot(x, rms, "o-", ms=3, color=f"C{i}", label=f"{case}: RMS")
+        axes[0].plot(x, peak, "--", lw=0.8, color=f"C{i}", label=f"{case}: max")
         axes[1].plot(x, m["u_s_rms"], "o-", ms=3, color=f"C{i}", label=case)
+    if positive:  # errors span decades; a quick run's slave has not moved yet (all zero): a linear axis
+        axes[0].set_yscale("log")
     axes[0].set_ylabel("x_s − K_p x_m^d [mm]", fontsize=9)
     axes[1].set_ylabel("u_s RMS [N]", fontsize=9)
     axes[1].set_xlabel(xlabel)

@@ -66,7 +66,8 @@ def kernel_roles(block: Any) -> list[tuple[str, str, Any]]:
     return []
 
 
-def _py(fn: Any) -> Any:
+def python_of(fn: Any) -> Any:
+    """The Python function behind a Numba dispatcher (``fn`` itself when it is plain Python)."""
     return getattr(fn, "py_func", fn)
 
 
@@ -132,7 +133,7 @@ def check_kernels(block: Any) -> None:
         if isinstance(k, types.MethodType) and k.__self__ is block:
             raise KernelError(f"{where} is a method, so Python passes the block as its first argument; declare "
                               f"it with @staticmethod (or {attr} = staticmethod(fn)); {_expected(kind, role)}")
-        fn = _py(k)
+        fn = python_of(k)
         want = len(sig.strip("()").split(","))
         got = _arity(fn)
         if got is not None and got != want:
@@ -209,7 +210,7 @@ def diagnose(blocks: Any) -> KernelError | None:
             return found
         kind = str(getattr(block.kind, "value", block.kind))
         for attr, role, k in kernel_roles(block):
-            fn = _py(k)
+            fn = python_of(k)
             try:
                 args = _arg_values(block, role)
                 types_ = tuple(numba.typeof(a) for a in args)

@@ -31,11 +31,10 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
-from numba.extending import is_jitted
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import _NAME, ContinuousBlock
-from slidingmode.blocks._contract import KernelError, compile_failure
+from slidingmode.blocks._contract import KernelError, compile_failure, python_of
 from slidingmode.params import param, paramclass
 
 __all__ = ["FunctionPlant"]
@@ -45,17 +44,13 @@ _RETURNS = {"f": "dx/dt", "h": "the outputs"}
 _VARARGS = 0x04  # CO_VARARGS: the function takes *args
 
 
-def _py(fn: Any) -> Any:
-    return fn.py_func if is_jitted(fn) else fn
-
-
 def _fn_name(fn: Any) -> str:
-    return getattr(_py(fn), "__name__", "fn")
+    return getattr(python_of(fn), "__name__", "fn")
 
 
 def _compiled(fn: Callable) -> Callable:
     """``fn`` compiled to be inlined (at Numba's IR level) into the kernel that calls it."""
-    return njit(inline="always", error_model="numpy")(_py(fn))
+    return njit(inline="always", error_model="numpy")(python_of(fn))
 
 
 def _kernel_source(role: str, call: str | None, n: int, scalar: bool) -> list[str]:
@@ -75,7 +70,7 @@ def _kernel_source(role: str, call: str | None, n: int, scalar: bool) -> list[st
 def _kernels(f: Callable, h: Callable | None, nx: int, ny: int, f_scalar: bool, h_scalar: bool
              ) -> tuple[Callable, Callable]:
     """The ``(output, deriv)`` kernels calling ``h`` and ``f`` (one pair per functions and layout)."""
-    key = (_py(f), None if h is None else _py(h), nx, ny, f_scalar, h_scalar)
+    key = (python_of(f), None if h is None else python_of(h), nx, ny, f_scalar, h_scalar)
     if key not in _KERNELS:
         src = "\n".join(_kernel_source("output", None if h is None else "h", ny, h_scalar) + [""]
                         + _kernel_source("deriv", "f", nx, f_scalar)) + "\n"
@@ -148,7 +143,7 @@ def _params_class(plant: str, params: Any) -> tuple[type, Any]:
 
 def _reads(fn: Callable, index: int) -> bool:
     """Whether ``fn``'s code reads its positional argument ``index`` (a closure that captures it counts)."""
-    code = _py(fn).__code__
+    code = python_of(fn).__code__
     arg = code.co_varnames[index]
     if arg in code.co_cellvars:
         return True
@@ -157,10 +152,10 @@ def _reads(fn: Callable, index: int) -> bool:
 
 
 def _checked_function(plant: str, role: str, fn: Any) -> Callable:
-    if not (isinstance(_py(fn), types.FunctionType)):
+    if not (isinstance(python_of(fn), types.FunctionType)):
         raise TypeError(f"FunctionPlant '{plant}': {role} must be a Python function {role}(t, x, u, p) "
                         f"(def or lambda; Numba compiles it), got {fn!r}")
-    code = _py(fn).__code__
+    code = python_of(fn).__code__
     if code.co_flags & _VARARGS or code.co_argcount != 4 or code.co_kwonlyargcount:
         raise KernelError(f"FunctionPlant '{plant}': {role} takes ({', '.join(code.co_varnames[:code.co_argcount])})"
                           f"; it is called as {role}(t, x, u, p) (4 arguments: time [s], the state vector, the "
@@ -176,7 +171,7 @@ def _values(plant: str, role: str, fn: Callable, args: tuple, want: int | None, 
              f"u = {tuple(float(v) for v in u)}")
     try:
         with np.errstate(all="ignore"):  # a 1/0 at the initial state is reported below, without a warning
-            r = _py(fn)(*args)
+            r = python_of(fn)(*args)
     except Exception as err:  # noqa: BLE001 - reported with the plant, the function and the values
         hint = ""
         if isinstance(err, AttributeError):
@@ -373,7 +368,7 @@ u = (0.0,) returned 3 values; plant 'pend' has 2 states ('theta', 'omega')
         elif not isinstance(feedthrough, bool):
             raise TypeError(f"FunctionPlant '{name}': feedthrough={feedthrough!r} must be True, False or None")
         elif reads_u and not feedthrough:
-            arg = _py(h).__code__.co_varnames[2]
+            arg = python_of(h).__code__.co_varnames[2]
             raise ValueError(f"FunctionPlant '{name}': feedthrough=False, but h reads its input argument {arg!r}, "
                              "so the output depends on u at the same instant; the engine would order the diagram "
                              "as if it did not and hand h a stale input (leave feedthrough unset, or True)")
@@ -405,10 +400,10 @@ u = (0.0,) returned 3 values; plant 'pend' has 2 states ('theta', 'omega')
             if fn is None:
                 continue
             try:
-                numba.njit(error_model="numpy")(_py(fn)).compile(types_)
+                numba.njit(error_model="numpy")(python_of(fn)).compile(types_)
             except Exception as err:  # noqa: BLE001 - any failure is reported with the plant and the function
                 return KernelError(f"FunctionPlant '{self.name}': {role}(t, x, u, p) does not compile"
-                                   f"{compile_failure(_py(fn), err)}\n{role} is compiled by Numba in nopython "
+                                   f"{compile_failure(python_of(fn), err)}\n{role} is compiled by Numba in nopython "
                                    "mode (numbers, NumPy arrays, math; no Python objects) and must return a tuple "
                                    f"of numbers ({'one per state' if role == 'f' else 'the outputs'})")
         return None

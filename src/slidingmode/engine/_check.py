@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from slidingmode.blocks._base import Block, BlockKind, StaticBlock
-from slidingmode.blocks._contract import SIGNATURES, check_kernels, diagnose, kernel_roles
+from slidingmode.blocks._contract import SIGNATURES, check_kernels, diagnose, kernel_roles, python_of
 from slidingmode.diagram import Diagram
 from slidingmode.engine._grid import Grid, SimConfig
 from slidingmode.engine._simulate import simulate
@@ -35,10 +35,6 @@ class _Harness(StaticBlock):
     def __init__(self, name: str, width: int) -> None:
         self.inputs, self.outputs = {}, {"y": width}
         super().__init__(name)
-
-
-def _py(fn):
-    return getattr(fn, "py_func", fn)
 
 
 def check_block(block: Block, *, duration: float = 0.02, dt: float = 1e-4, seed: int = 3) -> None:
@@ -134,8 +130,8 @@ def _check_calls(block: Block, who: str) -> None:
         args, outs = calls[role]
         a1, a2 = [_copy(a) for a in args], [_copy(a) for a in args]
         try:
-            _py(kernel)(*a1)
-            _py(kernel)(*a2)
+            python_of(kernel)(*a1)
+            python_of(kernel)(*a2)
         except IndexError as err:
             raise AssertionError(f"{who}: kernel {attr} indexes outside its arrays ({err})") from None
         except Exception as err:  # e.g. an undefined name, or a function it calls that does not compile

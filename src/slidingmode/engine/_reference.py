@@ -15,13 +15,10 @@ import math
 import numpy as np
 
 from slidingmode.blocks._base import BlockKind
+from slidingmode.blocks._contract import python_of
 from slidingmode.engine._plan import Plan
 
 __all__ = ["run_reference"]
-
-
-def _py(kernel):
-    return getattr(kernel, "py_func", kernel)
 
 
 def _finite(a: np.ndarray) -> bool:
@@ -31,7 +28,7 @@ def _finite(a: np.ndarray) -> bool:
 def run_reference(plan: Plan, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
                   RSIG, RXC, RXD, BLO, BHI, BARR, BIDX, REC, STAT) -> None:
     """Same arguments and outputs as the compiled ``run_batch``; runs the batch sequentially."""
-    kern = {s.index: tuple(_py(k) for k in s.kernels) for s in plan.slots}
+    kern = {s.index: tuple(python_of(k) for k in s.kernels) for s in plan.slots}
     for i in range(P.shape[0]):
         _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
                  RSIG, RXC, RXD, BLO, BHI, BARR, BIDX, REC, STAT)

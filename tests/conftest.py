@@ -5,12 +5,13 @@ import os
 import shutil
 import tempfile
 
-# Fresh compile caches per test session, set before Numba is imported: a green run never rests on a stale
-# cache (subprocesses started by the tests inherit them). A caller's own NUMBA_CACHE_DIR/SLIDINGMODE_CACHE_DIR win.
+# Fresh compile caches per test session, set before Numba is imported, whatever the caller exported: a green
+# run never rests on a warm, possibly stale cache (subprocesses started by the tests inherit them).
 _CACHE_ROOT = tempfile.mkdtemp(prefix="slidingmode-test-cache-")
 atexit.register(shutil.rmtree, _CACHE_ROOT, ignore_errors=True)
-os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(_CACHE_ROOT, "numba"))
-os.environ.setdefault("SLIDINGMODE_CACHE_DIR", os.path.join(_CACHE_ROOT, "slidingmode"))
+os.environ["NUMBA_CACHE_DIR"] = os.path.join(_CACHE_ROOT, "numba")
+os.environ["SLIDINGMODE_CACHE_DIR"] = os.path.join(_CACHE_ROOT, "slidingmode")
+os.environ.pop("SLIDINGMODE_NO_CACHE", None)
 
 from hypothesis import settings  # noqa: E402
 

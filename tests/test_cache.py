@@ -95,11 +95,11 @@ with warnings.catch_warnings(record=True) as caught:
     import userblock
     res = simulate(Diagram([userblock.Decay("d")], connect={}), {"d": [1.0]}, grid=Grid(dt=1e-3, T=1.0))
 (loop,) = _codegen._CACHE.values()
-kernels = [v for k, v in loop._ns.items() if k.startswith("K") and "_" in k]
-path = loop.run_one.py_func.__code__.co_filename
+kernels = [v for k, v in loop.fn.py_func.__globals__.items() if k.startswith("K") and "_" in k]
+path = loop.fn.py_func.__code__.co_filename
 print(json.dumps({
     "x1": float(res["d.y"][-1]), "status": res.status,
-    "hits": sum(loop._serial.stats.cache_hits.values()), "misses": sum(loop._serial.stats.cache_misses.values()),
+    "hits": sum(loop.fn.stats.cache_hits.values()), "misses": sum(loop.fn.stats.cache_misses.values()),
     "kernel_overloads": sum(len(k.overloads) for k in kernels), "stats": _cache.STATS, "file": path,
     "source_in_file": loop.source in open(path).read() if path.endswith(".py") else False,
     "warnings": [str(w.message) for w in caught if issubclass(w.category, CacheWarning)]}))

@@ -1,4 +1,4 @@
-"""Command-line interface: ``slidingmode list | run | reproduce | sweep``.
+"""Command-line interface: ``slidingmode list | show | run | reproduce | sweep | warmup``.
 
 Exit codes: 0 everything ran and every check passed; 1 it ran and a check
 failed (or a run diverged); 2 a user mistake (unknown scenario or case, bad
@@ -130,6 +130,54 @@ def _cmd_list(args: argparse.Namespace) -> int:
     widths = [max((len(r[i]) for r in rows), default=0) for i in range(3)]
     for r in rows:
         print("  ".join(x.ljust(w) for x, w in zip(r[:3], widths)) + "  " + r[3])
+    if any("*" in s.figure for s in specs):
+        print(VARIANT_NOTE)
+    return EXIT_OK
+
+
+#: What the ``*`` after a figure number means, printed wherever one appears.
+VARIANT_NOTE = ("* a variant of the chapter's figure: the figure's experiment on another model or parameter set "
+                "(the title says which)")
+
+
+# -- show --------------------------------------------------------------------------------------------------------
+
+_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    """What ``--set`` can change in a scenario: build parameters, cases, grids and diagram parameters."""
+    from slidingmode.params import fields_of
+    from slidingmode.scenarios import get_scenario
+
+    try:
+        spec = get_scenario(args.scenario)
+        d, _ = spec.build(**spec.case_params(next(iter(spec.cases))))
+    except (KeyError, ValueError, TypeError) as err:
+        raise UsageError(_msg(err)) from None
+    print(f"{spec.id}: {spec.title} (Fig. {spec.figure}; eqs. {', '.join(spec.equations)})")
+    if "*" in spec.figure:
+        print(VARIANT_NOTE)
+    print(f"grids: full dt = {spec.grid.dt:g} s, T = {spec.grid.T:g} s; quick (--quick) dt = {spec.quick_grid.dt:g} s, "
+          f"T = {spec.quick_grid.T:g} s; seed {spec.seed}")
+    print("cases (each sets build parameters over the defaults):")
+    for c, over in spec.cases.items():
+        print(f"  {c}: {', '.join(f'{k}={v!r}' for k, v in over.items()) or '(the defaults)'}")
+    print("build parameters (--set NAME=VALUE):")
+    for k, v in spec.defaults.items():
+        print(f"  {k} = {v!r}")
+    print(f"diagram parameters of case {next(iter(spec.cases))!r} (--set PATH=VALUE; other cases may differ):")
+    for path in sorted(d.blocks):
+        p = d.params.block(path)
+        for f in fields_of(type(p)):
+            m = f.metadata
+            value = getattr(p, f.name)
+            shown = f"{value:g}" if isinstance(value, float) else str(getattr(value, "tolist", lambda: value)())
+            rng = " and ".join(f"{_OPS[op]} {b:g}" for op, b in m["bounds"].items())
+            unit = m["unit"] if m["unit"].startswith("[") else f"[{m['unit']}]"
+            print(f"  {path}.{f.name} = {shown:.60} {unit}{'  (' + rng + ')' if rng else ''}  {m['doc']}")
+    for e in d.events:
+        print(f"  {e.name}.at = {e.at!r} [s]  the time of the event that sets {', '.join(e.set)}")
     return EXIT_OK
 
 
@@ -157,6 +205,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         spec = get_scenario(args.scenario)
         grid = _grid(spec, quick=args.quick, duration=args.duration, dt=args.dt)
         prep = prepare_scenario(spec, overrides, cases=args.case, quick=args.quick, grid=grid, seed=args.seed)
+        prep.require_single()
         out = output_dir(args.out, quick=args.quick)
     except (KeyError, ValueError, TypeError, ImportError, OSError) as err:
         raise UsageError(_msg(err)) from None
@@ -178,7 +227,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from slidingmode.report import output_dir, reproduce, require_jinja2
-    from slidingmode.scenarios import get_scenario, list_scenarios, prepare_scenario
+    from slidingmode.scenarios import default_workers, get_scenario, list_scenarios, prepare_scenario
 
     try:
         require_jinja2()
@@ -189,11 +238,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     except (KeyError, ValueError, TypeError, ImportError, OSError) as err:
         raise UsageError(_msg(err)) from None
     n_cases = sum(len(s.cases) for s in specs)
+    workers = args.workers if args.workers is not None else default_workers()
+    compiled = _CompileReport(workers)
     with progress_bar(n_cases, "reproduce") as bar:
         steps = _Steps(bar)
         index, entries = reproduce([s.id for s in specs], quick=args.quick, out=args.out,
-                                   progress=lambda scenario, case: steps(f"{scenario}: {case}"), bars=_interactive())
+                                   progress=lambda scenario, case: steps(f"{scenario}: {case}"), bars=_interactive(),
+                                   workers=workers, on_compiled=compiled)
         steps.done()
+    compiled.summary()
     width = max(len(e.spec.id) for e in entries)
     for e in entries:
         if e.error:
@@ -202,8 +255,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         s = e.summary
         n = sum(len(c["checks"]) for c in s["cases"].values())
         ok = sum(ch["passed"] for c in s["cases"].values() for ch in c["checks"].values())
-        print(f"{e.spec.id.ljust(width)}  {'pass' if e.passed else 'FAIL'}  {ok}/{n} checks  "
-              f"{s['wall_time_s']:.2f} s")
+        checks = f"{ok}/{n} checks" if n else "no check on this grid"
+        print(f"{e.spec.id.ljust(width)}  {'pass' if e.passed else 'FAIL'}  {checks}  {s['wall_time_s']:.2f} s")
     print(f"report: {index}")
     if args.open:
         import webbrowser
@@ -212,6 +265,50 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if any(e.error for e in entries):
         return EXIT_INTERNAL
     return EXIT_OK if all(e.passed for e in entries) else EXIT_FAILED
+
+
+class _CompileReport:
+    """Prints each loop compiled in the warm-up phase (``compiled in 8.1 s: smib-cl: hosm, ...``) and a total."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers, self.entries = workers, []
+
+    def __call__(self, entry: Any) -> None:
+        from slidingmode.engine import cache_dir
+
+        if not self.entries:
+            where = cache_dir()
+            print(f"loops of the scenarios, compiled on first use on {self.workers} processes "
+                  f"({'cache: ' + str(where) if where else 'the cache is off'}):", flush=True)
+        self.entries.append(entry)
+        names = ", ".join(f"{s}: {c}" for s, c in entry.cases)
+        print(f"  {'compiled in ' + format(entry.seconds, '.1f') + ' s' if entry.compiled else 'from the cache'}"
+              f"  {names}", flush=True)
+
+    def summary(self) -> None:
+        if self.entries:
+            n = sum(e.compiled for e in self.entries)
+            print(f"{len(self.entries)} distinct loops, {n} compiled ({sum(e.seconds for e in self.entries):.1f} s "
+                  f"of compilation on {self.workers} processes), {len(self.entries) - n} from the cache")
+
+
+# -- warmup ------------------------------------------------------------------------------------------------------
+
+def _cmd_warmup(args: argparse.Namespace) -> int:
+    from slidingmode.scenarios import default_workers, get_scenario, list_scenarios, prepare_scenario, warmup
+
+    workers = args.workers if args.workers is not None else default_workers()
+    try:
+        specs = [get_scenario(n) for n in args.names] if args.names else list_scenarios()
+        prepared = [prepare_scenario(s, quick=args.quick) for s in specs]
+    except (KeyError, ValueError, TypeError, ImportError, OSError) as err:
+        raise UsageError(_msg(err)) from None
+    report = _CompileReport(workers)
+    entries = warmup(prepared=prepared, workers=workers, progress=report)
+    if not entries:
+        print("nothing to compile")
+    report.summary()
+    return EXIT_OK
 
 
 # -- sweep -------------------------------------------------------------------------------------------------------
@@ -293,10 +390,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slidingmode", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
                      parents=[common])
     parser.add_argument("--version", action="version", version=f"slidingmode {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{list,run,reproduce,sweep}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{list,show,run,reproduce,sweep,warmup}")
 
     sub.add_parser("list", parents=[common], help="the registered scenarios: id, figure, cases, what it shows") \
         .set_defaults(func=_cmd_list)
+    show = sub.add_parser("show", parents=[common],
+                          help="one scenario: its cases, grids, build parameters and diagram parameters (for --set)")
+    show.add_argument("scenario", help="scenario id (see 'slidingmode list')")
+    show.set_defaults(func=_cmd_show)
 
     run = sub.add_parser("run", parents=[common],
                          help="simulate a scenario's cases; save its figure, metrics (.json) and, if asked, signals")
@@ -323,7 +424,18 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quick", action="store_true", help="quick grids (about a minute); results go to OUT/quick")
     rep.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
     rep.add_argument("--open", action="store_true", help="open the report in a web browser")
+    rep.add_argument("--workers", type=_positive_int, metavar="K",
+                     help="compile the distinct loops first on K processes (default: one per CPU, at most 8); "
+                          "1 compiles each loop where it first runs")
     rep.set_defaults(func=_cmd_reproduce)
+
+    warm = sub.add_parser("warmup", parents=[common],
+                          help="compile the loops of every scenario (or those named) into the cache, in parallel")
+    warm.add_argument("names", nargs="*", metavar="NAME", help="scenario ids (default: every registered one)")
+    warm.add_argument("--quick", action="store_true", help="the loops of the quick grids")
+    warm.add_argument("--workers", type=_positive_int, metavar="K",
+                      help="worker processes (default: one per CPU, at most 8)")
+    warm.set_defaults(func=_cmd_warmup)
 
     sw = sub.add_parser("sweep", parents=[common],
                         help="a parameter grid and/or Monte-Carlo sweep of one scenario case, into a store")
@@ -332,7 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--grid", action="append", metavar="KEY=START:STOP:NUM",
                     help="a swept parameter: NUM values from START to STOP, or KEY=v1,v2,...; repeatable")
     sw.add_argument("--monte-carlo", type=_positive_int, metavar="N", help="N random samples per grid point")
-    sw.add_argument("--perturb", action="append", metavar="KEY=10%%",
+    sw.add_argument("--perturb", action="append", metavar="KEY=10%",
                     help="perturb KEY uniformly by +-10%% of its value (or +-an absolute amount: KEY=0.05)")
     sw.add_argument("--set", action="append", metavar="KEY=VALUE", help="fixed overrides, as for run")
     sw.add_argument("--seed", type=_nonneg_int, default=0, metavar="N",

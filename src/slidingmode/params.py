@@ -32,7 +32,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "pack_params", "positive"]
+__all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "pack_params", "positive",
+           "is_boolean"]
 
 _BOUND_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 
@@ -141,6 +142,9 @@ def check_value(owner: str, name: str, meta: dict, value: Any, *, batched: bool 
     Returns a float (scalar field, unbatched) or a read-only float64 array.
     """
     label = f"{owner}.{name}"
+    if is_boolean(value):
+        raise TypeError(f"{label}: expected a number or array of numbers {_unit(meta)}, got {value!r} (a boolean, "
+                        "which would silently count as 1 or 0)")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -163,6 +167,21 @@ def check_value(owner: str, name: str, meta: dict, value: Any, *, batched: bool 
         return float(arr)
     arr.setflags(write=False)
     return arr
+
+
+def is_boolean(value: Any) -> bool:
+    """Whether ``value`` is a boolean or holds one (NumPy would take it as the number 1 or 0).
+
+    >>> is_boolean(True), is_boolean([1.0, np.True_]), is_boolean(np.array([0, 1])), is_boolean(1.0)
+    (True, True, False, False)
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, np.ndarray):
+        return value.dtype == bool
+    if isinstance(value, (list, tuple)):
+        return any(is_boolean(v) for v in value)
+    return False
 
 
 def _show(value: Any) -> str:

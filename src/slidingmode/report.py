@@ -22,6 +22,7 @@ import json
 import math
 import os
 import platform
+import re
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -90,13 +91,78 @@ def _figures(fig: Any) -> list[tuple[str, Any]]:
     return [("", fig)]
 
 
+def run_changes(sres) -> list[str]:
+    """What makes this run other than the scenario's registered one: ``["cases=hosm", "alpha=8", "T=0.1"]``.
+
+    Cases left out, build and diagram parameters that differ from the case's own, a grid other
+    than the scenario's (full or quick) and another seed; empty for the registered run.
+    """
+    spec = sres.spec
+    out = []
+    if tuple(sres.results) != tuple(spec.cases):
+        out.append("cases=" + "+".join(sres.results))
+    changed: dict[str, Any] = {}
+    for c in sres.results:
+        own = spec.case_params(c)
+        for k, v in sres.params[c].items():
+            if k not in own or _plain_value(own[k]) != _plain_value(v):
+                changed.setdefault(k, v)
+        for k, v in sres.overrides.get(c, {}).items():
+            changed.setdefault(k, v)
+    out += [f"{k}={_short(v)}" for k, v in sorted(changed.items())]
+    first = next(iter(sres.results.values()))
+    grid = spec.quick_grid if sres.quick else spec.grid
+    if not math.isclose(first.meta["dt"], grid.dt, rel_tol=1e-12):
+        out.append(f"dt={first.meta['dt']:g}")
+    if not math.isclose(first.meta["T"], grid.T, rel_tol=1e-12):
+        out.append(f"T={first.meta['T']:g}")
+    seeds = first.meta.get("seeds") or []
+    if seeds and any(int(x) != int(spec.seed) for x in seeds):
+        out.append(f"seed={seeds[0]}")
+    return out
+
+
+def _plain_value(v: Any) -> Any:
+    import numpy as np
+
+    return np.asarray(v).tolist() if isinstance(v, (np.ndarray, list, tuple)) else v
+
+
+def _short(v: Any) -> str:
+    v = _plain_value(v)
+    text = ",".join(f"{x:g}" if isinstance(x, float) else str(x) for x in v) if isinstance(v, list) else (
+        f"{v:g}" if isinstance(v, float) else str(v))
+    return text
+
+
+def output_stem(sres) -> str:
+    """File name stem of a scenario result: its id (``@`` as ``_``), then what makes the run other than the
+    registered one (:func:`run_changes`), so that runs of different settings never share a file.
+
+    >>> import re; re.sub(r"[^A-Za-z0-9._=+,-]", "-", "alpha=8 T=0.1")
+    'alpha=8-T=0.1'
+    """
+    import hashlib
+
+    stem = sres.spec.id.replace("@", "_")
+    changes = run_changes(sres)
+    if not changes:
+        return stem
+    tail = re.sub(r"[^A-Za-z0-9._=+,-]", "-", "_".join(changes))
+    if len(tail) > 80:  # keep names short; the hash keeps them apart
+        tail = tail[:64] + "-" + hashlib.sha256("_".join(changes).encode()).hexdigest()[:10]
+    return f"{stem}_{tail}"
+
+
 def save_outputs(sres, out: Path, *, fmt: str = "png", save: Sequence[str] = (), dpi: int = 110,
                  extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Write the figure(s), the metrics JSON and (``save``) the signals of a scenario result into ``out``.
 
-    Files are named by the scenario id with ``@`` as ``_``: ``smib3-cl_v1.png``,
-    ``smib3-cl_v1.json``, ``smib3-cl_v1_<case>.npz``. Returns the summary that
-    was written to the JSON (``files`` lists every file, figures first).
+    Files are named by :func:`output_stem`: the scenario id with ``@`` as ``_`` for the registered
+    run (``smib3-cl_v1.png``, ``smib3-cl_v1.json``, ``smib3-cl_v1_<case>.npz``), followed by what the
+    run changed (cases, parameters, grid, seed: ``smib3-cl_v1_cases=hosm_exc.ctrl.alpha=8.json``), so a
+    run never replaces the files of a run of other settings. The figure says what changed too.
+    Returns the summary that was written to the JSON (``files`` lists every file, figures first).
     """
     import matplotlib
 
@@ -105,11 +171,14 @@ def save_outputs(sres, out: Path, *, fmt: str = "png", save: Sequence[str] = (),
 
     if fmt not in FIGURE_FORMATS:
         raise ValueError(f"figure format {fmt!r}; expected one of {list(FIGURE_FORMATS)}")
-    stem = sres.spec.id.replace("@", "_")
+    stem = output_stem(sres)
+    changes = run_changes(sres)
     figures = []
     t0 = time.perf_counter()
     for suffix, fig in _figures(sres.figure()):
         path = out / f"{stem}{suffix}.{fmt}"
+        if changes:
+            fig.text(0.005, 0.005, "changed: " + ", ".join(changes), fontsize=7, color="0.3", ha="left", va="bottom")
         try:
             fig.savefig(path, dpi=dpi)
         finally:
@@ -127,6 +196,7 @@ def save_outputs(sres, out: Path, *, fmt: str = "png", save: Sequence[str] = (),
     summary["grid"] = {"dt": first.meta.get("dt"), "T": first.meta.get("T"),
                        "integrator": first.meta.get("integrator"), "decimation": first.meta.get("decimation")}
     summary["figure_time_s"] = round(figure_time, 3)
+    summary["changes"] = changes
     summary.update(extra or {})
     json_path = out / f"{stem}.json"
     summary["figures"] = [p.name for p in figures]
@@ -312,7 +382,8 @@ def render_report(entries: Sequence[ReportEntry], path: str | Path, *, quick: bo
 def reproduce(names: Sequence[str] | None = None, *, quick: bool = False, out: str | Path = "out",
               progress: Callable[[str, str], None] | None = None,
               on_prepared: Callable[[list], None] | None = None,
-              bars: bool = False) -> tuple[Path, list[ReportEntry]]:
+              bars: bool = False, workers: int = 1,
+              on_compiled: Callable[[object], None] | None = None) -> tuple[Path, list[ReportEntry]]:
     """Run every registered scenario (or ``names``), save each figure and metrics, render ``index.html``.
 
     Every scenario is resolved and built before any runs (a bad name or an
@@ -333,13 +404,19 @@ def reproduce(names: Sequence[str] | None = None, *, quick: bool = False, out: s
         Called with the list of prepared scenarios once all are built.
     bars : bool
         Show each run's progress bar (``simulate(progress=True)``).
+    workers : int
+        With more than one, the distinct loops of every scenario are first
+        compiled in that many processes (:func:`slidingmode.scenarios.warmup`),
+        then the scenarios run one after another from the disk cache.
+    on_compiled : callable, optional
+        Called with each :class:`~slidingmode.scenarios.WarmEntry` of that phase.
 
     Returns
     -------
     (Path, list of ReportEntry)
         The page and one entry per scenario.
     """
-    from slidingmode.scenarios import get_scenario, list_scenarios, prepare_scenario
+    from slidingmode.scenarios import get_scenario, list_scenarios, prepare_scenario, warmup
 
     t0 = time.perf_counter()
     require_jinja2()
@@ -349,6 +426,8 @@ def reproduce(names: Sequence[str] | None = None, *, quick: bool = False, out: s
     prepared = [prepare_scenario(s, quick=quick) for s in specs]
     if on_prepared is not None:
         on_prepared(prepared)
+    if workers > 1:
+        warmup(prepared=prepared, workers=workers, progress=on_compiled)
     entries = []
     for prep in prepared:
         try:

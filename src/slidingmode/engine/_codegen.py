@@ -33,9 +33,10 @@ interpreter (:mod:`slidingmode.engine._reference`):
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
-from numba import prange
+from numba import typeof
 from numba.core.errors import NumbaError
 
 from slidingmode._jit import njit
@@ -51,7 +52,7 @@ __all__ = ["compiled_runner", "generate_source"]
 _CACHE: dict[tuple, object] = {}
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _finite(a, lo, hi):
     for j in range(lo, hi):
         if not math.isfinite(a[j]):
@@ -94,7 +95,7 @@ def _views(s: Slot, nstages: int) -> list[str]:
         lines += [f"    x{i} = {_alloc(nx)}", f"    for q in range({nx}):", f"        x{i}[q] = X0D[i, {s.x[0]} + q]"]
     if s.kind == BlockKind.CONTINUOUS:
         lines.append(f"    xs{i} = xs[{s.x[0]}:{s.x[1]}]")
-        lines += [f"    k{st}_{i} = k{st}[{s.x[0]}:{s.x[1]}]" for st in range(nstages)]
+        lines += [f"    k{st}_{i} = k{st}[{s.x[0]}:{s.x[1]}]" for st in range(nstages if nstages < 3 else 1)]
     if s.kind == BlockKind.DISCRETE:
         lines += [f"    m{i} = MS[{i}]", f"    tau{i} = TAU[{i}]", f"    c{i} = 0"]
     return lines
@@ -188,23 +189,55 @@ def _merged(ranges: list[tuple[str, tuple[int, int]]]) -> list[tuple[str, tuple[
     return merged
 
 
-def _stage_pass(plan: Plan, st: int) -> list[str]:
-    """Stage ``st`` >= 1: outputs at the stage state, then derivatives into k<st>."""
+def _stage_state(plan: Plan, st: int, ind: str) -> list[str]:
+    """``ts`` and the stage state ``xs = xc + dt (a_st0 k0 + ...)`` of stage ``st`` (its nonzero terms, in order)."""
     tab = plan.tableau
-    ind = "        "
     terms = " + ".join(f"{a!r} * k{j}[q]" for j, a in enumerate(tab.a[st]) if a != 0.0)
-    out = [f"{ind}ts = t + {tab.c[st]!r} * dt",
-           f"{ind}for q in range({plan.nxc}):",
-           f"{ind}    xs[q] = xc[q] + dt * ({terms})" if terms else f"{ind}    xs[q] = xc[q]"]
+    return [f"{ind}ts = t + {tab.c[st]!r} * dt",
+            f"{ind}for q in range({plan.nxc}):",
+            f"{ind}    xs[q] = xc[q] + dt * ({terms})" if terms else f"{ind}    xs[q] = xc[q]"]
+
+
+def _stages(plan: Plan) -> list[str]:
+    """Stages 1..s-1: outputs at each stage state, then derivatives into k<st>.
+
+    With three stages or more they run in one loop over the stages (the
+    stage's own state expression selected by its number), so each plant and
+    live block appears once in the generated code instead of once per stage:
+    the compiler types, inlines and lowers it once. Same operations, same bits.
+    """
+    ns = plan.tableau.stages
+    ind = "        "
+    if ns < 3:
+        out = []
+        for st in range(1, ns):
+            out += _stage_state(plan, st, ind)
+            out += _stage_outputs(plan, ind)
+            out += _derivs(plan, f"{st}", "ts", "xs", ind)
+        return out
+    out = [f"{ind}for st in range(1, {ns}):"]
+    for st in range(1, ns):
+        out.append(f"{ind}    {'if' if st == 1 else 'elif' if st < ns - 1 else 'else'}"
+                   f"{f' st == {st}' if st < ns - 1 else ''}:")
+        out += _stage_state(plan, st, ind + "        ")
+        out.append(f"{ind}        kst = k{st}")
     for s in plan.slots:
-        if s.live:
-            out += _algebraic(s, "ts", "xs", ind)
-    out += _derivs(plan, st, "ts", "xs")
+        if s.kind == BlockKind.CONTINUOUS:
+            out.append(f"{ind}    kst_{s.index} = kst[{s.x[0]}:{s.x[1]}]")
+    out += _stage_outputs(plan, ind + "    ")
+    out += _derivs(plan, "st", "ts", "xs", ind + "    ")
     return out
 
 
-def _derivs(plan: Plan, st: int, tname: str, xname: str) -> list[str]:
-    ind = "        "
+def _stage_outputs(plan: Plan, ind: str) -> list[str]:
+    out = []
+    for s in plan.slots:
+        if s.live:
+            out += _algebraic(s, "ts", "xs", ind)
+    return out
+
+
+def _derivs(plan: Plan, st: str, tname: str, xname: str, ind: str = "        ") -> list[str]:
     out = []
     for s in plan.slots:
         if s.kind == BlockKind.CONTINUOUS:
@@ -241,7 +274,7 @@ def _record_lines(plan: Plan, record: tuple[tuple[str, int], ...] | None) -> lis
 def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
                     record: tuple[tuple[str, int], ...] | None = None,
                     bounds: tuple[tuple[str, int], ...] = ()) -> str:
-    """Python source of ``run_one`` and ``run_batch`` for ``plan`` (readable, for inspection).
+    """Python source of the loop function :data:`ENTRY` for ``plan`` (readable, for inspection).
 
     ``every``: the discrete slots sampled at every engine step (their sample
     flag becomes a constant). ``record``: the recorded values as
@@ -252,9 +285,7 @@ def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
     """
     tab = plan.tableau
     ns = tab.stages if plan.nxc else 0
-    args = ", ".join(RUN_ARGS)
-    L = [f"def run_one(i, {args}):",
-         f"    p = {_alloc(plan.npar, big=True)}",
+    L = [f"    p = {_alloc(plan.npar, big=True)}",
          f"    for q in range({plan.npar}):", "        p[q] = P[i, q]"]
     L += [f"    xc = {_alloc(plan.nxc, big=True)}", f"    for q in range({plan.nxc}):", "        xc[q] = X0C[i, q]"]
     L += [f"    sig = {_alloc(plan.nsig, big=True)}", f"    xs = {_alloc(plan.nxc)}"]
@@ -262,7 +293,7 @@ def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
     for s in plan.slots:
         L += _views(s, ns)
     L += ["    nev = EVSTEP.shape[1]", "    nrs = RSIG.shape[0]", "    nrc = RXC.shape[0]",
-          "    nrd = RXD.shape[0]", "    nlog = REC.shape[1]", "    rc = 0", "    r = -1"]
+          "    nrd = RXD.shape[0]", "    nlog = REC.shape[1]", "    rc = 0", "    r = -1", "    ended = False"]
     for j in range(len(bounds)):
         L += [f"    blo{j} = BLO[{j}]", f"    bhi{j} = BHI[{j}]"]
     L += ["    for k in range(n + 1):",
@@ -287,76 +318,109 @@ def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
           "            r += 1",
           "            STAT[i, 1] = k"]  # progress: the last recorded step (read by simulate(progress=True))
     L += _record_lines(plan, record)
-    L += ["        if bad >= 0:",
-          "            STAT[i, 0] = 1.0",
-          "            STAT[i, 1] = k",
-          "            STAT[i, 2] = bad",
-          "            for r2 in range(r + 1, nlog):",
-          "                for j in range(REC.shape[2]):",
-          "                    REC[i, r2, j] = np.nan",
-          "            return"]
-    if bounds:
-        L += ["        if oob >= 0:",
-              "            STAT[i, 0] = 2.0",
+    stops = [("bad", "1.0", "bad", None)] + ([("oob", "2.0", "oob", "oobv")] if bounds else [])
+    for flag, code, what, value in stops:  # stop the run: status, step, culprit; NaN in the rest of its record
+        L += [f"        if {flag} >= 0:",
+              f"            STAT[i, 0] = {code}",
               "            STAT[i, 1] = k",
-              "            STAT[i, 2] = oob",
-              "            STAT[i, 3] = oobv",
-              "            for r2 in range(r + 1, nlog):",
+              f"            STAT[i, 2] = {what}"]
+        L += [f"            STAT[i, 3] = {value}"] if value else []
+        L += ["            for r2 in range(r + 1, nlog):",
               "                for j in range(REC.shape[2]):",
               "                    REC[i, r2, j] = np.nan",
-              "            return"]
+              "            ended = True",
+              "            break"]
     L += ["        if k == n:",
           "            break"]
     if plan.nxc:
-        L += _derivs(plan, 0, "t", "x")
-        for st in range(1, ns):
-            L += _stage_pass(plan, st)
+        L += _derivs(plan, "0", "t", "x")
+        L += _stages(plan)
         upd = " + ".join(f"{b!r} * k{j}[q]" for j, b in enumerate(tab.b) if b != 0.0)
         L += [f"        for q in range({plan.nxc}):", f"            xc[q] += dt * ({upd})"]
-    L += ["    STAT[i, 0] = 0.0", "",
-          f"def run_batch({args}):",
-          "    for i in prange(P.shape[0]):",
-          f"        run_one(i, {args})", "",
-          f"def run_serial({args}):",
-          "    for i in range(P.shape[0]):",
-          f"        run_one(i, {args})", ""]
-    return "\n".join(L)
+    L += ["    if not ended:", "        STAT[i, 0] = 0.0"]
+    return "\n".join([f"def {ENTRY}(start, stop, step, {', '.join(RUN_ARGS)}):",
+                      "    for i in range(start, stop, step):"] + ["    " + line for line in L]) + "\n"
+
+
+#: The one compiled function of a loop: runs ``range(start, stop, step)`` of the batch, one run after another.
+ENTRY = "run_runs"
 
 
 class CompiledLoop:
-    """The compiled loop of one plan structure.
+    """The compiled loop of one plan structure: one function for a single run and for a batch.
 
-    ``serial`` and ``parallel`` both call the same compiled ``run_one``, so a
-    run gives the same bits whichever path (and batch position) runs it.
+    A batch on several threads calls the same compiled function on
+    interleaved runs (thread ``j`` of ``T`` runs ``j, j + T, ...``; the loop
+    releases the GIL), so a run gives the same bits whichever thread and
+    batch position runs it, and a batch never compiles anything the single
+    run has not.
     """
 
     def __init__(self, ns: dict, source: str, cached: bool = False) -> None:
         self.source = source
-        self.run_one = ns["run_one"]
-        self._ns = ns
-        self._cached = cached  # ns is a file of the on-disk cache: Numba may keep the machine code
-        self._serial = self._parallel = None
+        self.fn = njit(nogil=True, error_model="numpy", cache=cached)(ns[ENTRY])
+        self.cached = cached
         self.blocks: tuple = ()  # the plan's blocks, to name a kernel that does not compile
 
-    def __call__(self, *args, parallel: bool) -> None:
+    @property
+    def ready(self) -> bool:
+        """Whether the loop is compiled (or loaded) in this process: a call starts running at once."""
+        return bool(self.fn.signatures)
+
+    def load(self, *args) -> bool:
+        """Load the machine code for the argument types of ``args`` from the disk cache, if it is there.
+
+        Never compiles; returns whether the loop is ready now.
+        """
+        if not self.ready and self.cached:
+            sig = tuple(typeof(a) for a in (0, 0, 1, *args))
+            cres = self.fn._cache.load_overload(sig, self.fn.targetctx)
+            if cres is not None:  # what Numba's Dispatcher.compile does with a cache hit
+                self.fn.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+                self.fn.add_overload(cres)
+        return self.ready
+
+    def compile(self, *args) -> None:
+        """Compile (or load from the disk cache) for the argument types of ``args``, running no run."""
+        if not self.ready:
+            self._guarded(0, 0, 1, args)
+
+    def __call__(self, *args, threads: int = 1) -> None:
+        """Run every run of the batch ``args`` (:data:`RUN_ARGS` order) on up to ``threads`` threads."""
+        B = args[0].shape[0]
+        if threads <= 1 or B <= 1:
+            self._guarded(0, B, 1, args)
+            return
+        self.compile(*args)  # once, before the threads start
+        _on_threads(self.fn, args, min(threads, B))
+
+    def _guarded(self, start: int, stop: int, step: int, args: tuple) -> None:
         try:
-            self._call(args, parallel)
+            self.fn(start, stop, step, *args)
         except NumbaError as err:  # a user kernel that does not compile: find it (only after a failure)
             found = diagnose(self.blocks)
             if found is not None:
                 raise found from None
             raise err
 
-    def _call(self, args: tuple, parallel: bool) -> None:
-        if parallel:
-            if self._parallel is None:
-                self._parallel = njit(parallel=True, nogil=True, error_model="numpy",
-                                      cache=self._cached)(self._ns["run_batch"])
-            self._parallel(*args)
-        else:
-            if self._serial is None:
-                self._serial = njit(nogil=True, error_model="numpy", cache=self._cached)(self._ns["run_serial"])
-            self._serial(*args)
+
+def _on_threads(fn, args: tuple, T: int) -> None:
+    errors: list[BaseException] = []
+
+    def work(j: int) -> None:
+        try:
+            fn(j, args[0].shape[0], T, *args)
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the calling thread
+            errors.append(exc)
+
+    pool = [threading.Thread(target=work, args=(j,), daemon=True) for j in range(1, T)]
+    for th in pool:
+        th.start()
+    work(0)
+    for th in pool:
+        th.join()
+    if errors:
+        raise errors[0]
 
 
 def _inline(kernel):
@@ -386,13 +450,12 @@ def compiled_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
     fn = _CACHE.get(key)
     if fn is None:
         src = generate_source(plan, every=every, record=record, bounds=bounds)
-        ns: dict = {"np": np, "prange": prange, "_finite": _finite, "stack_array": stack_array}
+        ns: dict = {"np": np, "_finite": _finite, "stack_array": stack_array}
         for s in plan.slots:
             ns[f"KT{s.index}"] = s.ktype
             for j, kern in enumerate(s.kernels):
                 ns[f"K{s.index}_{j}"] = _inline(kern)
         ns, cached = load_loop(src, ns)
-        ns["run_one"] = njit(nogil=True, error_model="numpy", cache=cached)(ns["run_one"])
         fn = _CACHE[key] = CompiledLoop(ns, src, cached)
         fn.blocks = plan.blocks
     return fn

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "Compiling"]
 
 
 class Progress:
@@ -61,4 +61,38 @@ class Progress:
         self._stop.set()
         self._thread.join()
         self.bar.update(self.steps_done() - self.bar.n)
+        self.bar.close()
+
+
+class Compiling:
+    """Context manager: a status line ``compiling <what> (first use; cached in <dir>) 3.2 s`` while a loop compiles.
+
+    Shown instead of a progress bar stuck at 0 % while Numba compiles a loop the
+    process has not run yet (the time is spent once per structure and machine:
+    the on-disk cache serves later processes).
+    """
+
+    def __init__(self, what: str, where: str | None, interval: float = 0.5) -> None:
+        self.text = f"compiling {what} (first use; {'cached in ' + where if where else 'not cached: the cache is off'})"
+        self.interval = float(interval)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.bar: Any = None
+
+    def _watch(self) -> None:
+        while not self._stop.wait(self.interval):
+            self.bar.refresh()
+
+    def __enter__(self) -> Compiling:
+        from tqdm.auto import tqdm
+
+        # a bar without a total shows the elapsed seconds; refreshed by the watcher while Numba holds the GIL less
+        self.bar = tqdm(total=None, desc=self.text, bar_format="{desc} {elapsed}", leave=None, dynamic_ncols=True)
+        self._thread = threading.Thread(target=self._watch, name="slidingmode-compiling", daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        self._thread.join()
         self.bar.close()

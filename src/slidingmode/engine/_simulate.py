@@ -16,15 +16,16 @@ from slidingmode._paths import split_path
 from slidingmode._version import __version__
 from slidingmode.blocks._base import BlockKind
 from slidingmode.diagram import Diagram, DiagramParams
-from slidingmode.engine._codegen import compiled_runner
+from slidingmode.engine._cache import cache_dir
+from slidingmode.engine._codegen import CompiledLoop, compiled_runner
 from slidingmode.engine._grid import Grid, SimConfig, multiple_of
 from slidingmode.engine._plan import Plan, make_plan
 from slidingmode.engine._prepare import RunArrays, prepare_arrays
-from slidingmode.engine._progress import Progress
+from slidingmode.engine._progress import Compiling, Progress
 from slidingmode.engine._reference import run_reference
 from slidingmode.results import STATUS_MESSAGES, RunParams, SimResult
 
-__all__ = ["simulate", "prepare", "execute", "assemble", "Prepared", "BACKENDS"]
+__all__ = ["simulate", "prepare", "execute", "assemble", "compile_loop", "loop_of", "Prepared", "BACKENDS"]
 
 BACKENDS = ("numba", "numpy")
 
@@ -124,10 +125,7 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
                         f"got {type(x0).__name__} {x0!r:.60}")
     plan = _cached_plan(diagram, config.integrator)
     x0 = dict(x0 or {})
-    seeds = np.asarray(seed)
-    if not (type(seed) is int and seed >= 0) and (  # noqa: E721 - the common case, checked without NumPy
-            seeds.ndim > 1 or not np.issubdtype(seeds.dtype, np.integer) or np.any(seeds < 0)):
-        raise ValueError(f"simulate: seed={seed!r} must be a non-negative integer or a 1-D array of them")
+    seeds = _check_seeds(seed)
     B, batched = _batch_size(plan, params, x0, seeds)
     rec = _cached_recording(plan, config.record, diagram)
     nlog = _n_log(grid.n, config.decimation)
@@ -145,42 +143,58 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
     return Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
 
 
-def execute(prepared: Prepared, *, progress: bool = False) -> None:
+def execute(prepared: Prepared, *, progress: bool = False, label: str | None = None) -> None:
     """Step 2 of :func:`simulate`: run the compiled loop (or the reference interpreter) in place.
 
-    ``progress=True`` shows a bar over the steps of every run while it runs (:class:`._progress.Progress`).
+    ``progress=True`` shows ``compiling <label> (first use; cached in <dir>)`` with the elapsed
+    seconds while a loop this process has not run yet compiles (or loads from the disk cache), then a
+    bar over the steps of every run while it runs (:class:`._progress.Progress`).
     """
-    if progress:
-        with Progress(prepared.arrays.STAT, prepared.grid.n):
-            _execute(prepared)
-    else:
-        _execute(prepared)
-
-
-def _execute(prepared: Prepared) -> None:
     args = prepared.arrays.args()
     if prepared.backend == "numpy":
         run_reference(prepared.plan, *args)
         return
+    runner = loop_of(prepared)
+    if not runner.ready and progress:
+        blocks = prepared.plan.blocks
+        what = label or (f"the loop of {len(blocks)} blocks ({', '.join(b.name for b in blocks[:4])}"
+                         f"{', ...' if len(blocks) > 4 else ''})")
+        where = cache_dir()
+        with Compiling(what, None if where is None else str(where)):
+            runner.compile(*args)
+    threads = min(prepared.config.threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
+    if progress:
+        with Progress(prepared.arrays.STAT, prepared.grid.n):
+            runner(*args, threads=threads)
+    else:
+        runner(*args, threads=threads)
+
+
+def loop_of(prepared: Prepared) -> CompiledLoop:
+    """The compiled loop that runs ``prepared`` (looked up once per plan, sampling, recording and bounds)."""
     a, rec = prepared.arrays, prepared.record
     every = frozenset(int(j) for j in np.flatnonzero(a.MS == 1) if prepared.plan.slots[j].kind == BlockKind.DISCRETE)
     runners = prepared.plan.__dict__.setdefault("_runners", {})
     bnd = _cached_bounds(prepared.plan, prepared.config.bounds, prepared.diagram)
     key = (every, id(rec), id(bnd))
     runner = runners.get(key)
-    if runner is None:  # looked up once per plan, sampling and recording (the structure key is costly to hash)
+    if runner is None:  # the structure key is costly to hash
         runner = runners[key] = compiled_runner(prepared.plan, every=every, record=rec.columns, bounds=bnd.columns)
-    B = prepared.arrays.P.shape[0]
-    threads = min(prepared.config.threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
-    if B == 1 or threads == 1:
-        runner(*args, parallel=False)
-        return
-    old = numba.get_num_threads()
-    numba.set_num_threads(threads)
-    try:
-        runner(*args, parallel=True)
-    finally:
-        numba.set_num_threads(old)
+    return runner
+
+
+def compile_loop(prepared: Prepared) -> bool:
+    """Compile (or load from the disk cache) the loop of ``prepared`` without running it.
+
+    Returns whether anything had to be done (``False``: this process had it already).
+    """
+    if prepared.backend == "numpy":
+        return False
+    runner = loop_of(prepared)
+    if runner.ready:
+        return False
+    runner.compile(*prepared.arrays.args())
+    return True
 
 
 def _cached_plan(diagram: Diagram, integrator: str) -> Plan:
@@ -189,6 +203,29 @@ def _cached_plan(diagram: Diagram, integrator: str) -> Plan:
     if integrator not in plans:
         plans[integrator] = make_plan(diagram, integrator)
     return plans[integrator]
+
+
+#: Seeds are 63-bit: the engine stores them as int64, and a larger one would wrap to a negative number.
+SEED_RANGE = (0, 2**63 - 1)
+
+
+def _check_seeds(seed: Any) -> np.ndarray:
+    """``seed`` as an int64 array (0-d or 1-d), or the error naming the allowed range."""
+    if type(seed) is int and SEED_RANGE[0] <= seed <= SEED_RANGE[1]:  # the common case, checked without NumPy
+        return np.asarray(seed, dtype=np.int64)
+    lo, hi = SEED_RANGE
+    what = (f"simulate: seed={seed!r} must be an integer in [{lo}, 2**63 - 1] or a 1-D array of them "
+            "(one per run)")
+    if isinstance(seed, (bool, np.bool_)):
+        raise ValueError(what)
+    seeds = np.asarray(seed)
+    if seeds.ndim > 1 or seeds.dtype == bool or not (np.issubdtype(seeds.dtype, np.integer) or seeds.dtype == object):
+        raise ValueError(what)
+    flat = [int(v) if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) else None
+            for v in seeds.ravel().tolist()] if seeds.dtype == object else [int(v) for v in seeds.ravel()]
+    if any(v is None or not lo <= v <= hi for v in flat):
+        raise ValueError(what)
+    return np.array(flat, dtype=np.int64).reshape(seeds.shape)
 
 
 def _sample_periods(plan: Plan, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -10,12 +10,10 @@ as with heap arrays.
 
 from __future__ import annotations
 
-import numba
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
-
-from slidingmode._jit import njit
+from numba.np.arrayobj import populate_array
 
 __all__ = ["stack_array", "STACK_BUDGET"]
 
@@ -24,18 +22,25 @@ STACK_BUDGET = 16384
 
 
 @intrinsic
-def _stack_pointer(typingctx, size):
+def stack_array(typingctx, size):
+    """A zeroed float64 array of literal length ``size`` on the caller's stack (valid until it returns).
+
+    An intrinsic, so the array is built where it is called, without inlining
+    a Python function at every call site (which costs the compiler's front end
+    far more than the few instructions it emits).
+    """
     if not isinstance(size, types.IntegerLiteral):
         return None
-    n = max(int(size.literal_value), 1)
+    n = int(size.literal_value)
+    arrty = types.Array(types.float64, 1, "C")
 
     def codegen(context, builder, signature, args):
-        return cgutils.alloca_once(builder, context.get_value_type(types.float64), size=n, zfill=True)
+        f64 = context.get_value_type(types.float64)
+        ptr = cgutils.alloca_once(builder, f64, size=max(n, 1), zfill=True)
+        ary = context.make_array(arrty)(context, builder)
+        intp = context.get_value_type(types.intp)
+        item = context.get_abi_sizeof(f64)
+        populate_array(ary, data=ptr, shape=[intp(n)], strides=[intp(item)], itemsize=intp(item), meminfo=None)
+        return ary._getvalue()
 
-    return types.CPointer(types.float64)(size), codegen
-
-
-@njit(cache=True, inline="always")
-def stack_array(n):
-    """A zeroed float64 array of literal length ``n`` on the caller's stack (valid until it returns)."""
-    return numba.carray(_stack_pointer(n), n)
+    return arrty(size), codegen

@@ -37,10 +37,11 @@ from slidingmode.scenarios._tras import (
     build_tras_seed,
     tras_metrics,
 )
+from slidingmode.scenarios._warmup import WarmEntry, default_workers, warmup
 
 __all__ = ["ScenarioSpec", "ScenarioResult", "Check", "register", "get_scenario", "list_scenarios", "run_scenario",
            "prepare_scenario", "PreparedScenario", "split_overrides", "case_checks", "build_defaults", "Panel",
-           "compare_cases", "build_smib3_cl"]
+           "compare_cases", "build_smib3_cl", "warmup", "WarmEntry", "default_workers"]
 __all__ += ["build_smib_cl", "build_smib_fault", "build_wscc9_fault", "build_wscc9_fault_noise",
             "build_wscc9_classical"]
 __all__ += ["build_teleop", "master_side", "slave_side", "teleop_metrics"]

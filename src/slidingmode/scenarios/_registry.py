@@ -29,8 +29,9 @@ import numpy as np
 from slidingmode._paths import split_path
 from slidingmode.blocks import DiscreteBlock
 from slidingmode.diagram import Diagram
-from slidingmode.engine import Grid, SimConfig, simulate
+from slidingmode.engine import Grid, Prepared, SimConfig, compile_loop, prepare, simulate
 from slidingmode.engine._grid import multiple_of
+from slidingmode.params import is_boolean
 from slidingmode.results import SimResult
 
 __all__ = ["Check", "ScenarioSpec", "ScenarioResult", "PreparedScenario", "register", "get_scenario",
@@ -246,6 +247,11 @@ class ScenarioSpec:
         if unknown:
             raise KeyError(f"scenario {self.id}: unknown parameter{'s' if len(unknown) > 1 else ''} "
                            f"{', '.join(map(repr, unknown))}; known: {', '.join(sorted(defaults))}")
+        for k, v in params.items():  # True where a number is expected would run as 1 (a 1 s sample period)
+            d = defaults[k]
+            if is_boolean(v) and isinstance(d, (int, float)) and not isinstance(d, bool):
+                raise TypeError(f"scenario {self.id}: parameter {k}={v!r} must be a number like its default {d!r}, "
+                                "not a boolean")
         return {**defaults, **self.cases[case], **params}
 
 
@@ -445,6 +451,35 @@ class PreparedScenario:
     def cases(self) -> tuple[str, ...]:
         return tuple(self.diagrams)
 
+    def engine_prepared(self, case: str) -> Prepared:
+        """The engine's packed arrays of one case (:func:`slidingmode.engine._simulate.prepare`; no run)."""
+        diagram, x0, dparams = self.diagrams[case]
+        return prepare(diagram, x0, grid=self.grid, params=dparams, config=self.spec.config, seed=self.seed,
+                       backend=self.backend)
+
+    def require_single(self) -> None:
+        """Refuse overrides that make a batch: a scenario's checks and figure are those of one run per case.
+
+        Raises
+        ------
+        ValueError
+            Naming the batched parameters and the way to sweep them.
+        """
+        for c, (_, _, dparams) in self.diagrams.items():
+            if dparams.batch_size is not None:
+                keys = sorted(k for k, v in self.overrides[c].items() if np.ndim(v) > 0)
+                raise ValueError(f"scenario {self.spec.id}, case {c!r}: {', '.join(keys) or 'an override'} holds "
+                                 f"{dparams.batch_size} values, a batch; a scenario run takes one value per "
+                                 "parameter (its checks are per run): sweep several values with 'slidingmode sweep "
+                                 f"{self.spec.name} --grid KEY=v1,v2' or slidingmode.sweep.sweep(...)")
+
+    def compile_case(self, case: str) -> bool:
+        """Compile (or load from the disk cache) the loop of one case without running it.
+
+        Returns whether this process had to compile or load it (``False``: it had it already).
+        """
+        return compile_loop(self.engine_prepared(case))
+
     def run(self, progress: Callable[[str], None] | None = None, *, bars: bool = False) -> ScenarioResult:
         """Simulate every case and evaluate its checks.
 
@@ -558,8 +593,16 @@ def prepare_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | N
                 except ValueError as err:
                     raise ValueError(f"scenario {spec.id}, case {c!r}: {err} (the grid's step)") from err
     run_seed = spec.seed if seed is None else seed
-    return PreparedScenario(spec, bool(quick), case_params, applied, diagrams, run_grid, run_seed, backend,
+    prep = PreparedScenario(spec, bool(quick), case_params, applied, diagrams, run_grid, run_seed, backend,
                             time.perf_counter() - t_start)
+    for c in diagrams:  # pack every case as its run will (event times on the grid, vector lengths, batch sizes,
+        try:            # memory): a mistake found here is the user's, before any simulation starts
+            prep.engine_prepared(c)
+        except (KeyError, ValueError, TypeError, MemoryError) as err:
+            msg = err.args[0] if err.args else str(err)
+            raise (ValueError if isinstance(err, MemoryError) else type(err))(
+                f"scenario {spec.id}, case {c!r}: {msg}") from None
+    return prep
 
 
 def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None = None, *,
@@ -608,5 +651,6 @@ def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None 
         A parameter value the build function or a block rejects (the message
         names the case and the parameter).
     """
-    return prepare_scenario(scenario, params, cases=cases, quick=quick, backend=backend, grid=grid,
-                            seed=seed).run(progress)
+    prep = prepare_scenario(scenario, params, cases=cases, quick=quick, backend=backend, grid=grid, seed=seed)
+    prep.require_single()
+    return prep.run(progress)

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -24,9 +21,35 @@ from slidingmode.power import (
     smib_thevenin,
 )
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "wscc9.json"
-REF = json.loads(SHARED.read_text()) if SHARED.exists() else None
-needs_shared = pytest.mark.skipif(REF is None, reason="../shared/data/wscc9.json not present")
+# Reference results for the package's own case data (``load_case("wscc9")`` reads src/slidingmode/data/wscc9.json,
+# which holds the network and machines only, no results), copied from the project's reference record of the WSCC
+# 9-bus system so that these checks always run: the power flow (ANDES 2.0.0 on A&F's data, 4 decimals in V, 3 in θ),
+# the internal EMFs (A&F Example 2.6 to its 4 decimals), the load admittances (A&F Table 2.6), the reduced matrices
+# of A&F Table 2.7 (3 decimals) and the full-removal postfault matrix of MODELS.md §3.5 (4 decimals).
+REF = {
+    "network": {
+        "powerflow_V": [1.04, 1.025, 1.025, 1.0258, 0.9956, 1.0127, 1.0258, 1.0159, 1.0324],
+        "powerflow_theta_deg": [0.0, 9.28, 4.665, -2.217, -3.989, -3.687, 3.72, 0.728, 1.967],
+        "load_admittance_constZ": {"value": {"5": [1.261, -0.5044], "6": [0.8776, -0.2925], "8": [0.969, -0.3391]}},
+    },
+    "equilibrium": {"own_full_precision": {"delta_rad": [0.039648, 0.344381, 0.229797],
+                                           "Eq_prime": [1.056642, 1.050201, 1.016966]}},
+    "reduced_Y_internal_nodes": {
+        "prefault": {"AF_table_2_7": {
+            "G": [[0.846, 0.287, 0.21], [0.287, 0.42, 0.213], [0.21, 0.213, 0.277]],
+            "B": [[-2.988, 1.513, 1.226], [1.513, -2.724, 1.088], [1.226, 1.088, -2.368]]}},
+        "fault_bus7": {"AF_table_2_7": {
+            "G": [[0.657, 0.0, 0.07], [0.0, 0.0, 0.0], [0.07, 0.0, 0.174]],
+            "B": [[-3.816, 0.0, 0.631], [0.0, -5.486, 0.0], [0.631, 0.0, -2.796]]}},
+        "postfault_line57_removed": {
+            "AF_table_2_7": {
+                "G": [[1.181, 0.138, 0.191], [0.138, 0.389, 0.199], [0.191, 0.199, 0.273]],
+                "B": [[-2.229, 0.726, 1.079], [0.726, -1.953, 1.229], [1.079, 1.229, -2.342]]},
+            "own_computed_full_removal": {
+                "G": [[1.1386, 0.129, 0.1824], [0.129, 0.3744, 0.1921], [0.1824, 0.1921, 0.2691]],
+                "B": [[-2.2966, 0.7063, 1.0637], [0.7063, -2.0151, 1.2067], [1.0637, 1.2067, -2.3516]]}},
+    },
+}
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +62,6 @@ def _Y(entry):
     return np.array(entry["G"]) + 1j * np.array(entry["B"])
 
 
-@needs_shared
 def test_power_flow_reproduces_the_published_9_bus_solution(wscc9):
     case, pf = wscc9
     net = REF["network"]
@@ -49,7 +71,6 @@ def test_power_flow_reproduces_the_published_9_bus_solution(wscc9):
     np.testing.assert_allclose(pf.S_gen.real[1:], [1.63, 0.85], atol=1e-12)  # the PV set points are met
 
 
-@needs_shared
 def test_internal_emfs_and_load_admittances(wscc9):
     _, pf = wscc9
     E = internal_emfs(pf)
@@ -62,7 +83,6 @@ def test_internal_emfs_and_load_admittances(wscc9):
     assert np.all(y[[0, 1, 2, 3, 6, 8]] == 0)
 
 
-@needs_shared
 def test_reduced_matrices_reproduce_anderson_fouad_within_1e_3(wscc9):
     _, pf = wscc9
     red = REF["reduced_Y_internal_nodes"]

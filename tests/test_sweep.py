@@ -21,6 +21,7 @@ from slidingmode.scenarios import run_scenario
 from slidingmode.sweep import (
     SweepError,
     SweepStore,
+    SweepWarning,
     metric_key,
     parse_grid,
     parse_perturb,
@@ -84,6 +85,18 @@ def test_build_parameters_split_the_runs_into_chunks_and_plans_are_reproducible(
     np.testing.assert_allclose(ds[PTP].values, 2.0 * np.array([[10.0, 20.0, 30.0]] * 2), rtol=1e-9)
 
 
+def test_a_build_parameter_on_an_inner_axis_still_labels_every_run():
+    """Chunks group runs by build (Ts, the inner axis here), so they come back out of run order and must be
+    put back in it: peak-to-peak E_fd = 2 alpha along the outer axis, for both sample periods."""
+    kw = dict(grid={"exc.ctrl.alpha": [10.0, 20.0, 30.0], "Ts": [1e-3, 5e-4]}, duration=T, chunk=2)
+    plan = plan_sweep("smib3-cl", **kw)
+    assert [c.tolist() for c in plan.chunks][:2] == [[0, 2], [4]]  # the first build's runs, out of run order
+    ds = sweep("smib3-cl", **kw)
+    assert ds[PTP].dims == ("exc.ctrl.alpha", "Ts")
+    np.testing.assert_allclose(ds[PTP].values, 2.0 * np.array([[10.0] * 2, [20.0] * 2, [30.0] * 2]), rtol=1e-9)
+    assert ds["run"].values.tolist() == [[0, 1], [2, 3], [4, 5]]
+
+
 def test_sweep_mistakes_are_found_before_any_run(monkeypatch):
     import slidingmode.sweep as sw
 
@@ -98,6 +111,23 @@ def test_sweep_mistakes_are_found_before_any_run(monkeypatch):
         plan_sweep("smib3-cl", monte_carlo=8, perturb={"exc.diff.L": ("rel", 1.5)})
     with pytest.raises(KeyError, match="has no case"):
         plan_sweep("smib3-cl", GRID, case="nope")
+    # issue 19: a list in a fixed value was paired off with the grid's runs; too many runs ran out of memory
+    with pytest.raises(SweepError, match=r"fixed values \['exc.ctrl.alpha'\] hold 2 values"):
+        plan_sweep("smib3-cl", {"exc.diff.L": [100.0, 200.0]}, params={"exc.ctrl.alpha": [10.0, 20.0]})
+    with pytest.raises(SweepError, match="16,000,000 runs"):
+        plan_sweep("smib3-cl", {"exc.diff.L": list(range(1, 4001)), "exc.ctrl.alpha": list(range(1, 4001))})
+    with pytest.raises(SweepError, match=r"NUM=1000000000 must be in 1..1,000,000"):
+        parse_grid(["exc.ctrl.alpha=1:2:1000000000"])
+    with pytest.raises(SweepError, match=r"window starts at 5 s, at or after the end of the run \(T = 2 s\)"):
+        plan_sweep("smib3-cl", GRID, metrics=["maxabs:sigma.y@5"], duration=T)
+    with pytest.raises(SweepError, match="no signal 'nosuch.sig' in case 'hosm'"):
+        plan_sweep("smib3-cl", GRID, metrics=["max:nosuch.sig"], duration=T)
+    with pytest.raises(SweepError, match="--perturb names 'kick' twice"):
+        parse_perturb(["kick=1%", "kick=2%"])
+    from slidingmode.sweep import connect
+
+    with pytest.raises(ValueError, match="--workers 1000: must be in 1.."):
+        connect(workers=1000)
 
 
 def test_a_metric_that_is_no_check_is_refused_naming_the_checks(tmp_path, capsys):
@@ -139,9 +169,17 @@ def test_store_round_trip_and_resume_runs_only_the_missing_chunks(tmp_path):
         sweep("smib3-cl", store=store, **kw)
     with pytest.raises(SweepError, match=r"different sweep \(differs in \['seed'\]\)"):
         sweep("smib3-cl", store=store, resume=True, **{**kw, "seed": 3})
+    # issue 19: an empty chunk file and a chunk copied from elsewhere are set aside and redone, named
+    chunks = store / "chunks"
+    (chunks / "chunk-000002.nc").write_bytes((chunks / "chunk-000000.nc").read_bytes())  # another chunk's file
+    (chunks / "chunk-000001.nc").write_bytes(b"")  # truncated by a crash
     ran = []
-    resumed = sweep("smib3-cl", store=store, resume=True, on_chunk=ran.append, **kw)
-    assert ran == [2, 3, 4, 5]
+    with pytest.warns(SweepWarning) as caught:
+        resumed = sweep("smib3-cl", store=store, resume=True, on_chunk=ran.append, **kw)
+    messages = sorted(str(w.message) for w in caught)
+    assert "chunk 1 (chunk-000001.nc) cannot be read" in messages[0]
+    assert "chunk 2 (chunk-000002.nc) belongs to another sweep" in messages[1]
+    assert ran == [1, 2, 3, 4, 5] and (chunks / "chunk-000001.nc.bad").exists()
     _same(resumed, whole)
     # the store alone gives the same Dataset again (NetCDF round trip), and nothing is left to run
     st = SweepStore.open(store, plan, resume=True)

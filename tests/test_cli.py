@@ -54,11 +54,14 @@ def test_run_with_overrides_writes_figure_metrics_and_signals(tmp_path):
               "--set", "kick=0.1", "--save", "npz", "--save", "csv", "--format", "svg", "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
     q = tmp_path / "quick"  # quick results never land beside full ones
-    assert sorted(p.name for p in q.iterdir()) == ["smib3-cl_v1.json", "smib3-cl_v1.svg", "smib3-cl_v1_hosm.csv",
-                                                   "smib3-cl_v1_hosm.npz", "smib3-cl_v1_open-loop.csv",
-                                                   "smib3-cl_v1_open-loop.npz"]
-    assert (q / "smib3-cl_v1.svg").read_text().lstrip().startswith("<?xml")
-    summary = json.loads((q / "smib3-cl_v1.json").read_text())
+    stem = "smib3-cl_v1_cases=hosm+open-loop_exc.ctrl.alpha=8_kick=0.1"  # named by what the run changed
+    assert sorted(p.name for p in q.iterdir()) == [f"{stem}.json", f"{stem}.svg", f"{stem}_hosm.csv",
+                                                   f"{stem}_hosm.npz", f"{stem}_open-loop.csv",
+                                                   f"{stem}_open-loop.npz"]
+    assert (q / f"{stem}.svg").read_text().lstrip().startswith("<?xml")
+    assert "changed: cases=hosm+open-loop, exc.ctrl.alpha=8, kick=0.1" in (q / f"{stem}.svg").read_text()
+    summary = json.loads((q / f"{stem}.json").read_text())
+    assert summary["changes"] == ["cases=hosm+open-loop", "exc.ctrl.alpha=8", "kick=0.1"]
     hosm = summary["cases"]["hosm"]
     # the build parameter and the diagram parameter both reached the run; the open loop has no exc.ctrl
     assert hosm["params"]["kick"] == 0.1 and hosm["overrides"] == {"exc.ctrl.alpha": 8.0}
@@ -66,11 +69,11 @@ def test_run_with_overrides_writes_figure_metrics_and_signals(tmp_path):
     # the band follows the parameter it comes from: E_fd within E_fd* +- alpha, so peak-to-peak <= 2 alpha = 16
     chk = hosm["checks"]["peak-to-peak E_fd"]
     assert chk["hi"] == pytest.approx(16.0) and chk["passed"]
-    res = SimResult.from_npz(q / "smib3-cl_v1_hosm.npz")
+    res = SimResult.from_npz(q / f"{stem}_hosm.npz")
     u, u_ff = res["exc.ctrl.u"], res.params[0]["exc.ctrl.u_ff"]
     assert res.params[0]["exc.ctrl.alpha"] == 8.0 and np.max(np.abs(u - u_ff)) <= 8.0 + 1e-9
     assert res["plant.delta"][0] == pytest.approx(0.744 + 0.1)
-    csv = np.genfromtxt(q / "smib3-cl_v1_hosm.csv", delimiter=",", names=True)
+    csv = np.genfromtxt(q / f"{stem}_hosm.csv", delimiter=",", names=True)
     np.testing.assert_allclose(csv["plantdelta"], res["plant.delta"], rtol=1e-12)
     # the printed table: each check with its band and pass/fail, one line per check
     table = [ln for ln in out.stdout.splitlines() if ln.startswith("hosm ")]
@@ -81,13 +84,22 @@ def test_run_grid_options_and_quick_does_not_overwrite_full(tmp_path):
     full = cli("run", "smib3-cl", "--case", "hosm-fast", "--duration", "0.5", "--dt", "5e-5", "--seed", "7",
                "--save", "npz", "--out", str(tmp_path))
     assert full.returncode == 0, full.stderr
-    res = SimResult.from_npz(tmp_path / "smib3-cl_v1_hosm-fast.npz")
+    stem = "smib3-cl_v1_cases=hosm-fast_dt=5e-05_T=0.5_seed=7"
+    res = SimResult.from_npz(tmp_path / f"{stem}_hosm-fast.npz")
     assert res.meta["dt"] == 5e-5 and res.time[-1] == pytest.approx(0.5) and res.meta["seeds"] == [7]
-    before = (tmp_path / "smib3-cl_v1.json").read_text()
+    before = (tmp_path / f"{stem}.json").read_text()
     quick = cli("run", "smib3-cl", "--case", "hosm-fast", "--quick", "--out", str(tmp_path))
     assert quick.returncode == 0, quick.stderr
-    assert (tmp_path / "smib3-cl_v1.json").read_text() == before
-    assert json.loads((tmp_path / "quick" / "smib3-cl_v1.json").read_text())["grid"]["T"] == SMIB.quick_grid.T
+    assert (tmp_path / f"{stem}.json").read_text() == before
+    assert json.loads((tmp_path / "quick" / "smib3-cl_v1_cases=hosm-fast.json").read_text())["grid"]["T"] == \
+        SMIB.quick_grid.T
+    # issue 19 §5: a shorter run and a one-case run into the same folder keep the whole run's files
+    whole = cli("run", "smib3-cl", "--quick", "--out", str(tmp_path))
+    short = cli("run", "smib3-cl", "--quick", "--duration", "0.1", "--out", str(tmp_path))
+    assert whole.returncode == 0 and short.returncode == 0, (whole.stderr, short.stderr)
+    kept = json.loads((tmp_path / "quick" / "smib3-cl_v1.json").read_text())
+    assert list(kept["cases"]) == list(SMIB.cases) and kept["grid"]["T"] == SMIB.quick_grid.T
+    assert (tmp_path / "quick" / "smib3-cl_v1_T=0.1.json").exists()
 
 
 def test_a_failed_check_is_exit_1(tmp_path):
@@ -174,3 +186,30 @@ def test_reproduce_without_jinja2_says_which_extra(monkeypatch, capsys, tmp_path
     assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "pip install 'slidingmode[report]'" in err
+
+
+def test_warmup_compiles_each_distinct_loop_once_and_later_processes_load_it(tmp_path):
+    """teleop-free's two cases are one structure: one loop, compiled once; a second warmup and a run load it."""
+    env = {"NUMBA_CACHE_DIR": str(tmp_path / "nb"), "SLIDINGMODE_CACHE_DIR": str(tmp_path / "sm")}
+    first = cli("warmup", "teleop-free", "--quick", "--workers", "2", cwd=tmp_path, env=env)
+    assert first.returncode == 0, first.stderr
+    lines = [x for x in first.stdout.splitlines() if x.startswith("  ")]
+    assert len(lines) == 1 and "compiled in" in lines[0], first.stdout
+    assert "teleop-free@v1: smc," in lines[0] and "smc-Kg50" in lines[0]
+    assert "1 distinct loops, 1 compiled" in first.stdout
+    again = cli("warmup", "teleop-free", "--quick", cwd=tmp_path, env=env)
+    assert again.returncode == 0 and "1 distinct loops, 0 compiled" in again.stdout, again.stdout
+    assert [x.split()[:3] for x in again.stdout.splitlines() if x.startswith("  ")] == [["from", "the", "cache"]]
+    via_main = subprocess.run([sys.executable, "-m", "slidingmode", "warmup", "nosuch"], capture_output=True,
+                              text=True, cwd=tmp_path, env={**os.environ, **env})
+    assert via_main.returncode == 2 and "nosuch" in via_main.stderr  # python -m slidingmode is the same CLI
+
+
+def test_show_lists_what_set_can_change(tmp_path):
+    out = cli("show", "smib3-cl", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    assert "hosm-fast: Ts=0.0001" in text and "  alpha = 20.0" in text
+    assert "exc.ctrl.alpha = 20 [u]  (> 0)" in text and "plant.H = 3.542 [s]  (> 0)  inertia constant" in text
+    assert "* a variant of the chapter's figure" in text  # Fig. 18.2*: the star is explained where it appears
+    assert cli("show", "nosuch", cwd=tmp_path).returncode == 2

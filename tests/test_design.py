@@ -256,7 +256,7 @@ def test_smib3_sigma_forms_and_errors():
     assert by_text.lie[0] == by_expr.lie[0] == by_fn.lie[0]
     assert from_plant(plant, sigma="omega - omega_s").r == 2
     assert from_plant(plant, sigma="Te").r == 1  # an output port: T_e depends on E'_q directly
-    with pytest.raises(ValueError, match="unknown names"):
+    with pytest.raises(ValueError, match="unknown name 'theta'"):
         from_plant(plant, sigma="theta")
     with pytest.raises(ValueError, match="depends on the input"):
         from_plant(plant, sigma="delta + Efd")

@@ -112,6 +112,23 @@ def test_recommend_satisfies_the_inequalities_it_quotes():
     assert safe.L > rec.L
     with pytest.raises(ValueError, match="violates alpha"):
         recommend(bd, alpha=0.5 * bd.C / bd.K_m)
+    # issue 19: r = 5 gains from r = 2 bounds were returned; a wrong r is refused, the right one accepted
+    with pytest.raises(ValueError, match=r"r=5 differs from the relative degree of the bounds, r = 2"):
+        recommend(bd, r=5)
+    assert (recommend(bd, r=2).alpha, recommend(bd, r=2).L) == (rec.alpha, rec.L)
+
+
+def test_design_inputs_that_mean_nothing_are_refused():
+    """Issue 19: verify(gains="fast please") was ignored, a Bounds as gains applied only its direction, and unknown
+    names in sliding_dynamics(values=...) were dropped."""
+    dyn = _pendulum()
+    bd = bounds(dyn, {"x1": (-1.0, 2.0), "x2": (-1.0, 1.0)})
+    for bad, what in [("fast please", "str"), (bd, "pass recommend\\(bounds\\)"), ({"exc": 3.0}, "float")]:
+        with pytest.raises((TypeError, KeyError), match=what):
+            verify("smib3-cl", BOX, gains=bad, n=2)
+    x1, x2 = sp.symbols("x1 x2")
+    with pytest.raises(KeyError, match="values names 'nosuch', which is no parameter"):
+        sliding_dynamics(sp.Matrix([x2, 0]), sp.Matrix([0, 1]), x1, [x1, x2], values={"nosuch": 1.0})
 
 
 # -- SMIB3: the chapter's design model (MODELS.md §3.2) -----------------------------------------------------------

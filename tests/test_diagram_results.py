@@ -111,3 +111,19 @@ def test_sum_signs():
                     Sum("s", signs="+-"), Gain("g", GainParams(k=2.0))],
                    connect={"s.u0": "a.y", "s.u1": "b.y", "g.u": "s.y"})
     assert simulate(loop, grid=Grid(dt=0.1, T=0.1))["g.y"][0] == 4.0
+
+
+def test_xarray_variables_carry_their_declared_units(tmp_path):
+    """Issue 19: units sat only in a JSON string; now each variable has its ``units`` attribute, in NetCDF too."""
+    xr = pytest.importorskip("xarray")
+    from slidingmode.plants import SMIB3, smib3_equilibrium
+
+    plant = SMIB3("p")
+    x_eq, efd = smib3_equilibrium(plant.params, delta=0.744)
+    d = Diagram([plant, Constant("e", ConstantParams(value=[efd]))], connect={"p.Efd": "e.y"})
+    res = simulate(d, {"p": x_eq}, grid=Grid(dt=1e-3, T=0.01))
+    ds = res.to_xarray()
+    assert ds["p.delta"].attrs["units"] == "rad" and ds["p.x.omega"].attrs["units"] == "rad/s"
+    assert "units" not in ds["e.y"].attrs and ds["time"].attrs["units"] == "s"  # a constant's unit is what it feeds
+    with xr.open_dataset(res.to_netcdf(tmp_path / "r.nc"), engine="scipy") as back:
+        assert back["p.delta"].attrs["units"] == "rad"

@@ -500,3 +500,96 @@ def test_a_scenario_run_that_leaves_its_bounds_fails_naming_the_signal():
     assert slow.status == "ok" and slow.meta["references"] == {"x.y": 1.0}
     assert fast.status == "out_of_bounds" and fast.messages.startswith("out_of_bounds: x.y = 5.0")
     assert not sres.passed
+
+
+def test_a_boolean_where_a_number_is_expected_is_refused_naming_the_field():
+    """Issue 19 §2: ``--set exc.ctrl.alpha=true`` ran with alpha = 1 and ``--set Ts=true`` with a 1 s period."""
+    from slidingmode.scenarios import prepare_scenario
+
+    with pytest.raises(TypeError, match=r"parameter Ts=True must be a number like its default 0\.001"):
+        prepare_scenario("smib3-cl", {"Ts": True})
+    with pytest.raises(TypeError, match=r"QuasiContinuousParams\.alpha: .*got True \(a boolean"):
+        prepare_scenario("smib3-cl", {"exc.ctrl.alpha": True})
+    with pytest.raises(TypeError, match="GainParams.k: .*a boolean"):
+        GainParams(k=np.True_)
+    with pytest.raises(TypeError, match="a boolean"):  # a batch holding one is refused too
+        prepare_scenario("smib3-cl", {"exc.ctrl.alpha": [10.0, True]})
+
+
+def test_seeds_have_one_range_checked_at_the_boundary(tmp_path):
+    """Issue 19 §2: np.uint64(2**64 - 1) was stored as -1 and seeds >= 2**63 raised OverflowError."""
+    from slidingmode.blocks import Gain, GainParams, Integrator
+
+    loop = Diagram([Integrator("x"), Gain("k", GainParams(k=-1.0))], connect={"k.u": "x.y", "x.u": "k.y"})
+    grid = Grid(dt=0.1, T=0.2)
+    for bad in (np.uint64(2**64 - 1), 2**63, [1, 2**63], -1, True, 1.5, [[1, 2]]):
+        with pytest.raises(ValueError, match=r"seed=.* must be an integer in \[0, 2\*\*63 - 1\]"):
+            simulate(loop, {"x": [1.0]}, grid=grid, seed=bad)
+    ok = simulate(loop, {"x": [1.0]}, grid=grid, seed=np.array([0, 2**63 - 1], dtype=np.uint64))
+    assert ok.meta["seeds"] == [0, 2**63 - 1]
+    path = ok.to_npz(tmp_path / "result")  # NumPy appends .npz: the returned path is the file written
+    assert path == tmp_path / "result.npz" and path.exists()
+
+
+def test_a_sigma_text_is_parsed_never_evaluated(tmp_path, monkeypatch):
+    """Issue 19 §2: from_plant(..., sigma="__import__('os').system(...)") ran a shell command through sympify."""
+    pytest.importorskip("sympy")
+    from slidingmode.design import from_plant
+    from slidingmode.plants import SMIB3
+
+    monkeypatch.chdir(tmp_path)
+    plant = SMIB3("p")
+    with pytest.raises(ValueError, match=r"the call .*system.* is not allowed"):
+        from_plant(plant, "__import__('os').system('touch PWNED') + delta")
+    assert not (tmp_path / "PWNED").exists()
+    for text, refused in [("delta ^ 2", r"'\^' \(write powers as \*\*\)"), ("foo + delta", "the unknown name 'foo'"),
+                          ("delta.real", "Attribute"), ("(lambda: 1)()", "the call"), ("'a' + delta", "constant")]:
+        with pytest.raises(ValueError, match=refused):
+            from_plant(plant, text)
+    assert from_plant(plant, "delta - 0.744").r == from_plant(plant, "sqrt((delta - 0.744)**2) * sign(delta)").r
+
+
+def test_a_case_with_two_slack_buses_is_refused_naming_them():
+    """Issue 19 §2: a second slack bus was accepted and its scheduled 163 MW became 102 MW."""
+    import dataclasses
+
+    from slidingmode.power import load_case
+
+    case = load_case("wscc9")
+    bus = case.bus.copy()
+    bus[1, 1] = 3  # bus 2 (a PV generator bus) as a second slack
+    with pytest.raises(ValueError, match=r"2 reference \(slack\) buses, 1, 2"):
+        dataclasses.replace(case, bus=bus)
+
+
+def test_differentiate_refuses_masked_samples_and_reports_an_overflow():
+    """Issue 19 §2: dt=1e300 or ±1e308 samples returned NaN without an error; a mask was ignored."""
+    from slidingmode import differentiate
+
+    t = np.linspace(0.0, 1.0, 101)
+    with pytest.raises(OverflowError, match=r"overflowed float64 at sample 0 .* dt=1e\+300"):
+        differentiate(np.sin(t), 1e300, order=2, L=1.0)
+    with pytest.raises(OverflowError, match=r"max \|samples\| = 1e\+308"):
+        differentiate(np.array([1e308, -1e308] * 50), 0.01, order=1, L=1.0)
+    with pytest.raises(ValueError, match="masked array with 50 masked sample"):
+        differentiate(np.ma.masked_array(np.sin(t), mask=t > 0.5), 0.01, order=1, L=1.0)
+    plain = differentiate(np.sin(t), 0.01, order=1, L=1.0)  # a mask that hides nothing is the data itself
+    np.testing.assert_array_equal(differentiate(np.ma.masked_array(np.sin(t)), 0.01, order=1, L=1.0).z, plain.z)
+
+
+def test_a_trip_that_islands_a_machine_is_refused_and_a_lost_machine_fails_its_run():
+    """Issue 19 §3: trip_line=1-4 islanded generator 1, its rotor drifted 4283° and the run passed."""
+    from slidingmode.power import fault_sequence, load_case
+    from slidingmode.scenarios import prepare_scenario, run_scenario
+
+    case = load_case("wscc9")
+    assert case.islands(["1-4"]) == [[1.0], [2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]]
+    assert len(case.islands(["5-7"])) == 1
+    with pytest.raises(ValueError, match=r"trip_line='1-4' islands the network: parts \{1\}, \{2, 3, 4"):
+        fault_sequence(case, fault_bus=7, trip_line="1-4")
+    with pytest.raises(ValueError, match="islands the network"):
+        prepare_scenario("wscc9-classical", {"trip_line": "1-4"}, quick=True)
+    lost = run_scenario("wscc9-classical", {"clear_after": 0.3}, quick=True)  # far beyond the CCT (0.16-0.17 s)
+    check = lost.checks["open-loop"]["max rotor-angle separation"]
+    assert not check and check.value > 180.0 and "lost at t = " in check.note and "leads machine" in check.note
+    assert not lost.passed

@@ -120,7 +120,14 @@ def _run(scheme, samples, p, tau, x0, out):
 
 
 def _real_samples(samples: Any) -> np.ndarray:
-    """``samples`` as a float array, or the error saying what was given (strings, complex numbers)."""
+    """``samples`` as a float array, or the error saying what was given (strings, complex numbers, masks)."""
+    if np.ma.isMaskedArray(samples):
+        mask = np.ma.getmaskarray(samples)
+        if mask.any():  # the mask would be dropped and the hidden values differentiated as if they were data
+            raise ValueError(f"differentiate: samples is a masked array with {int(mask.sum())} masked sample(s) "
+                             f"(first at flat index {int(np.flatnonzero(mask)[0])}); the differentiator needs every "
+                             "sample of a uniform grid: fill or interpolate them (samples.filled(...))")
+        samples = np.ma.getdata(samples)
     raw = samples if isinstance(samples, np.ndarray) else np.asarray(samples)
     if raw.dtype.kind == "c":
         raise TypeError("differentiate: samples are complex; differentiate samples.real and samples.imag "
@@ -288,6 +295,13 @@ def differentiate(
         k = nonrecursive_coefficients(lam_arr, L)
     out = np.empty((nb, ns, n + 1))
     _run(_SCHEME[form, method], x2, _REDParams(k=np.ascontiguousarray(k)), dt, x0, out)
+    if not np.all(np.isfinite(out)):  # finite inputs, non-finite estimates: float64 overflowed on the way
+        j, i, _ = np.unravel_index(int(np.flatnonzero(~np.isfinite(out))[0]), out.shape)
+        where = f"sample {i}" + (f" of series {j}" if batched else "")
+        raise OverflowError(f"differentiate: the estimates overflowed float64 at {where} (t = {i * dt:.6g} s) with "
+                            f"dt={dt!r} s, L={L!r} and max |samples| = {float(np.max(np.abs(x2))):.3g}; rescale the "
+                            "signal or the time unit so that the samples, L and the derivatives stay well inside "
+                            "±1e154")
 
     shift = 0.0 if method == "implicit" else 1.0
     time = np.arange(shift, ns + shift, dtype=float)

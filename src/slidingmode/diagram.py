@@ -338,6 +338,21 @@ class Diagram:
         """
         return self._net.source(text)
 
+    def signal_names(self) -> list[str]:
+        """Every name a result of this diagram can hold: ``"<path>.<output>"``, ``"<path>.x.<state>"`` and
+        subsystem output ports (``"exc.u"``).
+
+        >>> from slidingmode.blocks import Gain, Integrator
+        >>> Diagram([Integrator("x"), Gain("k")], connect={"k.u": "x.y", "x.u": "k.y"}).signal_names()
+        ['x.y', 'k.y', 'x.x.x0']
+        """
+        out = []
+        for path, block in self.blocks.items():
+            out += [f"{path}.{port}" for port in block.outputs]
+        for path, block in self.blocks.items():
+            out += [f"{path}.x.{st}" for st in block.states]
+        return out + list(self.aliases)
+
     def signal_units(self) -> dict[str, str]:
         """Units of the diagram's signals that the blocks declare (:attr:`Block.units <slidingmode.blocks.Block>`).
 

@@ -277,8 +277,13 @@ class SimResult:
 
     # -- files -----------------------------------------------------------------
     def to_npz(self, path: str | Path) -> Path:
-        """Write every array and the metadata (JSON) to an ``.npz`` file."""
+        """Write every array and the metadata (JSON) to an ``.npz`` file; returns the path written.
+
+        NumPy appends ``.npz`` to a name without it; the returned path is the file that exists.
+        """
         path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
         arrays = {f"signal:{k}": v for k, v in self.signals.items()}
         np.savez_compressed(path, time=self.time, status=self.status, messages=self.messages,
                             params=np.array(json.dumps(list(self.params), default=_jsonable)),
@@ -314,20 +319,23 @@ class SimResult:
         return path
 
     def to_xarray(self) -> Any:
-        """Convert to an ``xarray.Dataset`` (needs the ``io`` extra)."""
+        """Convert to an ``xarray.Dataset`` (needs the ``io`` extra); each signal whose unit the blocks declare
+        carries it as its ``units`` attribute (time in s)."""
         try:
             import xarray as xr
         except ImportError as err:  # pragma: no cover - depends on the environment
             raise ImportError("SimResult.to_xarray needs xarray: pip install 'slidingmode[io]'") from err
         bdims = ("run",) if self.batch_shape else ()
+        units = self.meta.get("units", {})
         data = {}
         for k, v in self.signals.items():
             dims = bdims + ("time",) + ((f"{k}.component",) if v.ndim > len(bdims) + 1 else ())
-            data[k] = (dims, v)
+            data[k] = (dims, v, {"units": units[k]} if k in units else {})
         data["status"] = (bdims, self.status.astype(str))
         attrs = {"meta": json.dumps(self.meta, default=_jsonable),
                  "params": json.dumps(list(self.params), default=_jsonable)}
-        return xr.Dataset(data, coords={"time": self.time}, attrs=attrs)
+        time = xr.Variable(("time",), self.time, {"units": "s"})
+        return xr.Dataset(data, coords={"time": time}, attrs=attrs)
 
     def to_netcdf(self, path: str | Path) -> Path:
         """Write a NetCDF (version 3, SciPy backend) file through :meth:`to_xarray` (needs the ``io`` extra)."""

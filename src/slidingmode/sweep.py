@@ -41,6 +41,7 @@ import os
 import re
 import time
 import unicodedata
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -51,8 +52,8 @@ from slidingmode._version import __version__
 from slidingmode.engine import Grid, simulate
 from slidingmode.scenarios import case_checks, get_scenario, prepare_scenario, split_overrides
 
-__all__ = ["sweep", "plan_sweep", "SweepPlan", "SweepStore", "SweepError", "ChunkTask", "run_chunk", "run_chunks",
-           "parse_grid", "parse_perturb", "metric_key", "connect", "describe", "SIGNAL_METRICS"]
+__all__ = ["sweep", "plan_sweep", "SweepPlan", "SweepStore", "SweepError", "SweepWarning", "ChunkTask", "run_chunk",
+           "run_chunks", "parse_grid", "parse_perturb", "metric_key", "connect", "describe", "SIGNAL_METRICS"]
 
 STORE_FORMAT = "slidingmode-sweep/1"
 DEFAULT_CHUNK = 64
@@ -62,6 +63,10 @@ SIGNAL_METRICS: dict[str, Callable[[np.ndarray], float]] = {
     "max": np.max, "min": np.min, "maxabs": lambda v: np.max(np.abs(v)), "mean": np.mean,
     "rms": lambda v: np.sqrt(np.mean(np.square(v))), "final": lambda v: v[-1], "ptp": np.ptp,
 }
+
+
+class SweepWarning(UserWarning):
+    """Something in a sweep store was set aside and redone (a damaged or foreign chunk file)."""
 
 
 class SweepError(ValueError):
@@ -74,6 +79,11 @@ def _value(text: str) -> Any:
     from slidingmode.cli import parse_value  # the CLI's value syntax (numbers, lists, words)
 
     return parse_value(text)
+
+
+#: Most values one grid axis may take, and most runs in one sweep (split larger sweeps into several stores).
+MAX_GRID_POINTS = 1_000_000
+MAX_RUNS = 10_000_000
 
 
 def parse_grid(items: Iterable[str]) -> dict[str, list]:
@@ -101,8 +111,9 @@ def parse_grid(items: Iterable[str]) -> dict[str, list]:
             except ValueError:
                 raise SweepError(f"--grid {key}: expected START:STOP:NUM (two numbers and a count), "
                                  f"got {spec!r}") from None
-            if num < 1 or not (math.isfinite(start) and math.isfinite(stop)):
-                raise SweepError(f"--grid {key}: NUM={num} must be >= 1 and START, STOP finite (got {spec!r})")
+            if not 1 <= num <= MAX_GRID_POINTS or not (math.isfinite(start) and math.isfinite(stop)):
+                raise SweepError(f"--grid {key}: NUM={num} must be in 1..{MAX_GRID_POINTS:,} and START, STOP finite "
+                                 f"(got {spec!r})")
             out[key] = np.linspace(start, stop, num).tolist()
         else:
             values = [_value(v) for v in spec.split(",")] if "," in spec else [_value(spec)]
@@ -129,6 +140,8 @@ def parse_perturb(items: Iterable[str]) -> dict[str, tuple[str, float]]:
             amount = math.nan
         if not sep or not key or not math.isfinite(amount) or amount < 0:
             raise SweepError(f"--perturb expects KEY=P% or KEY=HALF_WIDTH with a number >= 0, got {item!r}")
+        if key in out:  # the second would silently replace the first
+            raise SweepError(f"--perturb names {key!r} twice")
         out[key] = ("rel", amount / 100.0) if rel else ("abs", amount)
     return out
 
@@ -291,6 +304,10 @@ def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, mon
     first = {**params, **{k: v[0] for k, v in axes.items()}}
     prep = prepare_scenario(spec, first, cases=[case], grid=run_grid)
     diagram, _, dparams = prep.diagrams[case]
+    if dparams.batch_size is not None:  # a list in a fixed value would be paired off with the grid's runs
+        listed = sorted(k for k, v in params.items() if "." in k and np.ndim(v) > np.ndim(dparams[k][0]))
+        raise SweepError(f"fixed values {listed or list(params)} hold {dparams.batch_size} values; a fixed value "
+                         "(--set) is one value for every run: sweep several values with --grid KEY=v1,v2")
     for k in perturb:
         if "." in k:
             dparams.split(k)  # raises naming the blocks
@@ -299,11 +316,20 @@ def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, mon
                            f"{', '.join(sorted(spec.defaults))}")
     for m in metrics or ():
         if ":" in m:
-            _signal_metric(m)
+            _, sig, start = _signal_metric(m)
+            if start >= run_grid.T:
+                raise SweepError(f"metric {m!r}: its window starts at {start:g} s, at or after the end of the run "
+                                 f"(T = {run_grid.T:g} s): every run would store NaN")
+            if sig not in diagram.signal_names():
+                raise SweepError(f"metric {m!r}: no signal {sig!r} in case {case!r}; signals: "
+                                 f"{sorted(diagram.signal_names())[:12]} ...")
 
     # runs in C order over (axes..., sample)
     shape = tuple(len(v) for v in axes.values()) + ((monte_carlo,) if monte_carlo else ())
-    n = int(np.prod(shape))
+    n = math.prod(shape)
+    if n > MAX_RUNS:
+        raise SweepError(f"the sweep has {n:,} runs ({' x '.join(map(str, shape))}); at most {MAX_RUNS:,} in one "
+                         "sweep: split it into several stores")
     index = np.indices(shape).reshape(len(shape), n)
     values: dict[str, list] = {}
     for j, (k, vals) in enumerate(axes.items()):
@@ -532,9 +558,38 @@ class SweepStore:
         return self.path / "chunks" / f"chunk-{i:06d}.nc"
 
     def done(self) -> set[int]:
+        """The chunks in the store; a chunk file that is unreadable, truncated or written by another sweep
+        (its fingerprint differs) is set aside as ``<name>.bad`` with a warning naming it, and run again."""
         if self.path is None:
             return set(self._memory)
-        return {i for i in range(len(self.plan.chunks)) if self.chunk_path(i).exists()}
+        out = set()
+        for i in range(len(self.plan.chunks)):
+            path = self.chunk_path(i)
+            if not path.exists():
+                continue
+            why = self._invalid(i)
+            if why is None:
+                out.add(i)
+                continue
+            bad = path.with_name(path.name + ".bad")
+            os.replace(path, bad)
+            warnings.warn(f"sweep store {self.path}: chunk {i} ({path.name}) {why}; kept as {bad.name}, "
+                          "running it again", SweepWarning, stacklevel=2)
+        return out
+
+    def _invalid(self, i: int) -> str | None:
+        """Why chunk file ``i`` cannot be used, or ``None``."""
+        xr = _xarray()
+        try:
+            with xr.open_dataset(self.chunk_path(i), engine="scipy") as ds:
+                digest, chunk, runs = ds.attrs.get("sweep"), ds.attrs.get("chunk"), ds["run"].values
+        except Exception as err:  # noqa: BLE001 - any reason a file does not read is a reason to redo it
+            return f"cannot be read ({type(err).__name__}: {err})"
+        if digest != self.plan.digest() or chunk is None or int(chunk) != i:
+            return "belongs to another sweep (its fingerprint differs)"
+        if not np.array_equal(runs, self.plan.chunks[i]):
+            return "holds other runs than planned"
+        return None
 
     def missing(self) -> list[int]:
         """The chunks not yet in the store, in order."""
@@ -553,6 +608,7 @@ class SweepStore:
         if final.exists():
             return
         ds = _chunk_dataset(data)
+        ds.attrs.update(sweep=self.plan.digest(), chunk=int(i))  # checked on --resume (done())
         tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
         ds.to_netcdf(tmp, engine="scipy")
         os.replace(tmp, final)
@@ -661,6 +717,10 @@ def connect(scheduler: str | None = None, workers: int | None = None):
     """
     if scheduler is None and workers is None:
         return None, None
+    cpus = os.cpu_count() or 1
+    if workers is not None and not 1 <= workers <= 4 * cpus:  # more processes than cores only queue and leak
+        raise ValueError(f"--workers {workers}: must be in 1..{4 * cpus} on this machine of {cpus} CPUs "
+                         "(one worker per core is the fastest)")
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:

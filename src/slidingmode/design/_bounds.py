@@ -362,7 +362,10 @@ def recommend(b: Bounds, r: int | None = None, *, alpha: float | None = None, be
     """
     if not isinstance(b, Bounds):
         raise TypeError(f"recommend: expected Bounds, got {type(b).__name__}")
-    r = b.r if r is None else r
+    if r is not None and (isinstance(r, bool) or r != b.r):
+        raise ValueError(f"recommend: r={r!r} differs from the relative degree of the bounds, r = {b.r} (the "
+                         f"bounds C, K_m, K_M are those of sigma^({b.r})); leave r out or compute bounds for r = {r}")
+    r = b.r
     if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not (0.0 <= margin < math.inf):
         raise ValueError(f"recommend: margin={margin!r} must be a finite number >= 0")
     if b.sign_change or b.K_m <= 0.0:

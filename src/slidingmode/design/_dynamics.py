@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode.design._parse import parse_expression
 from slidingmode.design._symbolic import SymbolicModel, _sympy, symbolic_model
 
 __all__ = ["DesignWarning", "lie_derivative", "relative_degree", "SlidingDynamics", "SlidingFunctions",
@@ -96,7 +97,10 @@ def _scalar(sp, h, name: str):
         if h.shape != (1, 1):
             raise ValueError(f"{name}: expected a scalar expression, got a matrix of shape {h.shape}")
         h = h[0, 0]
-    return sp.sympify(h)
+    if isinstance(h, str):
+        raise TypeError(f"{name}: expected a SymPy expression or a number, got the text {h!r} (texts are parsed "
+                        "only where the names are known: from_plant(plant, sigma='...'))")
+    return sp.sympify(h, strict=True)
 
 
 def lie_derivative(h: Any, f: Any, x: Sequence[Any], k: int = 1, *, t: Any = None) -> Any:
@@ -397,11 +401,15 @@ def sliding_dynamics(f: Any, g: Any, sigma: Any, x: Sequence[Any], *, t: Any = N
     lf.append(_step(sp, lf[r - 1], F, xs, t))  # L_f^r σ (the chain stopped at L_f^(r-1))
     h, m = lf[r], psi[0][r]
     params = _free_params(sp, lf[: r + 1] + [m], xs, t, u)
-    by_name = {s.name: s for s in params}
     vals = {}
+    model_syms = (F.free_symbols | G.free_symbols | S.free_symbols) - set(xs) - {t, u}
+    known = {s.name: s for s in model_syms}
     for k, v in dict(values or {}).items():
-        sym = by_name.get(k) if isinstance(k, str) else k
-        if sym in params:
+        sym = known.get(k) if isinstance(k, str) else k
+        if sym not in model_syms:
+            raise KeyError(f"sliding_dynamics: values names {k!r}, which is no parameter of f, g or sigma; "
+                           f"parameters: {sorted(known)}")
+        if sym in params:  # the others do not appear in h or m
             vals[sym] = float(v)
     return SlidingDynamics(r=r, lie=tuple(lf[:r]), h=h, m=m, sigma=S, x=xs, u=u, t=t, f=F, g=G, params=params,
                            values=MappingProxyType(vals))
@@ -430,11 +438,9 @@ def _sigma_of(sp, model: SymbolicModel, sigma: Any):
     ns = _namespace(model)
     if callable(sigma) and not isinstance(sigma, sp.Basic):
         sigma = sigma(model)
-    if isinstance(sigma, str):
-        try:
-            expr = sp.sympify(sigma, locals=ns)
-        except (sp.SympifyError, SyntaxError, TypeError, AttributeError, NameError) as err:
-            raise ValueError(f"from_plant: sigma={sigma!r} does not parse ({err})") from None
+    if isinstance(sigma, str):  # parsed, never evaluated: only the plant's names, numbers and functions
+        expr = parse_expression(sp, sigma, {k: v for k, v in ns.items() if isinstance(v, sp.Basic)},
+                                what="from_plant: sigma")
     else:
         expr = _scalar(sp, sigma, "sigma")
         expr = expr.xreplace({s: ns[s.name] for s in expr.free_symbols if s.name in ns})

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from slidingmode.blocks import OutputFeedback
+from slidingmode.design._bounds import Bounds, Recommendation
 from slidingmode.diagram import Diagram, DiagramParams
 from slidingmode.engine import Grid, SimConfig, simulate
 from slidingmode.results import SimResult
@@ -109,11 +110,23 @@ def _gains_by_path(gains: Any, loops: list[str], checked: list[str]) -> dict[str
         unknown = sorted(set(gains) - set(loops))
         if unknown:
             raise KeyError(f"verify: gains for {unknown}, which are not output-feedback loops; loops: {loops}")
+        for path, rec in gains.items():
+            _check_gains(rec, f"gains[{path!r}]")
         return dict(gains)
+    _check_gains(gains, "gains")
     if len(checked) != 1:
         raise ValueError(f"verify: one set of gains for {len(loops)} loops {loops}: pass controller=<path> or "
                          "gains={path: recommendation}")
     return {checked[0]: gains}
+
+
+def _check_gains(rec: Any, what: str) -> None:
+    """A :class:`Recommendation` (what :func:`recommend` returns), or the error naming what was given."""
+    if not isinstance(rec, Recommendation):
+        hint = " (a Bounds holds the box's constants, not gains: pass recommend(bounds))" if isinstance(rec, Bounds) \
+            else ""
+        raise TypeError(f"verify: {what} must be a Recommendation from recommend(...), got "
+                        f"{type(rec).__name__} {rec!r:.60}{hint}")
 
 
 def _controller(diagram: Diagram, path: str) -> str:

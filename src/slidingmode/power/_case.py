@@ -220,8 +220,13 @@ class PowerCase:
         if self.machines.n != self.gen_rows.size:
             raise ValueError(f"PowerCase {self.name!r}: the machine table has {self.machines.n} rows, the case "
                              f"{self.gen_rows.size} in-service generators")
-        if np.sum(self.bus[:, BUS_TYPE] == REF) < 1:
+        slack = self.bus[self.bus[:, BUS_TYPE] == REF, BUS_I]
+        if slack.size < 1:
             raise ValueError(f"PowerCase {self.name!r}: no reference (slack) bus, type 3")
+        if slack.size > 1:  # the power flow would take the second as PV and rescale its dispatch silently
+            raise ValueError(f"PowerCase {self.name!r}: {slack.size} reference (slack) buses, "
+                             f"{', '.join(f'{b:g}' for b in slack)}; a connected network has one (type 3), "
+                             "the others are PV buses (type 2)")
 
     # -- structure ---------------------------------------------------------------
     @property
@@ -282,6 +287,36 @@ class PowerCase:
             raise ValueError(f"PowerCase {self.name!r}: no in-service branch {pair[0]:g}-{pair[1]:g}; "
                              f"branches are {lines}")
         return int(hits[0])
+
+    def islands(self, trip: Any = ()) -> list[list[float]]:
+        """Bus numbers of each connected part of the network with the branches ``trip`` out of service.
+
+        ``trip`` holds branch rows or lines as :meth:`branch_position` takes them. One list means the
+        network stays connected.
+
+        >>> load_case("wscc9").islands(["5-7"])    # the ring survives one line
+        [[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]]
+        >>> load_case("wscc9").islands(["1-4"])    # generator 1's step-up transformer: bus 1 alone
+        [[1.0], [2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]]
+        """
+        rows = {self.branch_position(t) for t in trip}
+        n = self.bus.shape[0]
+        parent = list(range(n))
+
+        def root(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        for k in np.flatnonzero(self.branch[:, BR_STATUS] > 0):
+            if int(k) not in rows:
+                a, b = root(self.bus_position(self.branch[k, F_BUS])), root(self.bus_position(self.branch[k, T_BUS]))
+                parent[a] = b
+        parts: dict[int, list[float]] = {}
+        for i in range(n):
+            parts.setdefault(root(i), []).append(float(self.bus[i, BUS_I]))
+        return sorted((sorted(p) for p in parts.values()), key=lambda p: p[0])
 
     def ppc(self) -> dict[str, Any]:
         """The case as a PYPOWER/MATPOWER dict (fresh writable copies)."""

@@ -227,10 +227,21 @@ def fault_sequence(case_or_pf: PowerCase | PowerFlow, *, fault_bus: Any, trip_li
     trip = () if trip_line is None else (trip_line,)
     rows = tuple(pf.case.branch_position(t) for t in trip)
     pf.case.bus_position(fault_bus)
+    parts = pf.case.islands(rows)
+    if len(parts) > 1:  # a reduced network of one island per machine group would let a lost machine drift unseen
+        gen_buses = {float(b) for b in pf.case.gen[pf.case.gen_rows, 0]}
+        cut = [[b for b in p if b in gen_buses] for p in parts]
+        raise ValueError(f"trip_line={trip_line!r} islands the network: parts {', '.join(map(_buses, parts))} "
+                         f"(generators at buses {', '.join(_buses(c) for c in cut if c)}); a multi-machine model "
+                         "of one network cannot run islands apart: trip a line whose loss keeps the network connected")
     pre = reduced_admittance(pf)
     return FaultSequence(pre, reduced_admittance(pf, fault_bus=fault_bus, fault_impedance=fault_impedance),
                          reduced_admittance(pf, trip=rows, trip_mode=trip_mode) if rows else pre.copy(),
                          fault_bus, rows, trip_mode, complex(fault_impedance), pf)
+
+
+def _buses(numbers: list[float]) -> str:
+    return "{" + ", ".join(f"{b:g}" for b in numbers) + "}"
 
 
 # -- the machines on the reduced network (plain NumPy; the plants' kernels compute the same in loops) ------------

@@ -413,6 +413,22 @@ def _sep_deg(res: SimResult) -> np.ndarray:
     return np.degrees(rotor_angle_separation(_deltas(res).T))
 
 
+def _synchronism(res: SimResult) -> Check:
+    """Largest rotor-angle separation < 180° over the run, whatever the parameters (the CCT's criterion).
+
+    When it is exceeded the note names the machines and the time, so a run that loses a machine says so.
+    """
+    sep = _sep_deg(res)
+    d = _deltas(res)
+    note = "synchronism: every machine within 180° of every other (the CCT criterion)"
+    over = np.flatnonzero(sep >= 180.0)
+    if over.size:
+        k = int(over[0])
+        lead, lag = int(np.argmax(d[:, k])), int(np.argmin(d[:, k]))
+        note += f"; lost at t = {res.time[k]:.4g} s: machine {lead + 1} leads machine {lag + 1} by 180°"
+    return Check("max rotor-angle separation", float(np.max(sep)), hi=180.0, unit="deg", note=note)
+
+
 def _columns(v: np.ndarray) -> np.ndarray:
     """A signal as (t, n) columns, also for one machine."""
     return v[:, None] if v.ndim == 1 else v
@@ -646,6 +662,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
         out.append(_band("peak δ2 − δ1", np.degrees(d[1] - d[0]).max(), 85.53, 0.05, "deg", f"{note}: 85.53°"))
         if T >= 4.0:  # δ3 − δ1 peaks in a later swing: MODELS.md's 4 s horizon
             out.append(_band("peak δ3 − δ1", np.degrees(d[2] - d[0]).max(), 60.73, 0.05, "deg", f"{note}: 60.73°"))
+    out.append(_synchronism(res))
     if T >= float(sp["t_fault"]) + float(sp["clear_after"]) + 0.5:
         if np.all(np.asarray(res.params[0][f"{PLANT}.D"]) == 0):
             out.append(Check("post-fault energy balance (range)", _classical_energy_residual(res), hi=1e-6,

@@ -43,7 +43,7 @@ def test_list_names_every_scenario_with_its_figure_and_cases():
     out = cli("list")
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
-    assert len(lines) == len(list_scenarios())
+    assert len(lines) == len(list_scenarios()) + 1 and lines[-1].startswith("* a variant of the chapter's figure")
     for spec in list_scenarios():
         (line,) = [ln for ln in lines if ln.split()[0] == spec.id]
         assert f"Fig. {spec.figure}" in line and ", ".join(spec.cases) in line and spec.title in line
@@ -176,9 +176,10 @@ def test_save_nc_round_trips_through_xarray(tmp_path):
     xr = pytest.importorskip("xarray")
     assert main(["run", "smib3-cl", "--quick", "--case", "hosm", "--save", "nc", "--save", "npz",
                  "--out", str(tmp_path)]) == 0
-    with xr.open_dataset(tmp_path / "quick" / "smib3-cl_v1_hosm.nc", engine="scipy") as ds:
+    stem = tmp_path / "quick" / "smib3-cl_v1_cases=hosm_hosm"
+    with xr.open_dataset(f"{stem}.nc", engine="scipy") as ds:
         delta = ds["plant.delta"].values
-    np.testing.assert_array_equal(delta, SimResult.from_npz(tmp_path / "quick" / "smib3-cl_v1_hosm.npz")["plant.delta"])
+    np.testing.assert_array_equal(delta, SimResult.from_npz(f"{stem}.npz")["plant.delta"])
 
 
 def test_reproduce_without_jinja2_says_which_extra(monkeypatch, capsys, tmp_path):

@@ -218,8 +218,9 @@ def test_cli_run_writes_one_figure_the_case_results_and_the_metrics(tmp_path, ca
 
     one = tmp_path / "one"
     assert main(["run", "smib3-cl", "--quick", "--case", "open-loop", "--save", "npz", "--out", str(one)]) == 0
-    assert sorted(p.name for p in (one / "quick").iterdir()) == ["smib3-cl_v1.json", "smib3-cl_v1.png",
-                                                                 "smib3-cl_v1_open-loop.npz"]
+    stem = "smib3-cl_v1_cases=open-loop"  # one case of three: a name of its own, never the whole run's files
+    assert sorted(p.name for p in (one / "quick").iterdir()) == [f"{stem}.json", f"{stem}.png",
+                                                                 f"{stem}_open-loop.npz"]
     capsys.readouterr()
     assert main(["run", "smib3-cl", "--quick", "--case", "nope", "--out", str(one)]) == 2
     assert "error: scenario smib3-cl@v1 has no case 'nope'" in capsys.readouterr().err

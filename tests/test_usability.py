@@ -593,3 +593,26 @@ def test_a_trip_that_islands_a_machine_is_refused_and_a_lost_machine_fails_its_r
     check = lost.checks["open-loop"]["max rotor-angle separation"]
     assert not check and check.value > 180.0 and "lost at t = " in check.note and "leads machine" in check.note
     assert not lost.passed
+
+
+def test_engine_owned_states_are_refused_in_x0_and_a_checked_loop_catches_a_stray_index():
+    """Issue 19 §1: x0 {"d.x.index": 7} on a 6-slot Delay segfaulted; a FunctionPlant reading x[50] after t = 0
+    returned garbage with status ok."""
+    from slidingmode import SimConfig
+    from slidingmode.blocks import Constant, ConstantParams, Delay, FunctionPlant
+
+    d = Diagram([Constant("c", ConstantParams(value=[1.0])), Delay("d", delay=6e-3, sample_period=1e-3)],
+                connect={"d.u": "c.y"})
+    grid = Grid(dt=1e-3, T=0.02)
+    for bad in (7, 1e9, -3):
+        with pytest.raises(ValueError, match=r"x0 sets 'd.x.index' of Delay 'd', a state the engine owns"):
+            simulate(d, {"d.x.index": bad}, grid=grid)
+    filled = simulate(d, {"d.x.buf0": 2.0}, grid=grid)  # the buffer itself is the user's
+    assert filled["d.y"][0] == 2.0 and filled["d.y"][6] == 1.0
+    stray = FunctionPlant("pl", f=lambda t, x, u, p: (-x[0] + (x[50] if t > 0.0 else 0.0),),
+                          h=lambda t, x, u, p: x[0], states=("x",), inputs={}, outputs={"y": 1}, x0=(1.0,))
+    loop = Diagram([stray], connect={})
+    with pytest.raises(IndexError, match=r"simulate \(checked\): .* blocks \['pl'\]; slidingmode.check_block"):
+        simulate(loop, grid=Grid(dt=0.1, T=0.3), config=SimConfig(checked=True))
+    with pytest.raises(TypeError, match="checked='yes' must be True or False"):
+        SimConfig(checked="yes")

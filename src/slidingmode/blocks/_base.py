@@ -139,6 +139,8 @@ class Block:
     recordable by name, but not recorded by default."""
     uses_seed: ClassVar[bool] = False
     """The initial state comes from the run's seed through :meth:`seeded_state`, never from ``x0``."""
+    fixed_states: ClassVar[tuple[str, ...]] = ()
+    """States the engine owns and ``x0`` may not set (a delay line's position): kernels index arrays with them."""
     units: Mapping[str, str] = MappingProxyType({})
     """Units of the block's signals by port name and ``"x.<state>"`` (default: none declared)."""
 

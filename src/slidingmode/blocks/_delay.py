@@ -146,6 +146,7 @@ class Delay(DiscreteBlock):
     output_kernel = staticmethod(delay_output)
     feedthrough = False
     record_states = False
+    fixed_states = ("index",)  # the ring buffer's position: x0 may fill the buffer, never move it
 
     def __init__(self, name: str, params: DelayParams | None = None, *, sample_period: float,
                  delay: float | None = None, max_delay: float | None = None, width: int = 1,

@@ -356,9 +356,10 @@ class CompiledLoop:
     run has not.
     """
 
-    def __init__(self, ns: dict, source: str, cached: bool = False) -> None:
+    def __init__(self, ns: dict, source: str, cached: bool = False, checked: bool = False) -> None:
         self.source = source
-        self.fn = njit(nogil=True, error_model="numpy", cache=cached)(ns[ENTRY])
+        self.fn = njit(nogil=True, error_model="numpy", cache=cached, boundscheck=checked)(ns[ENTRY])
+        self.checked = checked
         self.cached = cached
         self.blocks: tuple = ()  # the plan's blocks, to name a kernel that does not compile
 
@@ -402,6 +403,10 @@ class CompiledLoop:
             if found is not None:
                 raise found from None
             raise err
+        except IndexError as err:  # SimConfig(checked=True): a kernel indexed outside its arrays
+            raise IndexError(f"simulate (checked): {err} in the loop of blocks {[b.name for b in self.blocks]}; "
+                             "slidingmode.check_block(block) runs each block alone on the NumPy reference and "
+                             "names the kernel") from None
 
 
 def _on_threads(fn, args: tuple, T: int) -> None:
@@ -441,12 +446,13 @@ _INLINE: dict = {}
 
 def compiled_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
                     record: tuple[tuple[str, int], ...] | None = None,
-                    bounds: tuple[tuple[str, int], ...] = ()) -> CompiledLoop:
+                    bounds: tuple[tuple[str, int], ...] = (), checked: bool = False) -> CompiledLoop:
     """The compiled loop for ``plan`` (compiled lazily, once per structure and machine: :mod:`._cache`).
 
-    ``every``, ``record`` and ``bounds`` as in :func:`generate_source`; each combination is its own loop.
+    ``every``, ``record`` and ``bounds`` as in :func:`generate_source`; ``checked``: array indices checked
+    (``SimConfig.checked``); each combination is its own loop.
     """
-    key = (plan.structure_key(), every, record, bounds)
+    key = (plan.structure_key(), every, record, bounds, checked)
     fn = _CACHE.get(key)
     if fn is None:
         src = generate_source(plan, every=every, record=record, bounds=bounds)
@@ -456,6 +462,6 @@ def compiled_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
             for j, kern in enumerate(s.kernels):
                 ns[f"K{s.index}_{j}"] = _inline(kern)
         ns, cached = load_loop(src, ns)
-        fn = _CACHE[key] = CompiledLoop(ns, src, cached)
+        fn = _CACHE[key] = CompiledLoop(ns, src, cached, checked)
         fn.blocks = plan.blocks
     return fn

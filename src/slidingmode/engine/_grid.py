@@ -94,6 +94,11 @@ class SimConfig:
         Largest recording (bytes) :func:`~slidingmode.simulate` allocates; a
         batch needing more is refused before any work with the figure and a
         hint (``record=``, ``decimation=``). Default: half the machine's memory.
+    checked : bool
+        Compile the loop with bounds checks on every array index (its own
+        loop; slower): a kernel that reads or writes outside its arrays raises
+        ``IndexError`` naming the block instead of reading garbage. Turn it on
+        when a new plant misbehaves.
 
     Examples
     --------
@@ -109,8 +114,11 @@ class SimConfig:
     threads: int | None = None
     bounds: Mapping[str, tuple[float, float]] | None = None
     memory_limit: float | None = None
+    checked: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.checked, bool):
+            raise TypeError(f"SimConfig: checked={self.checked!r} must be True or False")
         if self.bounds is not None:
             object.__setattr__(self, "bounds", _checked_bounds(self.bounds))
         if self.memory_limit is not None and (isinstance(self.memory_limit, bool) or not isinstance(

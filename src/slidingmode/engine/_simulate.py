@@ -176,10 +176,11 @@ def loop_of(prepared: Prepared) -> CompiledLoop:
     every = frozenset(int(j) for j in np.flatnonzero(a.MS == 1) if prepared.plan.slots[j].kind == BlockKind.DISCRETE)
     runners = prepared.plan.__dict__.setdefault("_runners", {})
     bnd = _cached_bounds(prepared.plan, prepared.config.bounds, prepared.diagram)
-    key = (every, id(rec), id(bnd))
+    key = (every, id(rec), id(bnd), prepared.config.checked)
     runner = runners.get(key)
     if runner is None:  # the structure key is costly to hash
-        runner = runners[key] = compiled_runner(prepared.plan, every=every, record=rec.columns, bounds=bnd.columns)
+        runner = runners[key] = compiled_runner(prepared.plan, every=every, record=rec.columns, bounds=bnd.columns,
+                                                checked=prepared.config.checked)
     return runner
 
 
@@ -486,7 +487,9 @@ def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, S
     for i in np.flatnonzero(codes == 1):
         k, b = int(STAT[i, 1]), int(STAT[i, 2])
         messages[i] = (f"diverged: non-finite value in block '{plan.blocks[b].name}' at "
-                       f"t = {k * grid.dt:.10g} s (step {k})")
+                       f"t = {k * grid.dt:.10g} s (step {k})"
+                       + ("" if config.checked else "; if the block is new, SimConfig(checked=True) checks every "
+                                                    "array index its kernels use"))
     for i in np.flatnonzero(codes == 2):
         k, j, v = int(STAT[i, 1]), int(STAT[i, 2]), STAT[i, 3]
         messages[i] = (f"out_of_bounds: {bnd.names[j]} = {v:.6g} left [{bnd.lo[j]:g}, {bnd.hi[j]:g}] at "

@@ -25,9 +25,11 @@ STACK_BUDGET = 16384
 def stack_array(typingctx, size):
     """A zeroed float64 array of literal length ``size`` on the caller's stack (valid until it returns).
 
-    An intrinsic, so the array is built where it is called, without inlining
-    a Python function at every call site (which costs the compiler's front end
-    far more than the few instructions it emits).
+    The memory is reserved once per call of the compiled function and zeroed
+    where the array is made, so each run of a batch starts from zeros, as a
+    run alone does. An intrinsic, so the array is built where it is called,
+    without inlining a Python function at every call site (which costs the
+    compiler's front end far more than the few instructions it emits).
     """
     if not isinstance(size, types.IntegerLiteral):
         return None
@@ -36,10 +38,11 @@ def stack_array(typingctx, size):
 
     def codegen(context, builder, signature, args):
         f64 = context.get_value_type(types.float64)
-        ptr = cgutils.alloca_once(builder, f64, size=max(n, 1), zfill=True)
-        ary = context.make_array(arrty)(context, builder)
+        ptr = cgutils.alloca_once(builder, f64, size=max(n, 1))  # in the entry block: once per call of the loop
         intp = context.get_value_type(types.intp)
         item = context.get_abi_sizeof(f64)
+        cgutils.memset(builder, ptr, intp(max(n, 1) * item), 0)  # here: zeroed wherever it is made (each run)
+        ary = context.make_array(arrty)(context, builder)
         populate_array(ary, data=ptr, shape=[intp(n)], strides=[intp(item)], itemsize=intp(item), meminfo=None)
         return ary._getvalue()
 

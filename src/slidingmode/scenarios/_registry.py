@@ -458,15 +458,17 @@ class PreparedScenario:
                        backend=self.backend)
 
     def require_single(self) -> None:
-        """Refuse overrides that make a batch: a scenario's checks and figure are those of one run per case.
+        """Refuse overrides that make a batch of a case that is one run: its checks and figure are per run.
+
+        (A case that is a batch by construction, a delay sweep in one call, is its own business.)
 
         Raises
         ------
         ValueError
             Naming the batched parameters and the way to sweep them.
         """
-        for c, (_, _, dparams) in self.diagrams.items():
-            if dparams.batch_size is not None:
+        for c, (diagram, _, dparams) in self.diagrams.items():
+            if dparams.batch_size is not None and diagram.params.batch_size is None:  # the case's own batch is fine
                 keys = sorted(k for k, v in self.overrides[c].items() if np.ndim(v) > 0)
                 raise ValueError(f"scenario {self.spec.id}, case {c!r}: {', '.join(keys) or 'an override'} holds "
                                  f"{dparams.batch_size} values, a batch; a scenario run takes one value per "

@@ -147,6 +147,8 @@ _OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 
 def _cmd_show(args: argparse.Namespace) -> int:
     """What ``--set`` can change in a scenario: build parameters, cases, grids and diagram parameters."""
+    import numpy as np
+
     from slidingmode.params import fields_of
     from slidingmode.scenarios import get_scenario
 
@@ -172,7 +174,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
         for f in fields_of(type(p)):
             m = f.metadata
             value = getattr(p, f.name)
-            shown = f"{value:g}" if isinstance(value, float) else str(getattr(value, "tolist", lambda: value)())
+            shown = f"{value:g}" if isinstance(value, float) else str(np.asarray(value).tolist())
             rng = " and ".join(f"{_OPS[op]} {b:g}" for op, b in m["bounds"].items())
             unit = m["unit"] if m["unit"].startswith("[") else f"[{m['unit']}]"
             print(f"  {path}.{f.name} = {shown:.60} {unit}{'  (' + rng + ')' if rng else ''}  {m['doc']}")

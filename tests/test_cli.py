@@ -76,6 +76,7 @@ def test_run_with_overrides_writes_figure_metrics_and_signals(tmp_path):
     csv = np.genfromtxt(q / f"{stem}_hosm.csv", delimiter=",", names=True)
     np.testing.assert_allclose(csv["plantdelta"], res["plant.delta"], rtol=1e-12)
     # the printed table: each check with its band and pass/fail, one line per check
+    assert "changed from the registered run: cases=hosm+open-loop, exc.ctrl.alpha=8, kick=0.1" in out.stdout
     table = [ln for ln in out.stdout.splitlines() if ln.startswith("hosm ")]
     assert any("peak-to-peak E_fd" in ln and "<= 16" in ln and ln.endswith("pass") for ln in table)
 
@@ -214,3 +215,19 @@ def test_show_lists_what_set_can_change(tmp_path):
     assert "exc.ctrl.alpha = 20 [u]  (> 0)" in text and "plant.H = 3.542 [s]  (> 0)  inertia constant" in text
     assert "* a variant of the chapter's figure" in text  # Fig. 18.2*: the star is explained where it appears
     assert cli("show", "nosuch", cwd=tmp_path).returncode == 2
+
+
+def test_an_output_file_that_cannot_be_replaced_is_found_before_any_run(tmp_path):
+    """Issue 19 §4: an unwritable output file was found only after the whole simulation."""
+    (tmp_path / "quick" / "smib3-cl_v1_cases=hosm.json").mkdir(parents=True)
+    out = cli("run", "smib3-cl", "--quick", "--case", "hosm", "--out", str(tmp_path))
+    assert out.returncode == 2 and "cannot write the output file" in out.stderr and "it is a folder" in out.stderr
+    assert "passed" not in out.stdout and "FAILED" not in out.stdout  # nothing ran
+
+
+def test_a_diverging_run_draws_its_figure_and_fails(tmp_path):
+    """Issue 19 §4: exc.ctrl.alpha=1e300 diverged, then matplotlib's log ticks overflowed (exit 3)."""
+    out = cli("run", "smib3-cl", "--quick", "--case", "hosm", "--set", "exc.ctrl.alpha=1e300", "--out", str(tmp_path))
+    assert out.returncode == 1, out.stderr
+    assert "run status                   diverged" in out.stdout or "diverged" in out.stdout
+    assert (tmp_path / "quick" / "smib3-cl_v1_cases=hosm_exc.ctrl.alpha=1e+300.png").exists()

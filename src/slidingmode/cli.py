@@ -198,7 +198,7 @@ def _grid(spec, *, quick: bool, duration: float | None, dt: float | None):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from slidingmode.report import check_save_formats, metrics_table, output_dir, save_outputs
+    from slidingmode.report import check_save_formats, metrics_table, output_dir, output_paths, save_outputs
     from slidingmode.scenarios import get_scenario, prepare_scenario
 
     overrides = parse_assignments(args.set)
@@ -209,6 +209,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         prep = prepare_scenario(spec, overrides, cases=args.case, quick=args.quick, grid=grid, seed=args.seed)
         prep.require_single()
         out = output_dir(args.out, quick=args.quick)
+        output_paths(prep, out, fmt=args.format, save=save)  # a file that cannot be replaced: before any run
     except (KeyError, ValueError, TypeError, ImportError, OSError) as err:
         raise UsageError(_msg(err)) from None
     # from here on the inputs are valid: an exception is an internal error
@@ -220,6 +221,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     grid_text = f"dt = {summary['grid']['dt']:g} s, T = {summary['grid']['T']:g} s"
     verdict = "passed" if sres.passed else "FAILED"
     print(f"{spec.id}{' (quick)' if args.quick else ''}, {grid_text}: {verdict} in {sres.wall_time:.2f} s")
+    if summary.get("changes"):
+        print("changed from the registered run: " + ", ".join(summary["changes"]))
     print(metrics_table(summary))
     print("wrote " + ", ".join(summary["files"]))
     return EXIT_OK if sres.passed else EXIT_FAILED

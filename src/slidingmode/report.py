@@ -29,9 +29,12 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from slidingmode._version import __version__
 
-__all__ = ["FIGURE_FORMATS", "SAVE_FORMATS", "output_dir", "save_outputs", "reproduce", "render_report",
+__all__ = ["FIGURE_FORMATS", "SAVE_FORMATS", "output_dir", "output_paths", "output_stem", "run_changes", "save_outputs",
+           "reproduce", "render_report",
            "ReportEntry", "require_jinja2"]
 
 FIGURE_FORMATS = ("png", "svg", "pdf")
@@ -91,40 +94,61 @@ def _figures(fig: Any) -> list[tuple[str, Any]]:
     return [("", fig)]
 
 
-def run_changes(sres) -> list[str]:
+def run_changes(run) -> list[str]:
     """What makes this run other than the scenario's registered one: ``["cases=hosm", "alpha=8", "T=0.1"]``.
 
-    Cases left out, build and diagram parameters that differ from the case's own, a grid other
-    than the scenario's (full or quick) and another seed; empty for the registered run.
+    ``run`` is a :class:`~slidingmode.scenarios.ScenarioResult` or, before it runs, the
+    :class:`~slidingmode.scenarios.PreparedScenario` (the same answer). Cases left out, build and
+    diagram parameters that differ from the case's own, a grid other than the scenario's (full or
+    quick) and another seed; empty for the registered run.
     """
-    spec = sres.spec
+    spec = run.spec
+    if hasattr(run, "results"):
+        cases = tuple(run.results)
+        first = next(iter(run.results.values()))
+        dt, T, seeds = first.meta["dt"], first.meta["T"], first.meta.get("seeds") or []
+    else:
+        cases, dt, T = tuple(run.cases), run.grid.dt, run.grid.T
+        seeds = [int(s) for s in np.atleast_1d(run.seed)]
     out = []
-    if tuple(sres.results) != tuple(spec.cases):
-        out.append("cases=" + "+".join(sres.results))
+    if cases != tuple(spec.cases):
+        out.append("cases=" + "+".join(cases))
     changed: dict[str, Any] = {}
-    for c in sres.results:
+    for c in cases:
         own = spec.case_params(c)
-        for k, v in sres.params[c].items():
+        for k, v in run.params[c].items():
             if k not in own or _plain_value(own[k]) != _plain_value(v):
                 changed.setdefault(k, v)
-        for k, v in sres.overrides.get(c, {}).items():
+        for k, v in run.overrides.get(c, {}).items():
             changed.setdefault(k, v)
     out += [f"{k}={_short(v)}" for k, v in sorted(changed.items())]
-    first = next(iter(sres.results.values()))
-    grid = spec.quick_grid if sres.quick else spec.grid
-    if not math.isclose(first.meta["dt"], grid.dt, rel_tol=1e-12):
-        out.append(f"dt={first.meta['dt']:g}")
-    if not math.isclose(first.meta["T"], grid.T, rel_tol=1e-12):
-        out.append(f"T={first.meta['T']:g}")
-    seeds = first.meta.get("seeds") or []
+    grid = spec.quick_grid if run.quick else spec.grid
+    if not math.isclose(dt, grid.dt, rel_tol=1e-12):
+        out.append(f"dt={dt:g}")
+    if not math.isclose(T, grid.T, rel_tol=1e-12):
+        out.append(f"T={T:g}")
     if seeds and any(int(x) != int(spec.seed) for x in seeds):
         out.append(f"seed={seeds[0]}")
     return out
 
 
-def _plain_value(v: Any) -> Any:
-    import numpy as np
+def output_paths(prep, out: Path, *, fmt: str = "png", save: Sequence[str] = ()) -> list[Path]:
+    """The files :func:`save_outputs` will write for the prepared run ``prep`` (the figure, the JSON, signals).
 
+    Raises
+    ------
+    OSError
+        If one of them exists and cannot be replaced (a folder, a read-only file): found before any run.
+    """
+    stem = output_stem(prep)
+    paths = [out / f"{stem}.{fmt}", out / f"{stem}.json"] + [out / f"{stem}_{c}.{k}" for c in prep.cases for k in save]
+    for p in paths:
+        if p.is_dir() or (p.exists() and not os.access(p, os.W_OK)):
+            raise OSError(f"cannot write the output file '{p}': it is {'a folder' if p.is_dir() else 'read-only'}")
+    return paths
+
+
+def _plain_value(v: Any) -> Any:
     return np.asarray(v).tolist() if isinstance(v, (np.ndarray, list, tuple)) else v
 
 
@@ -135,7 +159,7 @@ def _short(v: Any) -> str:
     return text
 
 
-def output_stem(sres) -> str:
+def output_stem(run) -> str:
     """File name stem of a scenario result: its id (``@`` as ``_``), then what makes the run other than the
     registered one (:func:`run_changes`), so that runs of different settings never share a file.
 
@@ -144,8 +168,8 @@ def output_stem(sres) -> str:
     """
     import hashlib
 
-    stem = sres.spec.id.replace("@", "_")
-    changes = run_changes(sres)
+    stem = run.spec.id.replace("@", "_")
+    changes = run_changes(run)
     if not changes:
         return stem
     tail = re.sub(r"[^A-Za-z0-9._=+,-]", "-", "_".join(changes))

@@ -40,6 +40,10 @@ class Panel:
     reference: Callable[[SimResult], float | None] | None = None
 
 
+#: Largest value a log panel draws (matplotlib's decade ticks overflow a float near 1e300).
+LOG_CEILING = 1e100
+
+
 def compare_cases(results: Mapping[str, SimResult], panels: Sequence[Panel], *, title: str,
                   labels: Mapping[str, str] | None = None, styles: Mapping[str, Mapping] | None = None):
     """Stack ``panels`` over a shared time axis, each case a line in every panel that it has.
@@ -77,8 +81,11 @@ def compare_cases(results: Mapping[str, SimResult], panels: Sequence[Panel], *, 
             if y is None:
                 continue
             y = np.asarray(y, dtype=float)
-            if panel.log:
-                y = np.where(y > 0, y, np.nan)
+            if panel.log:  # beyond LOG_CEILING matplotlib's log ticks overflow; such a run has diverged anyway
+                if np.any(y >= LOG_CEILING):
+                    ax.text(0.99, 0.03, f"{case}: values >= {LOG_CEILING:g} not drawn", transform=ax.transAxes,
+                            ha="right", va="bottom", fontsize=7, color="0.3")
+                y = np.where((y > 0) & (y < LOG_CEILING), y, np.nan)
             # the first case (the chapter's) on top: chattering signals of later cases would hide it
             style = {"lw": 0.8, "zorder": 3.0 - 0.1 * i, **styles.get(case, {})}
             (line,) = ax.plot(res.time, y, label=labels.get(case, case), **style)

@@ -20,9 +20,9 @@ RANKS = {
     "slidingmode.engine": 3,
     "slidingmode.scenarios": 4,
     "slidingmode.analysis": 5, "slidingmode.plotting": 5, "slidingmode.design": 5,
-    "slidingmode.cli": 6, "slidingmode.__main__": 6,
     "slidingmode.report": 6,  # scenario outputs and the index.html report (slidingmode run / reproduce)
     "slidingmode.sweep": 6,  # sweeps in chunks, locally or on Dask, into a store (slidingmode sweep)
+    "slidingmode.cli": 7, "slidingmode.__main__": 7,  # all command-line syntax; nothing below imports it
 }
 FORBIDDEN = {"slidingmode.plotting": {"slidingmode.engine", "slidingmode.scenarios"},
              "slidingmode.results": {"slidingmode.blocks", "slidingmode.diagram", "slidingmode.engine"}}

@@ -16,6 +16,7 @@ import time
 import numpy as np
 import pytest
 
+from slidingmode.cli import parse_grid, parse_perturb
 from slidingmode.engine import Grid
 from slidingmode.scenarios import run_scenario
 from slidingmode.sweep import (
@@ -23,8 +24,6 @@ from slidingmode.sweep import (
     SweepStore,
     SweepWarning,
     metric_key,
-    parse_grid,
-    parse_perturb,
     plan_sweep,
     run_chunks,
     sweep,

@@ -616,3 +616,16 @@ def test_engine_owned_states_are_refused_in_x0_and_a_checked_loop_catches_a_stra
         simulate(loop, grid=Grid(dt=0.1, T=0.3), config=SimConfig(checked=True))
     with pytest.raises(TypeError, match="checked='yes' must be True or False"):
         SimConfig(checked="yes")
+
+
+def test_a_variant_builder_called_directly_uses_the_defaults_its_signature_shows():
+    """Issue 20 §2: build_wscc9_fault_noise() ran with noise = 0.0 while its signature said 1e-3."""
+    import inspect
+
+    from slidingmode.scenarios import build_wscc9_fault, build_wscc9_fault_noise
+
+    assert inspect.signature(build_wscc9_fault_noise).parameters["noise"].default == 1e-3
+    noisy, _ = build_wscc9_fault_noise()
+    quiet, _ = build_wscc9_fault()
+    assert "meas" in noisy.blocks and "meas" not in quiet.blocks
+    assert float(noisy.params["meas.amplitude"]) == 1e-3

@@ -21,7 +21,8 @@ from typing import Any
 
 from slidingmode._version import __version__
 
-__all__ = ["main", "parse_value", "parse_assignments", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL"]
+__all__ = ["main", "parse_value", "parse_assignments", "parse_grid", "parse_perturb", "EXIT_OK", "EXIT_FAILED",
+           "EXIT_USAGE", "EXIT_INTERNAL"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 
@@ -118,6 +119,74 @@ class _Steps:
     def done(self) -> None:
         if self.started:
             self.bar.update(1)
+
+
+# -- sweep syntax ------------------------------------------------------------------------------------------------
+
+#: Most values one --grid axis may take.
+MAX_GRID_POINTS = 1_000_000
+
+
+def parse_grid(items: Sequence[str]) -> dict[str, list]:
+    """``["KEY=START:STOP:NUM", "KEY=v1,v2"]`` -> ``{KEY: values}`` (linspace, or the listed values).
+
+    Raises :class:`~slidingmode.sweep.SweepError` (a ``ValueError``) naming the item.
+
+    Examples
+    --------
+    >>> parse_grid(["exc.ctrl.alpha=10:40:4", "discretization=euler,taylor"])
+    {'exc.ctrl.alpha': [10.0, 20.0, 30.0, 40.0], 'discretization': ['euler', 'taylor']}
+    """
+    import numpy as np
+
+    from slidingmode.sweep import SweepError
+
+    out: dict[str, list] = {}
+    for item in items:
+        key, sep, spec = item.partition("=")
+        key, spec = key.strip(), spec.strip()
+        if not sep or not key or not spec:
+            raise SweepError(f"--grid expects KEY=START:STOP:NUM or KEY=v1,v2,..., got {item!r}")
+        if key in out:
+            raise SweepError(f"--grid names {key!r} twice")
+        if ":" in spec:
+            parts = spec.split(":")
+            try:
+                if len(parts) != 3:
+                    raise ValueError
+                start, stop, num = float(parts[0]), float(parts[1]), int(parts[2])
+            except ValueError:
+                raise SweepError(f"--grid {key}: expected START:STOP:NUM (two numbers and a count), "
+                                 f"got {spec!r}") from None
+            if not 1 <= num <= MAX_GRID_POINTS or not (math.isfinite(start) and math.isfinite(stop)):
+                raise SweepError(f"--grid {key}: NUM={num} must be in 1..{MAX_GRID_POINTS:,} and START, STOP finite "
+                                 f"(got {spec!r})")
+            out[key] = np.linspace(start, stop, num).tolist()
+        else:
+            out[key] = [parse_value(v) for v in spec.split(",")] if "," in spec else [parse_value(spec)]
+    return out
+
+
+def parse_perturb(items: Sequence[str]) -> dict[str, tuple[str, float]]:
+    """``["KEY=10%", "KEY2=0.05"]`` -> ``{KEY: ("rel", 0.1), KEY2: ("abs", 0.05)}`` (uniform half-widths).
+
+    Examples
+    --------
+    >>> parse_perturb(["exc.diff.L=10%", "kick=0.05"])
+    {'exc.diff.L': ('rel', 0.1), 'kick': ('abs', 0.05)}
+    """
+    from slidingmode.sweep import SweepError, half_width
+
+    out: dict[str, tuple[str, float]] = {}
+    for item in items:
+        key, sep, spec = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise SweepError(f"--perturb expects KEY=P% or KEY=HALF_WIDTH with a number >= 0, got {item!r}")
+        if key in out:  # the second would silently replace the first
+            raise SweepError(f"--perturb names {key!r} twice")
+        out[key] = half_width(key, spec)
+    return out
 
 
 # -- list --------------------------------------------------------------------------------------------------------
@@ -322,8 +391,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from slidingmode import sweep as sw
 
     try:
-        grid = sw.parse_grid(args.grid or [])
-        perturb = sw.parse_perturb(args.perturb or [])
+        grid = parse_grid(args.grid or [])
+        perturb = parse_perturb(args.perturb or [])
         overrides = parse_assignments(args.set)
         metrics = [m.strip() for m in args.metrics.split(",") if m.strip()] if args.metrics else None
         if args.scheduler and args.workers:

@@ -33,7 +33,6 @@ values).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import json
 import math
@@ -42,7 +41,7 @@ import re
 import time
 import unicodedata
 import warnings
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +52,7 @@ from slidingmode.engine import Grid, simulate
 from slidingmode.scenarios import case_checks, get_scenario, prepare_scenario, split_overrides
 
 __all__ = ["sweep", "plan_sweep", "SweepPlan", "SweepStore", "SweepError", "SweepWarning", "ChunkTask", "run_chunk",
-           "run_chunks", "parse_grid", "parse_perturb", "metric_key", "connect", "describe", "SIGNAL_METRICS"]
+           "run_chunks", "half_width", "metric_key", "connect", "describe", "SIGNAL_METRICS"]
 
 STORE_FORMAT = "slidingmode-sweep/1"
 DEFAULT_CHUNK = 64
@@ -73,80 +72,29 @@ class SweepError(ValueError):
     """A sweep set up wrongly (bad grid syntax, unknown metric, a store of another sweep)."""
 
 
-# -- parsing -----------------------------------------------------------------------------------------------------
-
-def _value(text: str) -> Any:
-    from slidingmode.cli import parse_value  # the CLI's value syntax (numbers, lists, words)
-
-    return parse_value(text)
-
-
-#: Most values one grid axis may take, and most runs in one sweep (split larger sweeps into several stores).
-MAX_GRID_POINTS = 1_000_000
+#: Most runs in one sweep (split larger sweeps into several stores).
 MAX_RUNS = 10_000_000
 
 
-def parse_grid(items: Iterable[str]) -> dict[str, list]:
-    """``["KEY=START:STOP:NUM", "KEY=v1,v2"]`` -> ``{KEY: values}`` (linspace, or the listed values).
+# -- values -------------------------------------------------------------------------------------------------------
 
-    Examples
-    --------
-    >>> parse_grid(["exc.ctrl.alpha=10:40:4", "discretization=euler,taylor"])
-    {'exc.ctrl.alpha': [10.0, 20.0, 30.0, 40.0], 'discretization': ['euler', 'taylor']}
+def half_width(key: str, text: str) -> tuple[str, float]:
+    """A perturbation amount as text: ``"10%"`` -> ``("rel", 0.1)``, ``"0.05"`` -> ``("abs", 0.05)``.
+
+    >>> half_width("kick", "10%"), half_width("kick", "0.05")
+    (('rel', 0.1), ('abs', 0.05))
     """
-    out: dict[str, list] = {}
-    for item in items:
-        key, sep, spec = item.partition("=")
-        key, spec = key.strip(), spec.strip()
-        if not sep or not key or not spec:
-            raise SweepError(f"--grid expects KEY=START:STOP:NUM or KEY=v1,v2,..., got {item!r}")
-        if key in out:
-            raise SweepError(f"--grid names {key!r} twice")
-        if ":" in spec:
-            parts = spec.split(":")
-            try:
-                if len(parts) != 3:
-                    raise ValueError
-                start, stop, num = float(parts[0]), float(parts[1]), int(parts[2])
-            except ValueError:
-                raise SweepError(f"--grid {key}: expected START:STOP:NUM (two numbers and a count), "
-                                 f"got {spec!r}") from None
-            if not 1 <= num <= MAX_GRID_POINTS or not (math.isfinite(start) and math.isfinite(stop)):
-                raise SweepError(f"--grid {key}: NUM={num} must be in 1..{MAX_GRID_POINTS:,} and START, STOP finite "
-                                 f"(got {spec!r})")
-            out[key] = np.linspace(start, stop, num).tolist()
-        else:
-            values = [_value(v) for v in spec.split(",")] if "," in spec else [_value(spec)]
-            out[key] = values
-    return out
+    spec = text.strip()
+    rel = spec.endswith("%")
+    try:
+        amount = float(spec[:-1] if rel else spec)
+    except ValueError:
+        amount = math.nan
+    if not math.isfinite(amount) or amount < 0:
+        raise SweepError(f"--perturb expects KEY=P% or KEY=HALF_WIDTH with a number >= 0, got {key}={text!r}")
+    return ("rel", amount / 100.0) if rel else ("abs", amount)
 
 
-def parse_perturb(items: Iterable[str]) -> dict[str, tuple[str, float]]:
-    """``["KEY=10%", "KEY2=0.05"]`` -> ``{KEY: ("rel", 0.1), KEY2: ("abs", 0.05)}`` (uniform half-widths).
-
-    Examples
-    --------
-    >>> parse_perturb(["exc.diff.L=10%", "kick=0.05"])
-    {'exc.diff.L': ('rel', 0.1), 'kick': ('abs', 0.05)}
-    """
-    out: dict[str, tuple[str, float]] = {}
-    for item in items:
-        key, sep, spec = item.partition("=")
-        key, spec = key.strip(), spec.strip()
-        rel = spec.endswith("%")
-        try:
-            amount = float(spec[:-1] if rel else spec)
-        except ValueError:
-            amount = math.nan
-        if not sep or not key or not math.isfinite(amount) or amount < 0:
-            raise SweepError(f"--perturb expects KEY=P% or KEY=HALF_WIDTH with a number >= 0, got {item!r}")
-        if key in out:  # the second would silently replace the first
-            raise SweepError(f"--perturb names {key!r} twice")
-        out[key] = ("rel", amount / 100.0) if rel else ("abs", amount)
-    return out
-
-
-@functools.lru_cache(maxsize=4096)
 def metric_key(name: str) -> str:
     """A check name as a variable name: ASCII letters, digits and ``_`` (Greek letters spelled out).
 
@@ -378,7 +326,7 @@ def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, mon
 def _perturbation(key: str, v: Any) -> tuple[str, float]:
     """``"10%"``, ``"0.05"`` or ``("rel" | "abs", amount)`` as ``(kind, amount)``."""
     if isinstance(v, str):
-        return parse_perturb([f"{key}={v}"])[key]
+        return half_width(key, v)
     try:
         kind, amount = v
         amount = float(amount)

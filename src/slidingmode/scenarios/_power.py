@@ -20,7 +20,6 @@ set; MODELS.md §4's [ref] numbers only where the run's parameters are the ones 
 from __future__ import annotations
 
 import functools
-import inspect
 import math
 
 import numpy as np
@@ -43,6 +42,7 @@ from slidingmode.plants import (
 )
 from slidingmode.power import fault_sequence, load_case, rotor_angle_separation, smib_thevenin
 from slidingmode.results import SimResult
+from slidingmode.scenarios._common import variant
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
@@ -334,26 +334,11 @@ def build_wscc9_fault(*, Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0,
     return Diagram(blocks, connect=connect, events=_network_events(seq, t_f, t_c)), x0
 
 
-def _with_defaults(build, doc: str, **defaults):
-    """``build`` under another name with other defaults (its signature, hence the scenario's defaults, changed)."""
-    sig = inspect.signature(build)
-
-    @functools.wraps(build)
-    def wrapper(**kw):
-        return build(**kw)
-
-    wrapper.__signature__ = sig.replace(parameters=[p.replace(default=defaults.get(p.name, p.default))
-                                                    for p in sig.parameters.values()])
-    wrapper.__doc__ = doc
-    return wrapper
-
-
-build_wscc9_fault_noise = _with_defaults(
-    build_wscc9_fault, """``wscc9-fault`` with uniform noise ±1e-3 rad on every measured δ_i (MODELS.md §4).
+build_wscc9_fault_noise = variant(build_wscc9_fault, "build_wscc9_fault_noise",
+    """``wscc9-fault`` with uniform noise ±1e-3 rad on every measured δ_i (MODELS.md §4).
 
     The parameters of :func:`build_wscc9_fault`, with ``noise = 1e-3`` by default.
     """, noise=1e-3)
-build_wscc9_fault_noise.__name__ = build_wscc9_fault_noise.__qualname__ = "build_wscc9_fault_noise"
 
 
 def build_wscc9_classical(*, t_fault: float = 0.0, clear_after: float = 0.083, fault_bus: int = 7,

@@ -36,8 +36,6 @@ the ones they were produced with; this implementation's numbers, marked as such,
 from __future__ import annotations
 
 import dataclasses
-import functools
-import inspect
 import math
 
 import numpy as np
@@ -63,6 +61,7 @@ from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig
 from slidingmode.plants import TRAS, TRASParams, TRASSemiImplicit, tras_params, tras_rk4_stability_limit
 from slidingmode.results import SimResult
+from slidingmode.scenarios._common import variant
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
 from slidingmode.subsystem import Subsystem
@@ -286,31 +285,19 @@ def build_tras(*, parameters: str = "seed", pairing: str = "seed", controller: s
     return Diagram([plant, channels["pitch"], channels["azimuth"]], connect=connect), x0
 
 
-def _variant(name: str, doc: str, **defaults):
-    """:func:`build_tras` under ``name`` with other defaults (the scenario's defaults are its signature)."""
-    sig = inspect.signature(build_tras)
-
-    @functools.wraps(build_tras)
-    def wrapper(**kw):
-        return build_tras(**{**defaults, **kw})  # a direct call gets the variant's defaults too
-
-    wrapper.__signature__ = sig.replace(parameters=[q.replace(default=defaults.get(q.name, q.default))
-                                                    for q in sig.parameters.values()])
-    wrapper.__doc__ = doc
-    wrapper.__name__ = wrapper.__qualname__ = name
-    return wrapper
-
-
-build_tras_seed = _variant("build_tras_seed", """``tras-seed``: :func:`build_tras`, the chapter's set, law and pairing.
+build_tras_seed = variant(build_tras, "build_tras_seed",
+    """``tras-seed``: :func:`build_tras`, the chapter's set, law and pairing.
 
     Defaults: ``parameters="seed"``, ``pairing="seed"``, ``controller="qc2"``, α = (18.02, 450.02), L = 20,
     Ts = 1 ms (MODELS.md §4).
     """)
-build_tras_inteco = _variant("build_tras_inteco", """``tras-inteco``: the chapter's law on the identified plant.
+build_tras_inteco = variant(build_tras, "build_tras_inteco",
+    """``tras-inteco``: the chapter's law on the identified plant.
 
     Defaults as :func:`build_tras_seed` with ``parameters="inteco"`` and ``pairing="physical"``.
     """, parameters="inteco", pairing="physical")
-build_tras_inteco_r3 = _variant("build_tras_inteco_r3", """``tras-inteco-r3``: QC r = 3 + RED n = 2 per angle.
+build_tras_inteco_r3 = variant(build_tras, "build_tras_inteco_r3",
+    """``tras-inteco-r3``: QC r = 3 + RED n = 2 per angle.
 
     Defaults: ``parameters="inteco"``, ``pairing="physical"``, ``controller="qc3"``, α = (1, 1), L = 20,
     ``lam = (3, 1.5, 1.1)``, no hover bias, Ts = 1 ms (MODELS.md §3.6).

@@ -27,7 +27,7 @@ from slidingmode.blocks import (
     SineParams,
     Sum,
 )
-from slidingmode.engine import generate_source, make_plan
+from slidingmode.engine import TABLEAUX, generate_source, make_plan
 from slidingmode.params import param, paramclass
 from slidingmode.plants import SMIB3, smib3_equilibrium
 
@@ -116,7 +116,7 @@ class Blowup(ContinuousBlock):
 # --------------------------------------------------------------------------- integrators
 
 
-@pytest.mark.parametrize("method, order", [("euler", 1), ("heun", 2), ("rk4", 4)])
+@pytest.mark.parametrize("method, order", [(name, tab.order) for name, tab in sorted(TABLEAUX.items())])
 def test_integrator_convergence_order(method, order):
     loop = Diagram([Forced("f")], connect={})
     dts = np.array([0.1, 0.05, 0.025, 0.0125])
@@ -444,7 +444,8 @@ def test_batched_event_values_count_in_the_batch_and_are_recorded():
                 events=[Event("e", at=0.1, set={"s.limit": -1.0})])
 
 
-@pytest.mark.parametrize("method, order", [("heun", 2), ("rk4", 4)])
+@pytest.mark.parametrize("method, order", [(name, tab.order) for name, tab in sorted(TABLEAUX.items())
+                                           if tab.stages > 1])
 def test_stage_order_holds_through_static_feedback(method, order):
     """x' = -x + sin t closed through a Gain and a Sum: the stages re-evaluate that static path."""
     loop = Diagram([Integrator("x"), Gain("k", GainParams(k=-1.0)), Sine("s", SineParams(frequency=1 / (2 * np.pi))),

@@ -16,7 +16,37 @@ import numpy as np
 __all__ = ["Progress", "Compiling"]
 
 
-class Progress:
+class _Bar:
+    """A tqdm bar (made by :meth:`_open`) that a daemon thread refreshes every ``interval`` s (:meth:`_tick`)."""
+
+    interval: float
+    bar: Any = None
+
+    def _open(self) -> Any:
+        raise NotImplementedError
+
+    def _tick(self) -> None:
+        self.bar.refresh()
+
+    def _watch(self) -> None:
+        while not self._stop.wait(self.interval):
+            self._tick()
+
+    def __enter__(self):
+        self._stop = threading.Event()
+        self.bar = self._open()
+        self._thread = threading.Thread(target=self._watch, name=f"slidingmode-{type(self).__name__}", daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._tick()
+        self.bar.close()
+
+
+class Progress(_Bar):
     """Context manager: a tqdm bar over the steps of every run in ``STAT`` while the loop fills it.
 
     Parameters
@@ -33,38 +63,25 @@ class Progress:
 
     def __init__(self, STAT: np.ndarray, n: int, desc: str = "simulate", interval: float = 0.2) -> None:
         self.STAT, self.n, self.desc, self.interval = STAT, int(n), desc, float(interval)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.bar: Any = None
 
     def steps_done(self) -> int:
         """Steps completed over the batch (a finished run counts all of its ``n`` steps)."""
         finished = self.STAT[:, 0] >= 0
         return int(self.n * np.count_nonzero(finished) + np.sum(self.STAT[~finished, 1]))
 
-    def _watch(self) -> None:
-        while not self._stop.wait(self.interval):
-            self.bar.update(self.steps_done() - self.bar.n)
+    def _tick(self) -> None:
+        self.bar.update(self.steps_done() - self.bar.n)
 
-    def __enter__(self) -> Progress:
+    def _open(self) -> Any:
         from tqdm.auto import tqdm
 
         B = self.STAT.shape[0]
         # leave=None: the bar stays when it is the only one, and goes when nested under the CLI's bar of cases
-        self.bar = tqdm(total=B * self.n, desc=self.desc, unit="step", unit_scale=True, dynamic_ncols=True,
-                        leave=None, postfix=f"{B} run{'s' if B > 1 else ''}")
-        self._thread = threading.Thread(target=self._watch, name="slidingmode-progress", daemon=True)
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self._stop.set()
-        self._thread.join()
-        self.bar.update(self.steps_done() - self.bar.n)
-        self.bar.close()
+        return tqdm(total=B * self.n, desc=self.desc, unit="step", unit_scale=True, dynamic_ncols=True,
+                    leave=None, postfix=f"{B} run{'s' if B > 1 else ''}")
 
 
-class Compiling:
+class Compiling(_Bar):
     """Context manager: a status line ``compiling <what> (first use; cached in <dir>) 3.2 s`` while a loop compiles.
 
     Shown instead of a progress bar stuck at 0 % while Numba compiles a loop the
@@ -75,24 +92,8 @@ class Compiling:
     def __init__(self, what: str, where: str | None, interval: float = 0.5) -> None:
         self.text = f"compiling {what} (first use; {'cached in ' + where if where else 'not cached: the cache is off'})"
         self.interval = float(interval)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.bar: Any = None
 
-    def _watch(self) -> None:
-        while not self._stop.wait(self.interval):
-            self.bar.refresh()
-
-    def __enter__(self) -> Compiling:
+    def _open(self) -> Any:
         from tqdm.auto import tqdm
 
-        # a bar without a total shows the elapsed seconds; refreshed by the watcher while Numba holds the GIL less
-        self.bar = tqdm(total=None, desc=self.text, bar_format="{desc} {elapsed}", leave=None, dynamic_ncols=True)
-        self._thread = threading.Thread(target=self._watch, name="slidingmode-compiling", daemon=True)
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self._stop.set()
-        self._thread.join()
-        self.bar.close()
+        return tqdm(total=None, desc=self.text, bar_format="{desc} {elapsed}", leave=None, dynamic_ncols=True)

@@ -26,7 +26,12 @@ Numba's LLVM lock: optimisation and machine code), per loop.
 Targets (issue 17, CPU s on this machine class): readme-loop <= 2, readme-batch8 <= 0.5 beyond the runs,
 new-structure <= 1, wscc9-cold <= 5, wscc9-warm <= 2, reproduce (full) <= 180 s wall on 2 cores.
 
-Run: python benchmarks/cold_start.py [--full] [--skip-reproduce]
+``--baseline SRC`` compares with another source tree (e.g. a worktree of an earlier commit:
+``git worktree add /tmp/base <rev>`` and ``--baseline /tmp/base/src``): the CPU steps run for both trees
+alternately (A B A B, ``--rounds`` times, medians), each in a fresh process with ``PYTHONPATH`` set to the
+tree.
+
+Run: python benchmarks/cold_start.py [--full] [--skip-reproduce] [--baseline SRC [--rounds N]]
 """
 
 from __future__ import annotations
@@ -158,11 +163,39 @@ def _split(r: dict) -> str:
     return "; ".join(parts)
 
 
+def compare(baseline: str, rounds: int) -> None:
+    """The CPU steps for ``baseline`` and this tree, alternated, as a before/after table of medians."""
+    import statistics
+
+    trees = {"before": baseline, "after": os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src")}
+    steps = ("readme-loop", "batch8 beyond running", "new-structure", "wscc9 cold", "wscc9 warm")
+    got: dict[str, dict[str, list[float]]] = {t: {k: [] for k in steps} for t in trees}
+    for _ in range(rounds):
+        for tree, src in trees.items():
+            os.environ["PYTHONPATH"] = src
+            with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
+                r = child(README_LOOP, a, SATURATE=False, BATCH=True)
+                got[tree]["readme-loop"].append(r["first"])
+                got[tree]["batch8 beyond running"].append(r["batch_first"] - r["batch_again"])
+                got[tree]["new-structure"].append(child(README_LOOP, a, SATURATE=True, BATCH=False)["first"])
+                got[tree]["wscc9 cold"].append(child(WSCC9, b)["first"])
+                got[tree]["wscc9 warm"].append(child(WSCC9, b)["first"])
+    os.environ.pop("PYTHONPATH", None)
+    print(f"{'step (CPU s, medians of ' + str(rounds) + ')':34s} {'before':>8s} {'after':>8s}")
+    for k in steps:
+        print(f"{k:34s} {statistics.median(got['before'][k]):8.2f} {statistics.median(got['after'][k]):8.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--full", action="store_true", help="reproduce on the full grids (the README's main job)")
     ap.add_argument("--skip-reproduce", action="store_true", help="leave out the reproduce step")
+    ap.add_argument("--baseline", metavar="SRC", help="another tree's src folder: a before/after table")
+    ap.add_argument("--rounds", type=int, default=2, help="rounds of the before/after comparison (default 2)")
     args = ap.parse_args()
+    if args.baseline:
+        compare(args.baseline, args.rounds)
+        return
     rows = []
     with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
         r = child(README_LOOP, a, SATURATE=False, BATCH=True)

@@ -23,6 +23,7 @@ from slidingmode.sweep import (
     SweepError,
     SweepStore,
     SweepWarning,
+    describe,
     metric_key,
     plan_sweep,
     run_chunks,
@@ -259,3 +260,14 @@ def test_dask_local_cluster_survives_a_killed_worker_without_losing_or_duplicati
     assert sorted(stored) == list(range(8))  # each chunk stored once
     _same(ds, reference)  # and every run is there exactly once, with the numbers of the local sweep
     assert sorted(ds["run"].values.ravel().tolist()) == list(range(16))
+
+
+def test_the_store_keeps_each_checks_verdict_and_the_summary_names_the_failed_ones():
+    """Issue 19: a sweep's summary said only how many runs passed; now it names the checks that failed."""
+    ds = sweep("smib3-cl", {"exc.ctrl.alpha": [0.5, 20.0]}, quick=True)  # alpha = 0.5 is too weak to settle
+    key = "max_delta_delta_for_t_1_5_s"
+    assert ds[f"passed:{key}"].values.tolist() == [0.0, 1.0] and ds[key].values[0] > 0.01 >= ds[key].values[1]
+    assert ds["passed:peak_to_peak_e_fd"].values.tolist() == [1.0, 1.0]
+    text = describe(ds)
+    assert f"failed: {key} in 1 of 2 runs" in text and "passed: 1 of 2 runs" in text
+    assert "peak_to_peak_e_fd" not in [ln.split(":")[1].strip() for ln in text.splitlines() if ln.startswith("failed")]

@@ -372,8 +372,10 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
     """Simulate one chunk as one batch and evaluate the metrics of each run.
 
     Returns a mapping of flat arrays over the chunk's runs: ``run``, ``seed``,
-    ``status`` (0 ok, 1 not ok), ``passed``, one array per metric and per
-    requested signal, plus ``_checks`` (metric key -> check name, unit, note).
+    ``status`` (0 ok, 1 not ok), ``passed``, one array per metric (a check's
+    value) with ``passed:<metric>`` beside each check (1 passed, 0 failed, NaN
+    where it did not apply), one per requested signal, plus ``_checks`` (metric
+    key -> check name, unit, note).
     """
     import dataclasses as dc
 
@@ -405,6 +407,7 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
             if wanted is not None and key not in wanted:
                 continue
             values.setdefault(key, np.full(b, np.nan))[i] = chk.value
+            values.setdefault(f"passed:{key}", np.full(b, np.nan))[i] = float(chk.passed)  # NaN: did not apply
             info.setdefault(key, [chk.name, chk.unit, chk.note])
         for m in wanted or ():
             if ":" not in m:
@@ -795,7 +798,7 @@ def describe(ds) -> str:
     """A short text summary of a sweep Dataset: per metric min / median / max over the runs, and pass rate."""
     lines = [f"dims: {dict(ds.sizes)}"]
     for k, v in ds.data_vars.items():
-        if k in ("run", "seed", "status", "passed") or k.startswith(("signal:", "perturbed:")):
+        if k in ("run", "seed", "status", "passed") or k.startswith(("signal:", "perturbed:", "passed:")):
             continue
         vals = np.asarray(v.values, dtype=float).ravel()
         fin = vals[np.isfinite(vals)]
@@ -803,4 +806,10 @@ def describe(ds) -> str:
             lines.append(f"{k}: min {fin.min():.4g}, median {np.median(fin):.4g}, max {fin.max():.4g} "
                          f"{v.attrs.get('units', '')} ({fin.size} runs)".rstrip())
     lines.append(f"passed: {int(ds['passed'].values.sum())} of {ds['passed'].size} runs")
+    for k, v in ds.data_vars.items():  # which checks failed, and in how many runs
+        if k.startswith("passed:"):
+            flags = np.asarray(v.values, dtype=float).ravel()
+            failed = int(np.sum(flags == 0.0))
+            if failed:
+                lines.append(f"failed: {k[len('passed:'):]} in {failed} of {int(np.sum(np.isfinite(flags)))} runs")
     return "\n".join(lines)

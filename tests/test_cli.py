@@ -229,5 +229,5 @@ def test_a_diverging_run_draws_its_figure_and_fails(tmp_path):
     """Issue 19 §4: exc.ctrl.alpha=1e300 diverged, then matplotlib's log ticks overflowed (exit 3)."""
     out = cli("run", "smib3-cl", "--quick", "--case", "hosm", "--set", "exc.ctrl.alpha=1e300", "--out", str(tmp_path))
     assert out.returncode == 1, out.stderr
-    assert "run status                   diverged" in out.stdout or "diverged" in out.stdout
+    assert "diverged" in out.stdout
     assert (tmp_path / "quick" / "smib3-cl_v1_cases=hosm_exc.ctrl.alpha=1e+300.png").exists()

@@ -295,17 +295,17 @@ def differentiate(
         k = nonrecursive_coefficients(lam_arr, L)
     out = np.empty((nb, ns, n + 1))
     _run(_SCHEME[form, method], x2, _REDParams(k=np.ascontiguousarray(k)), dt, x0, out)
-    if not np.all(np.isfinite(out)):  # finite inputs, non-finite estimates: float64 overflowed on the way
-        j, i, _ = np.unravel_index(int(np.flatnonzero(~np.isfinite(out))[0]), out.shape)
-        where = f"sample {i}" + (f" of series {j}" if batched else "")
-        raise OverflowError(f"differentiate: the estimates overflowed float64 at {where} (t = {i * dt:.6g} s) with "
-                            f"dt={dt!r} s, L={L!r} and max |samples| = {float(np.max(np.abs(x2))):.3g}; rescale the "
-                            "signal or the time unit so that the samples, L and the derivatives stay well inside "
-                            "±1e154")
-
     shift = 0.0 if method == "implicit" else 1.0
     time = np.arange(shift, ns + shift, dtype=float)
     time *= dt
+    if not np.all(np.isfinite(out)):  # finite inputs, non-finite estimates: float64 overflowed on the way
+        j, i, _ = np.unravel_index(int(np.flatnonzero(~np.isfinite(out))[0]), out.shape)
+        where = f"sample {i}" + (f" of series {j}" if batched else "")
+        raise OverflowError(f"differentiate: the estimates overflowed float64 at {where} (label time t = "
+                            f"{time[i]:.6g} s) with dt={dt!r} s, L={L!r} and max |samples| = "
+                            f"{float(np.max(np.abs(x2))):.3g}; rescale the signal or the time unit so that the "
+                            "samples, L and the derivatives stay well inside ±1e154")
+
     lam_arr.setflags(write=False)
     return Derivatives(z=out.reshape(*batch, ns, n + 1), time=time, order=n, method=method, form=form,
                        L=L, lam=lam_arr)

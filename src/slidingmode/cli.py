@@ -211,14 +211,11 @@ VARIANT_NOTE = ("* a variant of the chapter's figure: the figure's experiment on
 
 # -- show --------------------------------------------------------------------------------------------------------
 
-_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
-
-
 def _cmd_show(args: argparse.Namespace) -> int:
     """What ``--set`` can change in a scenario: build parameters, cases, grids and diagram parameters."""
     import numpy as np
 
-    from slidingmode.params import fields_of
+    from slidingmode.params import field_info, fields_of, unit_text
     from slidingmode.scenarios import get_scenario
 
     try:
@@ -240,13 +237,11 @@ def _cmd_show(args: argparse.Namespace) -> int:
     print(f"diagram parameters of case {next(iter(spec.cases))!r} (--set PATH=VALUE; other cases may differ):")
     for path in sorted(d.blocks):
         p = d.params.block(path)
-        for f in fields_of(type(p)):
-            m = f.metadata
+        for f, row in zip(fields_of(type(p)), field_info(type(p))):
             value = getattr(p, f.name)
             shown = f"{value:g}" if isinstance(value, float) else str(np.asarray(value).tolist())
-            rng = " and ".join(f"{_OPS[op]} {b:g}" for op, b in m["bounds"].items())
-            unit = m["unit"] if m["unit"].startswith("[") else f"[{m['unit']}]"
-            print(f"  {path}.{f.name} = {shown:.60} {unit}{'  (' + rng + ')' if rng else ''}  {m['doc']}")
+            rng = f"  ({row['range']})" if f.metadata["bounds"] else ""
+            print(f"  {path}.{f.name} = {shown:.60} {unit_text(f.metadata)}{rng}  {row['doc']}")
     for e in d.events:
         print(f"  {e.name}.at = {e.at!r} [s]  the time of the event that sets {', '.join(e.set)}")
     return EXIT_OK
@@ -307,16 +302,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         require_jinja2()
         specs = [get_scenario(n) for n in args.names] if args.names else list_scenarios()
         output_dir(args.out, quick=args.quick)
-        for s in specs:  # every scenario resolves and builds before the first one runs
-            prepare_scenario(s, quick=args.quick)
+        # every scenario resolves and builds before the first one runs
+        prepared = [prepare_scenario(s, quick=args.quick) for s in {s.id: s for s in specs}.values()]
     except (KeyError, ValueError, TypeError, ImportError, OSError) as err:
         raise UsageError(_msg(err)) from None
-    n_cases = sum(len(s.cases) for s in specs)
+    n_cases = sum(len(p.cases) for p in prepared)
     workers = args.workers if args.workers is not None else default_workers()
     compiled = _CompileReport(workers)
     with progress_bar(n_cases, "reproduce") as bar:
         steps = _Steps(bar)
-        index, entries = reproduce([s.id for s in specs], quick=args.quick, out=args.out,
+        index, entries = reproduce(quick=args.quick, out=args.out, prepared=prepared,
                                    progress=lambda scenario, case: steps(f"{scenario}: {case}"), bars=_interactive(),
                                    workers=workers, on_compiled=compiled)
         steps.done()

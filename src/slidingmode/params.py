@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "pack_params", "positive",
-           "is_boolean"]
+           "is_boolean", "unit_text"]
 
 _BOUND_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 
@@ -125,8 +125,12 @@ def positive(name: str, value: Any, unit: str = "", *, owner: str = "") -> float
     return v
 
 
-def _unit(meta: dict) -> str:
-    """The unit in brackets (units written as placeholders, e.g. ``[u]``, are not bracketed twice)."""
+def unit_text(meta: dict) -> str:
+    """The unit of a field's metadata in brackets (placeholders such as ``[u]`` are not bracketed twice).
+
+    >>> unit_text({"unit": "rad/s"}), unit_text({"unit": "[u]"})
+    ('[rad/s]', '[u]')
+    """
     u = meta["unit"]
     return u if u.startswith("[") and u.endswith("]") else f"[{u}]"
 
@@ -143,25 +147,25 @@ def check_value(owner: str, name: str, meta: dict, value: Any, *, batched: bool 
     """
     label = f"{owner}.{name}"
     if is_boolean(value):
-        raise TypeError(f"{label}: expected a number or array of numbers {_unit(meta)}, got {value!r} (a boolean, "
+        raise TypeError(f"{label}: expected a number or array of numbers {unit_text(meta)}, got {value!r} (a boolean, "
                         "which would silently count as 1 or 0)")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise TypeError(f"{label}: expected a number or array of numbers {_unit(meta)}, "
+        raise TypeError(f"{label}: expected a number or array of numbers {unit_text(meta)}, "
                         f"got {value!r}") from None
     want = meta["ndim"] + (1 if batched else 0)
     if arr.ndim != want:
         kind = "a scalar" if meta["ndim"] == 0 else f"an array with ndim={meta['ndim']}"
         extra = " plus one leading batch axis" if batched else ""
-        raise ValueError(f"{label}: expected {kind}{extra} {_unit(meta)}, got shape {arr.shape}")
+        raise ValueError(f"{label}: expected {kind}{extra} {unit_text(meta)}, got shape {arr.shape}")
     if meta["finite"] and not np.all(np.isfinite(arr)):
-        raise ValueError(f"{label}={_show(value)} {_unit(meta)} must be finite")
+        raise ValueError(f"{label}={_show(value)} {unit_text(meta)} must be finite")
     for op, bound in meta["bounds"].items():
         ok = {"gt": arr > bound, "ge": arr >= bound, "lt": arr < bound, "le": arr <= bound}[op]
         if not np.all(ok):
             bad = arr[~ok].flat[0] if arr.ndim else float(arr)
-            raise ValueError(f"{label}={_show(bad)} {_unit(meta)} must be "
+            raise ValueError(f"{label}={_show(bad)} {unit_text(meta)} must be "
                              f"{_range_text(meta['bounds'])}")
     if arr.ndim == 0:
         return float(arr)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import hashlib
 import json
 import math
 import os
@@ -163,13 +164,17 @@ def output_stem(run) -> str:
     """File name stem of a scenario result: its id (``@`` as ``_``), then what makes the run other than the
     registered one (:func:`run_changes`), so that runs of different settings never share a file.
 
-    >>> import re; re.sub(r"[^A-Za-z0-9._=+,-]", "-", "alpha=8 T=0.1")
-    'alpha=8-T=0.1'
+    >>> from slidingmode.scenarios import prepare_scenario  # built, not run
+    >>> output_stem(prepare_scenario("smib3-cl", {"exc.ctrl.alpha": 8.0}, cases=["hosm"], quick=True))
+    'smib3-cl_v1_cases=hosm_exc.ctrl.alpha=8'
+    >>> output_stem(prepare_scenario("smib3-cl", quick=True))  # the registered run
+    'smib3-cl_v1'
     """
-    import hashlib
+    return _stem(run.spec, run_changes(run))
 
-    stem = run.spec.id.replace("@", "_")
-    changes = run_changes(run)
+
+def _stem(spec, changes: list[str]) -> str:
+    stem = spec.id.replace("@", "_")
     if not changes:
         return stem
     tail = re.sub(r"[^A-Za-z0-9._=+,-]", "-", "_".join(changes))
@@ -195,8 +200,8 @@ def save_outputs(sres, out: Path, *, fmt: str = "png", save: Sequence[str] = (),
 
     if fmt not in FIGURE_FORMATS:
         raise ValueError(f"figure format {fmt!r}; expected one of {list(FIGURE_FORMATS)}")
-    stem = output_stem(sres)
     changes = run_changes(sres)
+    stem = _stem(sres.spec, changes)
     figures = []
     t0 = time.perf_counter()
     for suffix, fig in _figures(sres.figure()):
@@ -406,8 +411,8 @@ def render_report(entries: Sequence[ReportEntry], path: str | Path, *, quick: bo
 def reproduce(names: Sequence[str] | None = None, *, quick: bool = False, out: str | Path = "out",
               progress: Callable[[str, str], None] | None = None,
               on_prepared: Callable[[list], None] | None = None,
-              bars: bool = False, workers: int = 1,
-              on_compiled: Callable[[object], None] | None = None) -> tuple[Path, list[ReportEntry]]:
+              bars: bool = False, workers: int = 1, on_compiled: Callable[[object], None] | None = None,
+              prepared: Sequence[Any] | None = None) -> tuple[Path, list[ReportEntry]]:
     """Run every registered scenario (or ``names``), save each figure and metrics, render ``index.html``.
 
     Every scenario is resolved and built before any runs (a bad name or an
@@ -434,6 +439,9 @@ def reproduce(names: Sequence[str] | None = None, *, quick: bool = False, out: s
         then the scenarios run one after another from the disk cache.
     on_compiled : callable, optional
         Called with each :class:`~slidingmode.scenarios.WarmEntry` of that phase.
+    prepared : sequence of PreparedScenario, optional
+        The scenarios already built by the caller (``prepare_scenario(..., quick=quick)``), instead of
+        building ``names`` again.
 
     Returns
     -------
@@ -444,10 +452,10 @@ def reproduce(names: Sequence[str] | None = None, *, quick: bool = False, out: s
 
     t0 = time.perf_counter()
     require_jinja2()
-    specs = [get_scenario(n) for n in names] if names else list_scenarios()
-    specs = list({s.id: s for s in specs}.values())
     folder = output_dir(out, quick=quick)
-    prepared = [prepare_scenario(s, quick=quick) for s in specs]
+    if prepared is None:
+        specs = [get_scenario(n) for n in names] if names else list_scenarios()
+        prepared = [prepare_scenario(s, quick=quick) for s in {s.id: s for s in specs}.values()]
     if on_prepared is not None:
         on_prepared(prepared)
     if workers > 1:

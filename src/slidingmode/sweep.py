@@ -33,6 +33,7 @@ values).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -95,6 +96,7 @@ def half_width(key: str, text: str) -> tuple[str, float]:
     return ("rel", amount / 100.0) if rel else ("abs", amount)
 
 
+@functools.lru_cache(maxsize=4096)
 def metric_key(name: str) -> str:
     """A check name as a variable name: ASCII letters, digits and ``_`` (Greek letters spelled out).
 
@@ -455,6 +457,7 @@ class SweepStore:
         self.path = None if path is None else Path(path)
         self.plan = plan
         self._memory: dict[int, dict[str, Any]] = {}
+        self._checked: dict[int, tuple[int, int]] = {}  # chunk -> (mtime_ns, size) of the file found valid
 
     @classmethod
     def open(cls, path: str | Path | None, plan: SweepPlan, *, resume: bool = False) -> SweepStore:
@@ -518,8 +521,13 @@ class SweepStore:
             path = self.chunk_path(i)
             if not path.exists():
                 continue
+            st = path.stat()
+            if self._checked.get(i) == (st.st_mtime_ns, st.st_size):  # read once, unless the file changed
+                out.add(i)
+                continue
             why = self._invalid(i)
             if why is None:
+                self._checked[i] = (st.st_mtime_ns, st.st_size)
                 out.add(i)
                 continue
             bad = path.with_name(path.name + ".bad")

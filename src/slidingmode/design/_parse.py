@@ -11,6 +11,7 @@ functions below. Anything else is refused by name.
 from __future__ import annotations
 
 import ast
+import operator
 from collections.abc import Mapping
 from typing import Any
 
@@ -20,8 +21,8 @@ __all__ = ["parse_expression", "FUNCTIONS"]
 FUNCTIONS = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log", "sqrt",
              "Abs", "abs", "sign", "Min", "Max", "min", "max")
 _CONSTANTS = ("pi", "E")
-_BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b, ast.Mult: lambda a, b: a * b,
-           ast.Div: lambda a, b: a / b, ast.Pow: lambda a, b: a ** b}
+_BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
+           ast.Pow: operator.pow}
 
 
 def parse_expression(sp: Any, text: str, names: Mapping[str, Any], *, what: str) -> Any:
@@ -72,8 +73,7 @@ def parse_expression(sp: Any, text: str, names: Mapping[str, Any], *, what: str)
                        f"the operator {type(node.op).__name__}")
             return op(build(node.left), build(node.right))
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
-            v = build(node.operand)
-            return -v if isinstance(node.op, ast.USub) else v
+            return (operator.neg if isinstance(node.op, ast.USub) else operator.pos)(build(node.operand))
         if isinstance(node, ast.Call):
             fname = node.func.id if isinstance(node.func, ast.Name) else None
             if fname not in FUNCTIONS or node.keywords:

@@ -384,20 +384,21 @@ class CompiledLoop:
     def compile(self, *args) -> None:
         """Compile (or load from the disk cache) for the argument types of ``args``, running no run."""
         if not self.ready:
-            self._guarded(0, 0, 1, args)
+            self._guarded(lambda: self.fn(0, 0, 1, *args))
 
     def __call__(self, *args, threads: int = 1) -> None:
         """Run every run of the batch ``args`` (:data:`RUN_ARGS` order) on up to ``threads`` threads."""
         B = args[0].shape[0]
         if threads <= 1 or B <= 1:
-            self._guarded(0, B, 1, args)
+            self._guarded(lambda: self.fn(0, B, 1, *args))
             return
         self.compile(*args)  # once, before the threads start
-        _on_threads(self.fn, args, min(threads, B))
+        self._guarded(lambda: _on_threads(self.fn, args, min(threads, B)))
 
-    def _guarded(self, start: int, stop: int, step: int, args: tuple) -> None:
+    def _guarded(self, run) -> None:
+        """``run()``, with a kernel that does not compile or (checked) indexes out of range named."""
         try:
-            self.fn(start, stop, step, *args)
+            run()
         except NumbaError as err:  # a user kernel that does not compile: find it (only after a failure)
             found = diagnose(self.blocks)
             if found is not None:

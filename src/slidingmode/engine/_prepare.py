@@ -213,7 +213,8 @@ def _initial_states(plan: Plan, X0C: np.ndarray, X0D: np.ndarray, x0: Mapping[st
             continue
         if b.name not in whole and s.index not in touched:
             continue
-        default = out.copy()
+        fixed = [b.states.index(name) for name in b.fixed_states]
+        default = out[:, fixed].copy()
         if b.name in whole:
             v = np.asarray(whole[b.name], dtype=float)
             if v.shape[-1:] != (nx,) or v.ndim > 2 or (v.ndim == 2 and len(v) != B):
@@ -223,13 +224,12 @@ def _initial_states(plan: Plan, X0C: np.ndarray, X0D: np.ndarray, x0: Mapping[st
         for j in range(nx):
             if (s.index, j) in single:
                 out[:, j] = np.asarray(single[(s.index, j)], dtype=float)
-        for name in b.fixed_states:  # engine-owned: an index the kernels use to address their own arrays
-            j = b.states.index(name)
-            if not np.array_equal(out[:, j], default[:, j]):
-                raise ValueError(f"simulate: x0 sets '{b.name}.x.{name}' of {type(b).__name__} '{b.name}', a state "
-                                 f"the engine owns (it indexes the block's own arrays); the states x0 may set are "
-                                 f"{[x for x in b.states if x not in b.fixed_states][:6]}"
-                                 f"{' ...' if nx > 7 else ''}")
+        for col, j in enumerate(fixed):  # engine-owned: an index the kernels use to address their own arrays
+            if not np.array_equal(out[:, j], default[:, col]):
+                free = [x for x in b.states if x not in b.fixed_states]
+                raise ValueError(f"simulate: x0 sets '{b.name}.x.{b.states[j]}' of {type(b).__name__} '{b.name}', a "
+                                 f"state the engine owns (it indexes the block's own arrays); the states x0 may set "
+                                 f"are {free[:6]}{' ...' if len(free) > 6 else ''}")
         _check_finite(b, out)
 
 

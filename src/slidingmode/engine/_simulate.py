@@ -23,6 +23,7 @@ from slidingmode.engine._plan import Plan, make_plan
 from slidingmode.engine._prepare import RunArrays, prepare_arrays
 from slidingmode.engine._progress import Compiling, Progress
 from slidingmode.engine._reference import run_reference
+from slidingmode.params import is_boolean
 from slidingmode.results import STATUS_MESSAGES, RunParams, SimResult
 
 __all__ = ["simulate", "prepare", "execute", "assemble", "compile_loop", "loop_of", "Prepared", "BACKENDS"]
@@ -143,10 +144,10 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
     return Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
 
 
-def execute(prepared: Prepared, *, progress: bool = False, label: str | None = None) -> None:
+def execute(prepared: Prepared, *, progress: bool = False) -> None:
     """Step 2 of :func:`simulate`: run the compiled loop (or the reference interpreter) in place.
 
-    ``progress=True`` shows ``compiling <label> (first use; cached in <dir>)`` with the elapsed
+    ``progress=True`` shows ``compiling the loop of <blocks> (first use; cached in <dir>)`` with the elapsed
     seconds while a loop this process has not run yet compiles (or loads from the disk cache), then a
     bar over the steps of every run while it runs (:class:`._progress.Progress`).
     """
@@ -157,8 +158,8 @@ def execute(prepared: Prepared, *, progress: bool = False, label: str | None = N
     runner = loop_of(prepared)
     if not runner.ready and progress:
         blocks = prepared.plan.blocks
-        what = label or (f"the loop of {len(blocks)} blocks ({', '.join(b.name for b in blocks[:4])}"
-                         f"{', ...' if len(blocks) > 4 else ''})")
+        what = (f"the loop of {len(blocks)} blocks ({', '.join(b.name for b in blocks[:4])}"
+                f"{', ...' if len(blocks) > 4 else ''})")
         where = cache_dir()
         with Compiling(what, None if where is None else str(where)):
             runner.compile(*args)
@@ -212,21 +213,18 @@ SEED_RANGE = (0, 2**63 - 1)
 
 def _check_seeds(seed: Any) -> np.ndarray:
     """``seed`` as an int64 array (0-d or 1-d), or the error naming the allowed range."""
-    if type(seed) is int and SEED_RANGE[0] <= seed <= SEED_RANGE[1]:  # the common case, checked without NumPy
-        return np.asarray(seed, dtype=np.int64)
     lo, hi = SEED_RANGE
-    what = (f"simulate: seed={seed!r} must be an integer in [{lo}, 2**63 - 1] or a 1-D array of them "
-            "(one per run)")
-    if isinstance(seed, (bool, np.bool_)):
-        raise ValueError(what)
-    seeds = np.asarray(seed)
-    if seeds.ndim > 1 or seeds.dtype == bool or not (np.issubdtype(seeds.dtype, np.integer) or seeds.dtype == object):
-        raise ValueError(what)
-    flat = [int(v) if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) else None
-            for v in seeds.ravel().tolist()] if seeds.dtype == object else [int(v) for v in seeds.ravel()]
-    if any(v is None or not lo <= v <= hi for v in flat):
-        raise ValueError(what)
-    return np.array(flat, dtype=np.int64).reshape(seeds.shape)
+    if type(seed) is int and lo <= seed <= hi:  # the common case, checked without NumPy
+        return np.asarray(seed, dtype=np.int64)
+    try:
+        seeds = np.asarray(seed)
+    except ValueError:  # a ragged list
+        seeds = np.asarray(None)
+    values = seeds.ravel().tolist()  # Python ints (any size), floats, ... as given
+    if is_boolean(seed) or seeds.ndim > 1 or not all(type(v) is int and lo <= v <= hi for v in values):
+        raise ValueError(f"simulate: seed={seed!r} must be an integer in [{lo}, 2**63 - 1] or a 1-D array of them "
+                         "(one per run)")
+    return np.array(values, dtype=np.int64).reshape(seeds.shape)
 
 
 def _sample_periods(plan: Plan, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -299,24 +299,17 @@ class PowerCase:
         >>> load_case("wscc9").islands(["1-4"])    # generator 1's step-up transformer: bus 1 alone
         [[1.0], [2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]]
         """
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
         rows = {self.branch_position(t) for t in trip}
+        keep = [k for k in np.flatnonzero(self.branch[:, BR_STATUS] > 0) if int(k) not in rows]
+        ends = [(self.bus_position(self.branch[k, F_BUS]), self.bus_position(self.branch[k, T_BUS])) for k in keep]
         n = self.bus.shape[0]
-        parent = list(range(n))
-
-        def root(i: int) -> int:
-            while parent[i] != i:
-                parent[i] = parent[parent[i]]
-                i = parent[i]
-            return i
-
-        for k in np.flatnonzero(self.branch[:, BR_STATUS] > 0):
-            if int(k) not in rows:
-                a, b = root(self.bus_position(self.branch[k, F_BUS])), root(self.bus_position(self.branch[k, T_BUS]))
-                parent[a] = b
-        parts: dict[int, list[float]] = {}
-        for i in range(n):
-            parts.setdefault(root(i), []).append(float(self.bus[i, BUS_I]))
-        return sorted((sorted(p) for p in parts.values()), key=lambda p: p[0])
+        graph = coo_matrix((np.ones(len(ends)), ([a for a, _ in ends], [b for _, b in ends])), shape=(n, n))
+        _, label = connected_components(graph, directed=False)
+        parts = [sorted(float(v) for v in self.bus[label == c, BUS_I]) for c in np.unique(label)]
+        return sorted(parts, key=lambda p: p[0])
 
     def ppc(self) -> dict[str, Any]:
         """The case as a PYPOWER/MATPOWER dict (fresh writable copies)."""

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from slidingmode.power._case import BR_B, F_BUS, SHIFT, T_BUS, TAP, PowerCase
+from slidingmode.power._case import BR_B, BUS_I, F_BUS, SHIFT, T_BUS, TAP, PowerCase
 from slidingmode.power._flow import PowerFlow, bus_admittance, power_flow
 
 __all__ = ["internal_emfs", "load_admittances", "kron_reduce", "reduced_admittance", "FaultSequence",
@@ -229,7 +229,7 @@ def fault_sequence(case_or_pf: PowerCase | PowerFlow, *, fault_bus: Any, trip_li
     pf.case.bus_position(fault_bus)
     parts = pf.case.islands(rows)
     if len(parts) > 1:  # a reduced network of one island per machine group would let a lost machine drift unseen
-        gen_buses = {float(b) for b in pf.case.gen[pf.case.gen_rows, 0]}
+        gen_buses = {float(pf.case.bus[j, BUS_I]) for j in pf.case.machine_buses()}
         cut = [[b for b in p if b in gen_buses] for p in parts]
         raise ValueError(f"trip_line={trip_line!r} islands the network: parts {', '.join(map(_buses, parts))} "
                          f"(generators at buses {', '.join(_buses(c) for c in cut if c)}); a multi-machine model "

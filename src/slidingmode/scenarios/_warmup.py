@@ -68,7 +68,9 @@ def warmup(names: Sequence[str] | None = None, *, quick: bool = False, workers: 
     progress : callable, optional
         Called with each :class:`WarmEntry` as it completes.
     prepared : sequence of PreparedScenario, optional
-        Scenarios already built by the caller (instead of ``names`` and ``quick``).
+        Scenarios already built by the caller (instead of ``names`` and ``quick``). Worker processes
+        rebuild each case from its scenario id and grid kind (the registered case), so parallel warm-up
+        serves registered runs; ``workers=1`` compiles the given scenarios as they are.
 
     Returns
     -------
@@ -80,24 +82,23 @@ def warmup(names: Sequence[str] | None = None, *, quick: bool = False, workers: 
     KeyError, ValueError, TypeError
         An unknown scenario or a case that cannot be built (before any compilation).
     """
-    workers = default_workers() if workers is None else int(workers)
-    if isinstance(workers, bool) or workers < 1:
+    if workers is None:
+        workers = default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"warmup: workers={workers!r} must be an integer >= 1")
     if prepared is None:
         specs = [get_scenario(n) for n in names] if names else list_scenarios()
         prepared = [prepare_scenario(spec, quick=quick) for spec in specs]
     groups: dict[int, list[tuple[str, str]]] = {}  # one entry per distinct loop (same structure, same loop)
-    loops: dict[int, CompiledLoop] = {}
+    first: dict[int, tuple[PreparedScenario, str, CompiledLoop]] = {}  # the case that compiles it
     for prep in prepared:
-        quick = prep.quick
         for case in prep.cases:
             engine_prep = prep.engine_prepared(case)
             loop = loop_of(engine_prep)
-            if id(loop) not in loops and not loop.ready:
+            if id(loop) not in first:
+                first[id(loop)] = (prep, case, loop)
                 loop.load(*engine_prep.arrays.args())  # from the disk cache, if an earlier process compiled it
             groups.setdefault(id(loop), []).append((prep.spec.id, case))
-            loops.setdefault(id(loop), loop)
-    todo = [cases for key, cases in groups.items() if not loops[key].ready]
     out: list[WarmEntry] = []
 
     def done(entry: WarmEntry) -> None:
@@ -105,17 +106,23 @@ def warmup(names: Sequence[str] | None = None, *, quick: bool = False, workers: 
         if progress is not None:
             progress(entry)
 
+    todo = []
     for key, cases in groups.items():
-        if loops[key].ready:
+        if first[key][2].ready:
             done(WarmEntry(tuple(cases), False, 0.0))
-
-    if workers == 1 or len(todo) <= 1:
-        for cases in todo:
-            done(WarmEntry(tuple(cases), *_compile_task(*cases[0], quick)))
+        else:
+            todo.append(key)
+    if workers == 1 or len(todo) <= 1:  # here, from the scenarios as the caller built them
+        for key in todo:
+            prep, case, _ = first[key]
+            t0 = time.perf_counter()
+            done(WarmEntry(tuple(groups[key]), prep.compile_case(case), time.perf_counter() - t0))
         return out
+    # a worker rebuilds its case from the scenario id and grid kind: the registered case, as reproduce runs it
     ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: no threads or Numba state inherited
     with concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx) as pool:
-        futures = {pool.submit(_compile_task, *cases[0], quick): cases for cases in todo}
+        futures = {pool.submit(_compile_task, first[key][0].spec.id, first[key][1], first[key][0].quick): key
+                   for key in todo}
         for fut in concurrent.futures.as_completed(futures):
-            done(WarmEntry(tuple(futures[fut]), *fut.result()))
+            done(WarmEntry(tuple(groups[futures[fut]]), *fut.result()))
     return out

@@ -363,6 +363,50 @@ class _CompileReport:
 
 # -- warmup ------------------------------------------------------------------------------------------------------
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    """C99 code of one sampled block or subsystem of a scenario's case (slidingmode.codegen)."""
+    from slidingmode.codegen import export
+    from slidingmode.scenarios import get_scenario, prepare_scenario
+    from slidingmode.scenarios._registry import split_overrides
+
+    overrides = parse_assignments(args.set)
+    try:
+        spec = get_scenario(args.scenario)
+        case = args.case or next(iter(spec.cases))
+        _, on_paths = split_overrides(overrides)
+        if on_paths:
+            raise ValueError(f"export takes build parameters only (--set NAME=VALUE); {sorted(on_paths)} set block "
+                             "parameters by path: change them in the build or export through the Python API")
+        prep = prepare_scenario(spec, overrides, cases=[case])
+        d, x0, _ = prep.diagrams[case]
+        path = args.block
+        if path in d.subsystems:
+            item, single = d.subsystems[path], False
+        elif path in d.blocks:
+            item, single = d.blocks[path], True
+        else:
+            sampled = sorted({p.rsplit(".", 1)[0] for p, b in d.blocks.items() if "." in p} | {
+                p for p, b in d.blocks.items() if b.kind.value == "discrete"})
+            raise KeyError(f"scenario {spec.id}, case {case!r} has no block or subsystem {path!r}; "
+                           f"sampled blocks and subsystems: {sampled}")
+        prefix = f"{path}."
+        given = {(f"x.{k[len(prefix) + 2:]}" if single and k.startswith(prefix + "x.") else k[len(prefix):]): v
+                 for k, v in (x0 or {}).items() if k.startswith(prefix) or k == path}
+        if single and path in (x0 or {}):
+            given = {f"x.{st}": v for st, v in zip(item.states, x0[path])}
+        name = args.name or path.replace(".", "_")
+        result = export(item, args.out, real="float" if args.float else "double", name=name, x0=given)
+    except (KeyError, ValueError, TypeError, RuntimeError, OSError) as err:
+        raise UsageError(_msg(err)) from None
+    rep = result.report
+    print(f"{spec.id}, case {case!r}: {path} -> {', '.join(str(p) for p in result.files.values())}")
+    print(f"  {rep['verification']['result']}; state {rep['state_bytes']} B, parameters {rep['params_bytes']} B"
+          + (f", code {rep['size']['code_bytes']} B, stack {rep['size']['stack_bytes_step']} B ({rep['size']['host']})"
+             if "size" in rep else ""))
+    print(f"  build and run the golden-vector test: make -C {args.out} test")
+    return 0
+
+
 def _cmd_warmup(args: argparse.Namespace) -> int:
     from slidingmode.scenarios import default_workers, get_scenario, list_scenarios, prepare_scenario, warmup
 
@@ -459,7 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slidingmode", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
                      parents=[common])
     parser.add_argument("--version", action="version", version=f"slidingmode {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{list,show,run,reproduce,sweep,warmup}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{list,show,run,reproduce,sweep,warmup,export}")
 
     sub.add_parser("list", parents=[common], help="the registered scenarios: id, figure, cases, what it shows") \
         .set_defaults(func=_cmd_list)
@@ -505,6 +549,18 @@ def build_parser() -> argparse.ArgumentParser:
     warm.add_argument("--workers", type=_positive_int, metavar="K",
                       help="worker processes (default: one per CPU, at most 8)")
     warm.set_defaults(func=_cmd_warmup)
+
+    exp = sub.add_parser("export", parents=[common],
+                         help="C99 code of a scenario's sampled controller, differentiator or observer (for the rig)")
+    exp.add_argument("scenario", help="scenario id (see 'slidingmode list')")
+    exp.add_argument("--case", metavar="C", help="the case whose block to export (default: the scenario's first)")
+    exp.add_argument("--block", required=True, metavar="PATH",
+                     help="a discrete block or subsystem by its path, e.g. exc (the SMIB excitation controller)")
+    exp.add_argument("--out", required=True, metavar="DIR", help="folder for NAME.h/.c, the test, Makefile, report")
+    exp.add_argument("--float", action="store_true", help="single precision (sqrtf, fabsf, powf; error measured)")
+    exp.add_argument("--name", metavar="NAME", help="C prefix (default: the path with _ for .)")
+    exp.add_argument("--set", action="append", metavar="KEY=VALUE", help="build parameters, as for run")
+    exp.set_defaults(func=_cmd_export)
 
     sw = sub.add_parser("sweep", parents=[common],
                         help="a parameter grid and/or Monte-Carlo sweep of one scenario case, into a store")

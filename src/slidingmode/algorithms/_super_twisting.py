@@ -26,8 +26,9 @@ Kernel layout: ``x = (v,)``, ``u = (σ,)``, ``y = (u,)``; named parameters ``p.k
 
 from __future__ import annotations
 
+import math
+
 from slidingmode._jit import njit
-from slidingmode.algorithms._levant import std_implicit_solve
 from slidingmode.algorithms._util import sgn, spow
 
 __all__ = ["sta_update_euler", "sta_update_implicit", "sta_implicit_step"]
@@ -46,8 +47,19 @@ def sta_implicit_step(sigma, v, k1, k2, h, g=1.0):
     >>> round(w, 6), round(v1, 6)
     (-0.0001, -0.0001)
     """
-    e_plus, _, z1_next = std_implicit_solve(sigma, g * v, 0.0, h, g * k1, g * k2)
-    return (e_plus - sigma) / (h * g), z1_next / g
+    # w = (e⁺ - σ)/(h g) without the cancellation of e⁺ - σ: off the sliding set e⁺ = s ρ² with
+    # ρ² + h g k1 ρ = |b| - h² g k2 and b = σ + h g v, so e⁺ - σ = h g (v - s (h k2 + k1 ρ)) exactly;
+    # the subtraction lost ~|σ|/|w| of the precision (float32: 2e-3 against 1.5e-7 rewritten)
+    b = sigma + h * (g * v)
+    a = h * h * (g * k2)
+    ab = abs(b)
+    if ab <= a:
+        return -sigma / (h * g), v - b / (h * g)
+    d = ab - a
+    hk = h * (g * k1)
+    rho = 2.0 * d / (hk + math.sqrt(hk * hk + 4.0 * d))
+    s = sgn(b)
+    return v - s * (h * k2 + k1 * rho), v - h * k2 * s
 
 
 @njit(cache=True, error_model="numpy")

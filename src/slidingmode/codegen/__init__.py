@@ -39,7 +39,7 @@ from slidingmode.codegen._export import (
     write_files,
     write_sources,
 )
-from slidingmode.codegen._host import HostBuild, SILBlock, compiler, golden_inputs, measure, reference
+from slidingmode.codegen._host import HostBuild, SILBlock, compiler, golden_inputs, measure, one_step_errors, reference
 from slidingmode.codegen._translate import MATH, TranslationError
 
 __all__ = ["export", "Export", "Model", "HostBuild", "SILBlock", "TranslationError", "model_of", "write_sources",
@@ -86,7 +86,8 @@ def export(item: Any, outdir: str | Path, *, real: str = "double", name: str | N
         Build the code with the system C compiler, run it on the golden inputs against the simulation's
         kernels and record the result in the report. Default: when a compiler is found.
     x0 : dict, optional
-        Initial states by ``"<block>.x.<state>"`` (default: the blocks' own).
+        Initial states by ``"<block>.x.<state>"``, or whole states by ``"<block>"`` (paths relative to a
+        subsystem; for a single block ``"x.<state>"``). Default: the blocks' own.
 
     Returns
     -------
@@ -98,7 +99,7 @@ def export(item: Any, outdir: str | Path, *, real: str = "double", name: str | N
         raise ValueError(f"export: steps={steps!r} must be an integer >= 1")
     model = model_of(item, name, x0=x0)
     U = golden_inputs(model.nu, int(steps))
-    Y, _ = reference(model, U)
+    Y, X = reference(model, U)
     texts, unit = write_sources(model, real)
     report = report_of(model, unit, real)
     have_cc = compiler() is not None
@@ -118,8 +119,13 @@ def export(item: Any, outdir: str | Path, *, real: str = "double", name: str | N
         else:
             err = float(np.max(np.abs(Yc - Y) / (1.0 + np.abs(Y)), initial=0.0))
             tolerance = 2.0 * err + 1e-30
-            report["verification"] = {"result": f"float: worst |out - y|/(1 + |y|) = {err:.3g}",
-                                      "worst_relative_error": err, "steps": int(steps)}
+            report["verification"] = {"result": f"float: free run, worst |out - y|/(1 + |y|) = {err:.3g}",
+                                      "free_run_error": err, "steps": int(steps)}
+            if len(model.parts) == 1 and model.parts[0].block.feedthrough:
+                one = one_step_errors(host, U, Y, X)
+                report["verification"]["one_step"] = one
+                report["verification"]["result"] += (f"; one step from the double state: {one['scaled']:.3g} of "
+                                                      "the signal's range")
         report["size"] = measure(model, real)
     else:
         report["verification"] = {"result": "not checked (no C compiler)"}

@@ -160,6 +160,13 @@ def model_of(item: Block | Subsystem, name: str | None = None, *, x0: dict[str, 
                 else:
                     srcs.append((cnames[ref.block], ystart + c))
         xs = np.array(b.initial_state(b.params), dtype=float).reshape(-1)
+        if rel in x0:  # the whole state of a block, as a diagram's x0 gives it
+            given = np.asarray(x0[rel], dtype=float).reshape(-1)
+            if given.shape != xs.shape:
+                raise ValueError(f"export: x0[{rel!r}] has {given.size} values; '{rel}' has {xs.size} states "
+                                 f"{list(b.states)}")
+            xs = given.copy()
+            states_given.add(rel)
         for k, st in enumerate(b.states):
             key = f"{rel}.x.{st}" if len(leaves) > 1 or rel != item.name else f"x.{st}"
             for cand in (key, f"{rel}.x.{st}", f"{path}.x.{st}"):

@@ -43,7 +43,8 @@ def golden_inputs(nu: int, steps: int, seed: int = 0) -> np.ndarray:
 
 
 def reference(model: Model, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Outputs ``(steps, ny)`` and final states of the blocks' compiled (Numba) kernels run in the step order.
+    """Outputs ``(steps, ny)`` and states ``(steps + 1, nx)`` of the blocks' compiled (Numba) kernels run in the
+    step order.
 
     The same kernels, arguments and order as the engine's sampled pass (its closed loop is checked
     against the C code with :class:`SILBlock`).
@@ -55,6 +56,8 @@ def reference(model: Model, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ps = {p.cname: p.block.kernel_params() for p in model.parts}
     tau = model.sample_period
     Y = np.empty((steps, model.ny))
+    X = np.empty((steps + 1, model.nx))
+    X[0] = np.concatenate([xs[p.cname] for p in model.parts]) if model.parts else []
     for k in range(steps):
         row = U[k]
         late = []
@@ -80,8 +83,34 @@ def reference(model: Model, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             for part, idx in comps:
                 Y[k, j] = ys[part][idx]
                 j += 1
-    X = np.concatenate([xs[p.cname] for p in model.parts]) if model.parts else np.zeros(0)
+        X[k + 1] = np.concatenate([xs[p.cname] for p in model.parts]) if model.parts else []
     return Y, X
+
+
+def one_step_errors(host: HostBuild, U: np.ndarray, Y: np.ndarray, X: np.ndarray) -> dict[str, float]:
+    """Teacher-forced errors of a float build: each step starts from the double reference state.
+
+    Returns the largest error of the outputs and next states relative to each signal's largest
+    magnitude over the run (``scaled``; units in the last place would be meaningless near the zeros
+    the laws drive their signals to).
+    """
+    m = host.model
+    f = host.kernel()
+    p = m.parts[0]
+    rec = np.ascontiguousarray(p.block.pack(p.block.params), dtype=np.float32)
+    tau = np.float32(m.sample_period)
+    ref = np.concatenate([Y, X[1:]], axis=1)
+    got = np.empty_like(ref)
+    x = np.zeros(max(m.nx, 1), dtype=np.float32)
+    y = np.zeros(max(m.ny, 1), dtype=np.float32)
+    for k in range(U.shape[0]):
+        x[:m.nx] = X[k]
+        u = np.ascontiguousarray(U[k], dtype=np.float32)
+        f(x.ctypes.data, u.ctypes.data, rec.ctypes.data, tau, y.ctypes.data)
+        got[k, :m.ny] = y[:m.ny]
+        got[k, m.ny:] = x[:m.nx]
+    scale = np.maximum(np.max(np.abs(ref), axis=0), 1e-300)
+    return {"scaled": float(np.max(np.abs(got - ref) / scale, initial=0.0))}
 
 
 def compiler() -> str | None:

@@ -20,6 +20,7 @@ RANKS = {
     "slidingmode.engine": 3,
     "slidingmode.scenarios": 4,
     "slidingmode.analysis": 5, "slidingmode.plotting": 5, "slidingmode.design": 5,
+    "slidingmode.codegen": 5,  # C99 export of the sampled blocks, host builds and software in the loop
     "slidingmode.report": 6,  # scenario outputs and the index.html report (slidingmode run / reproduce)
     "slidingmode.sweep": 6,  # sweeps in chunks, locally or on Dask, into a store (slidingmode sweep)
     "slidingmode.cli": 7, "slidingmode.__main__": 7,  # all command-line syntax; nothing below imports it

@@ -206,7 +206,9 @@ class Unit:
 
     def code(self) -> str:
         """Every function written, helpers first, callees before callers."""
-        parts = [_HELPERS[h].replace("real", self.real).replace("RSUF", self.fsuf) for h in sorted(self.helpers)]
+        huge = "HUGE_VALF" if self.real == "float" else "HUGE_VAL"
+        parts = [_HELPERS[h].replace("real", self.real).replace("RSUF", self.fsuf).replace("HUGEV", huge)
+                 for h in sorted(self.helpers)]
         parts += [self.functions[k][1] for k in self.order]
         return "\n\n".join(parts)
 
@@ -229,6 +231,16 @@ _HELPERS = {
         a *= a;
     }
     return invert ? (real)1 / r : r;
+}""",
+    "powhalf": """static real sm_powhalf(real x)
+{
+    /* x ** 0.5 with a constant exponent: LLVM's rewrite of pow(x, 0.5) without fast-math */
+    return x == -HUGEV ? HUGEV : fabsRSUF(sqrtRSUF(x));
+}""",
+    "square": """static real sm_square(real x)
+{
+    /* x ** 2.0: LLVM's rewrite of pow(x, 2.0) */
+    return x * x;
 }""",
     "ipowi": """static int64_t sm_ipowi(int64_t a, int64_t e)
 {
@@ -625,7 +637,7 @@ class _Function:
                 self.unit.helpers.add("powi")
                 self.unit.ops["powi"] = self.unit.ops.get("powi", 0) + 1
                 return f"sm_powi({self.expr(node.left, REAL)}, {self.expr(node.right, INT)})"
-            return f"{self.unit.math('pow')}({self.expr(node.left, REAL)}, {self.expr(node.right, REAL)})"
+            return self._pow(node.left, node.right)
         if op in (ast.FloorDiv, ast.Mod):
             if a == REAL or b == REAL:
                 raise self.fail(node, "// and % on reals are outside the subset (use math.floor / math.fmod)")
@@ -633,6 +645,31 @@ class _Function:
             self.unit.helpers.add(name)
             return f"sm_{name}({self.expr(node.left, INT)}, {self.expr(node.right, INT)})"
         raise self.fail(node, f"operator {type(node.op).__name__} is outside the subset")
+
+    def _pow(self, base: ast.AST, expo: ast.AST) -> str:
+        """``base ** expo`` on reals as Numba's LLVM rewrites a constant exponent (without fast-math).
+
+        ``x ** 0.5`` becomes ``x == -inf ? inf : fabs(sqrt(x))``, ``x ** 1.0`` is ``x``, ``x ** 2.0`` is
+        ``x * x``, ``x ** -1.0`` is ``1 / x`` and ``x ** 0.0`` is 1; any other exponent calls ``pow``.
+        (An exponent that only a loop unrolled by LLVM makes constant is not seen here: kernels take
+        such powers through ``upow``, which selects ``sqrt`` itself.)
+        """
+        c = self.const(expo)
+        x = self.expr(base, REAL)
+        if isinstance(c, float) and c in (0.5, 1.0, 2.0, -1.0, 0.0):
+            if c == 0.5:
+                self.unit.helpers.add("powhalf")
+                self.unit.math("sqrt")  # counted
+                return f"sm_powhalf({x})"
+            if c == 1.0:
+                return x
+            if c == 2.0:
+                self.unit.helpers.add("square")
+                return f"sm_square({x})"
+            if c == -1.0:
+                return f"({self.unit.literal(1.0)} / {x})"
+            return f"((void)({x}), {self.unit.literal(1.0)})"
+        return f"{self.unit.math('pow')}({x}, {self.expr(expo, REAL)})"
 
     def _compare(self, node: ast.Compare) -> str:
         operands = [node.left, *node.comparators]
@@ -682,6 +719,8 @@ class _Function:
                                   f"(math: {sorted(MATH)}, isnan/isinf/isfinite, floor/ceil/trunc)")
         if not emit:
             return "", REAL
+        if name == "pow":
+            return self._pow(node.args[0], node.args[1]), REAL
         return f"{self.unit.math(name)}(" + ", ".join(self.expr(a, REAL) for a in node.args) + ")", REAL
 
     def _builtin(self, node: ast.Call, fn: Any, emit: bool) -> tuple[str, Any]:

@@ -224,3 +224,39 @@ def test_case_and_machine_table_validation():
                   case.machines)
     with pytest.raises(ValueError, match=r"load_case: unknown case 'case99'"):
         load_case("case99")
+
+
+def test_case_files_follow_the_machine_schema():
+    """Both shipped files read through one loader and one field list; bad tables are refused by name."""
+    import json
+    from importlib import resources
+
+    from slidingmode.power import MACHINE_FIELDS, SHIPPED_CASES, case_from_json
+
+    assert SHIPPED_CASES == ("wscc9", "ieee39")
+    for name in SHIPPED_CASES:
+        case = load_case(name)
+        assert [f.name for f in MACHINE_FIELDS] == list(case.machines.to_dict())[:-1]
+    for f in MACHINE_FIELDS:  # the docs are written from the same list
+        assert f"{f.name} : ndarray" in MachineTable.__doc__ and f"[{f.unit}]" in MachineTable.__doc__
+    d = json.loads(resources.files("slidingmode").joinpath("data/wscc9.json").read_text())
+
+    def edited(**machines):
+        e = json.loads(json.dumps(d))
+        e["machines"].update(machines)
+        for k, v in machines.items():
+            if v is None:
+                del e["machines"][k]
+        return json.dumps(e)
+
+    with pytest.raises(ValueError, match=r"machines lacks the fields \['T_do'\]"):
+        case_from_json(edited(T_do=None))
+    with pytest.raises(ValueError, match=r"unknown machine fields \['Xdp'\]; known: \['H', 'D'"):
+        case_from_json(edited(Xdp=[0.1, 0.1, 0.1]))
+    with pytest.raises(ValueError, match=r"machines.base='machine'; the machine table must be on the system base"):
+        case_from_json(edited(base="machine"))
+    with pytest.raises(ValueError, match=r"MachineTable.X_dp\[2\]=-0.1 \[pu\] must be > 0"):
+        case_from_json(edited(X_dp=[0.06, 0.12, -0.1]))
+    with pytest.raises(ValueError, match=r"the machine table has 2 rows, the case 3 in-service generators"):
+        case_from_json(edited(**{**{f.name: [1.0, 1.0] for f in MACHINE_FIELDS}, "X_dp": [0.2, 0.2]},
+                              names=["a", "b"]))

@@ -2,7 +2,8 @@
 
 Plain NumPy/SciPy (and PYPOWER for the admittance matrix and the Newton power
 flow), below the plants in the house (STYLE §1): a MATPOWER-format
-:class:`PowerCase` with its :class:`MachineTable`, :func:`power_flow`, and the
+:class:`PowerCase` with its :class:`MachineTable` (one machine schema,
+:data:`MACHINE_FIELDS`; shipped cases ``"wscc9"`` and ``"ieee39"``), :func:`power_flow`, and the
 reduced networks the multi-machine models read as matrix parameters
 (:func:`reduced_admittance`, :func:`fault_sequence`), plus the SMIB stages'
 Thevenin equivalents (:func:`smib_thevenin`).
@@ -18,7 +19,17 @@ Examples
 (3, 3)
 """
 
-from slidingmode.power._case import TYPICAL_MACHINE, MachineTable, PowerCase, case_from_ppc, load_case
+from slidingmode.power._case import (
+    MACHINE_FIELDS,
+    SHIPPED_CASES,
+    TYPICAL_MACHINE,
+    MachineField,
+    MachineTable,
+    PowerCase,
+    case_from_json,
+    case_from_ppc,
+    load_case,
+)
 from slidingmode.power._flow import PowerFlow, bus_admittance, power_flow
 from slidingmode.power._reduce import (
     TRIP_MODES,
@@ -37,7 +48,8 @@ from slidingmode.power._reduce import (
     smib_thevenin,
 )
 
-__all__ = ["PowerCase", "MachineTable", "TYPICAL_MACHINE", "load_case", "case_from_ppc", "PowerFlow", "power_flow",
+__all__ = ["PowerCase", "MachineTable", "MachineField", "MACHINE_FIELDS", "TYPICAL_MACHINE", "SHIPPED_CASES",
+           "load_case", "case_from_ppc", "case_from_json", "PowerFlow", "power_flow",
            "bus_admittance", "internal_emfs", "load_admittances", "kron_reduce", "reduced_admittance",
            "FaultSequence", "fault_sequence", "machine_currents", "electrical_power", "classical_equilibrium",
            "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES", "rotor_angle_separation"]

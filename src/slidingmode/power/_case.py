@@ -7,10 +7,25 @@ PYPOWER and pandapower read them, powers in MW/Mvar, impedances in per unit on
 :class:`MachineTable`, one row per in-service generator in ``gen`` order, on
 the system base.
 
-Built-in cases: ``"wscc9"`` (Anderson & Fouad's WSCC 3-machine 9-bus system in
-their numbering, shipped with the package, ``slidingmode/data/wscc9.json``) and
-any case PYPOWER bundles (``"case14"``, ``"case39"``, ...), the latter with
+Built-in cases, shipped with the package as ``slidingmode/data/<name>.json``
+(MATPOWER arrays plus a ``machines`` table and the ``sources`` of every item):
+
+- ``"wscc9"``: Anderson & Fouad's WSCC 3-machine 9-bus system in their
+  numbering (MODELS.md §3.5);
+- ``"ieee39"``: the IEEE 39-bus (New England) 10-machine system **as the
+  open-source simulator ANDES 2.0.0 bundles it** (``ieee39_full.xlsx``), kept
+  as it is: 12 off-nominal transformer taps, shunts of 100 and 200 Mvar at
+  buses 4 and 5, 10 machines at buses 30..39 (bus 39 the slack). Its loads,
+  shunts, the 6-31 transformer and the 25-26 charging differ from MATPOWER's
+  ``case39``, and its machine data are ANDES's (on the machine ratings,
+  converted to 100 MVA); the file's ``sources`` list every difference.
+
+and any case PYPOWER bundles (``"case14"``, ``"case39"``, ...), the latter with
 typical machine data (:meth:`MachineTable.typical`).
+
+The machine data follow one schema, :data:`MACHINE_FIELDS` (name, unit, doc,
+bound): the case files, :class:`MachineTable` and the multi-machine plants'
+parameters read the same list.
 """
 
 from __future__ import annotations
@@ -20,11 +35,12 @@ import json
 import math
 from collections.abc import Mapping, Sequence
 from importlib import resources
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["MachineTable", "PowerCase", "load_case", "case_from_ppc", "TYPICAL_MACHINE"]
+__all__ = ["MachineTable", "PowerCase", "load_case", "case_from_ppc", "TYPICAL_MACHINE", "MACHINE_FIELDS",
+           "MachineField", "SHIPPED_CASES", "case_from_json"]
 
 # MATPOWER column indices (caseformat; the same as pypower.idx_bus / idx_brch / idx_gen)
 BUS_I, BUS_TYPE, PD, QD, GS, BS, VM, VA, BASE_KV = 0, 1, 2, 3, 4, 5, 7, 8, 9
@@ -32,18 +48,37 @@ F_BUS, T_BUS, BR_R, BR_X, BR_B, TAP, SHIFT, BR_STATUS = 0, 1, 2, 3, 4, 8, 9, 10
 GEN_BUS, PG, QG, VG, MBASE, GEN_STATUS, PMAX = 0, 1, 2, 5, 6, 7, 8
 REF, PV, PQ, ISOLATED = 3, 2, 1, 4
 
-#: Machine-table fields: (name, unit, doc, lower bound, strict)
-_FIELDS = (
-    ("H", "s", "inertia constant", 0.0, True),
-    ("D", "pu/(rad/s)", "damping on ω − ω_s", 0.0, False),
-    ("X_d", "pu", "d-axis synchronous reactance", 0.0, True),
-    ("X_dp", "pu", "d-axis transient reactance X'_d", 0.0, True),
-    ("X_q", "pu", "q-axis synchronous reactance", 0.0, True),
-    ("X_qp", "pu", "q-axis transient reactance X'_q", 0.0, True),
-    ("T_do", "s", "d-axis transient open-circuit time constant T'_do", 0.0, True),
-    ("T_qo", "s", "q-axis transient open-circuit time constant T'_qo (0: no q-axis transient)", 0.0, False),
-    ("X_ls", "pu", "stator leakage reactance", 0.0, False),
+class MachineField(NamedTuple):
+    """One field of the machine schema: per machine, on the system base."""
+
+    name: str
+    unit: str
+    doc: str
+    lower: float
+    strict: bool  # True: value > lower; False: value >= lower
+
+    @property
+    def bound(self) -> dict[str, float]:
+        """The bound as :func:`slidingmode.params.param` takes it (``{"gt": 0.0}`` or ``{"ge": 0.0}``)."""
+        return {"gt" if self.strict else "ge": self.lower}
+
+
+#: The machine schema, read by the case files' ``machines`` tables, :class:`MachineTable` and the multi-machine
+#: plants' parameter classes (``slidingmode.plants.MultiMachineParams``, ``ClassicalParams``): one list, one unit
+#: and one doc per field. All on the system base (``PowerCase.base_MVA``).
+MACHINE_FIELDS = (
+    MachineField("H", "s", "inertia constant", 0.0, True),
+    MachineField("D", "pu/(rad/s)", "damping on ω − ω_s", 0.0, False),
+    MachineField("X_d", "pu", "d-axis synchronous reactance", 0.0, True),
+    MachineField("X_dp", "pu", "d-axis transient reactance X'_d", 0.0, True),
+    MachineField("X_q", "pu", "q-axis synchronous reactance", 0.0, True),
+    MachineField("X_qp", "pu", "q-axis transient reactance X'_q", 0.0, True),
+    MachineField("T_do", "s", "d-axis transient open-circuit time constant T'_do", 0.0, True),
+    MachineField("T_qo", "s", "q-axis transient open-circuit time constant T'_qo (0: no q-axis transient)", 0.0,
+                 False),
+    MachineField("X_ls", "pu", "stator leakage reactance", 0.0, False),
 )
+_FIELD = {f.name: f for f in MACHINE_FIELDS}
 
 #: Typical machine data on the machine's own base [lit: Kundur, *Power System Stability and Control*, 1994,
 #: Table 4.2 (thermal units, round rotor) for the reactances and time constants; H = 5 s, D = 0]
@@ -55,19 +90,11 @@ TYPICAL_MACHINE = {"H": 5.0, "D": 0.0, "X_d": 1.8, "X_dp": 0.3, "X_q": 1.7, "X_q
 class MachineTable:
     """Dynamic data of the generators, one entry per in-service generator, on the system base.
 
+    One field per entry of :data:`MACHINE_FIELDS` (the Attributes below are written from it).
+
     Attributes
     ----------
-    H : ndarray, shape (n,)
-        Inertia constant [s] on the system base.
-    D : ndarray
-        Damping [pu per rad/s] multiplying ω − ω_s in the swing equation (MODELS.md §1).
-    X_d, X_dp, X_q, X_qp : ndarray
-        Synchronous and transient reactances [pu] (X'_d, X'_q as ``X_dp``, ``X_qp``).
-    T_do, T_qo : ndarray
-        Transient open-circuit time constants T'_do, T'_qo [s] (T'_qo = 0: none).
-    X_ls : ndarray
-        Stator leakage reactance [pu].
-    names : tuple of str
+{fields}    names : tuple of str
         Machine names, for reports.
 
     Examples
@@ -95,7 +122,7 @@ class MachineTable:
 
     def __post_init__(self) -> None:
         n = None
-        for name, unit, _, lo, strict in _FIELDS:
+        for name, unit, _, lo, strict in MACHINE_FIELDS:
             try:
                 a = np.array(getattr(self, name), dtype=float).ravel()
             except (TypeError, ValueError):
@@ -141,11 +168,11 @@ class MachineTable:
         if s.ndim != 1 or not np.all(np.isfinite(s) & (s > 0)):
             raise ValueError(f"MachineTable.typical: ratings_MVA={ratings_MVA!r} [MVA] must be finite numbers > 0")
         v = {**TYPICAL_MACHINE, **dict(values or {})}
-        unknown = sorted(set(v) - {f[0] for f in _FIELDS})
+        unknown = sorted(set(v) - set(_FIELD))
         if unknown:
-            raise KeyError(f"MachineTable.typical: unknown fields {unknown}; known: {[f[0] for f in _FIELDS]}")
+            raise KeyError(f"MachineTable.typical: unknown fields {unknown}; known: {list(_FIELD)}")
         k = s / float(base_MVA)
-        out = {name: np.full(s.size, float(v[name])) for name, *_ in _FIELDS}
+        out = {name: np.full(s.size, float(v[name])) for name in _FIELD}
         out["H"] = out["H"] * k
         for name in ("X_d", "X_dp", "X_q", "X_qp", "X_ls"):
             out[name] = out[name] / k
@@ -153,7 +180,23 @@ class MachineTable:
 
     def to_dict(self) -> dict[str, Any]:
         """The table as plain lists (JSON-ready)."""
-        return {**{name: getattr(self, name).tolist() for name, *_ in _FIELDS}, "names": list(self.names)}
+        return {**{name: getattr(self, name).tolist() for name in _FIELD}, "names": list(self.names)}
+
+
+def _schema_doc(indent: str = "    ") -> str:
+    """The Attributes entries of :data:`MACHINE_FIELDS` in numpydoc form."""
+    rows = []
+    for f in MACHINE_FIELDS:
+        rel = ">" if f.strict else ">="
+        rows.append(f"{indent}{f.name} : ndarray, shape (n,)\n{indent}    {f.doc[0].upper()}{f.doc[1:]} [{f.unit}], "
+                    f"{rel} {f.lower:g}.")
+    return "\n".join(rows) + "\n"
+
+
+if [f.name for f in dataclasses.fields(MachineTable)] != [*_FIELD, "names"]:  # pragma: no cover - a schema edit
+    raise TypeError("MachineTable's fields must be MACHINE_FIELDS, in order, then names")
+if MachineTable.__doc__:  # None under python -OO
+    MachineTable.__doc__ = MachineTable.__doc__.replace("{fields}", _schema_doc())
 
 
 def _array(value: Any, name: str, min_cols: int) -> np.ndarray:
@@ -246,6 +289,18 @@ class PowerCase:
     @property
     def n_machines(self) -> int:
         return int(self.gen_rows.size)
+
+    @property
+    def bus_range(self) -> str:
+        """The bus numbers in words, for messages: ``"1..9"`` when consecutive, else the list.
+
+        >>> load_case("ieee39").bus_range
+        '1..39'
+        """
+        nums = sorted(int(b) if float(b).is_integer() else float(b) for b in self.bus[:, BUS_I])
+        if all(isinstance(b, int) for b in nums) and nums == list(range(nums[0], nums[0] + len(nums))):
+            return f"{nums[0]}..{nums[-1]}"
+        return ", ".join(f"{b:g}" for b in nums)
 
     def bus_position(self, number: float) -> int:
         """Row of bus ``number`` (external numbering) in :attr:`bus`.
@@ -358,38 +413,85 @@ def case_from_ppc(ppc: Mapping[str, Any], *, name: str = "case", machines: Machi
     return PowerCase(name, base, f_Hz, ppc["bus"], ppc["branch"], gen, machines, source)
 
 
-def _wscc9() -> PowerCase:
-    text = resources.files("slidingmode").joinpath("data/wscc9.json").read_text()
-    d = json.loads(text)
-    m = d["machines"]
-    machines = MachineTable(**{k: m[k] for k, *_ in _FIELDS}, names=tuple(m["names"]))
-    src = "; ".join(f"{k}: {v}" for k, v in d["sources"].items())
+#: The cases shipped as package data, ``slidingmode/data/<name>.json`` (module docstring)
+SHIPPED_CASES = ("wscc9", "ieee39")
+
+#: Keys of a case file's ``machines`` table that are not per-machine data
+_TABLE_META = ("names", "base")
+
+
+def case_from_json(text: str, *, origin: str = "case file") -> PowerCase:
+    """A :class:`PowerCase` from the package's JSON case format (``slidingmode/data/*.json``).
+
+    The format: ``name``, ``baseMVA``, ``f_Hz``, MATPOWER ``bus``/``branch``/``gen`` arrays, ``sources``
+    (where each item comes from) and ``machines``, one list per :data:`MACHINE_FIELDS` entry, one value per
+    in-service generator in ``gen`` order, on the system base (``"base"`` says so), plus ``names``. Further
+    per-machine lists are allowed only when ``sources`` documents them (an entry of the same name starting
+    with ``"extra field"``); they are not read. Any number of buses, branches (taps, phase shifts) and
+    machines.
+    """
+    try:
+        d = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{origin}: not valid JSON ({err})") from None
+    missing = [k for k in ("name", "baseMVA", "f_Hz", "bus", "branch", "gen", "machines") if k not in d]
+    if missing:
+        raise ValueError(f"{origin}: missing keys {missing}")
+    if str(d.get("version", "2")) != "2":
+        raise ValueError(f"{origin}: version={d['version']!r}; only the MATPOWER case format version '2' is read")
+    m, sources = d["machines"], d.get("sources", {})
+    base = str(m.get("base", "system"))
+    if not base.startswith("system"):
+        raise ValueError(f"{origin}: machines.base={base!r}; the machine table must be on the system base "
+                         f"({d['baseMVA']:g} MVA), 'system (...)'")
+    absent = [f for f in _FIELD if f not in m]
+    if absent:
+        raise ValueError(f"{origin}: machines lacks the fields {absent} (MACHINE_FIELDS: {list(_FIELD)})")
+    extra = [k for k in m if k not in _FIELD and k not in _TABLE_META]
+    undocumented = [k for k in extra if not str(sources.get(k, "")).startswith("extra field")]
+    if undocumented:
+        raise ValueError(f"{origin}: unknown machine fields {undocumented}; known: {list(_FIELD)} (an extra "
+                         "field needs a sources entry starting with 'extra field')")
+    names = tuple(m["names"]) if "names" in m else ()
+    machines = MachineTable(**{k: m[k] for k in _FIELD}, names=names)
+    src = "; ".join(f"{k}: {v}" for k, v in sources.items())
+    if d.get("description"):
+        src = f"{d['description']} Sources: {src}" if src else d["description"]
     return PowerCase(d["name"], d["baseMVA"], d["f_Hz"], d["bus"], d["branch"], d["gen"], machines, src)
 
 
-_BUILTIN = {"wscc9": _wscc9}
+def _shipped(name: str) -> PowerCase:
+    path = f"data/{name}.json"
+    return case_from_json(resources.files("slidingmode").joinpath(path).read_text(), origin=f"slidingmode/{path}")
 
 
 def load_case(name: str) -> PowerCase:
-    """A built-in case: ``"wscc9"`` (shipped) or a PYPOWER case name (``"case14"``, ``"case39"``, ...).
+    """A built-in case: one shipped with the package (:data:`SHIPPED_CASES`) or a PYPOWER case name.
+
+    Shipped: ``"wscc9"`` (Anderson & Fouad's WSCC 3-machine 9-bus system) and ``"ieee39"`` (the IEEE 39-bus
+    New England 10-machine system as ANDES 2.0.0 bundles it, kept as it is: its loads, shunts and two branches
+    differ from MATPOWER's ``case39``, and ``PowerCase.source`` lists the differences). From PYPOWER
+    (``"case14"``, ``"case39"``, ...): the network with typical machine data (:meth:`MachineTable.typical`).
 
     Examples
     --------
     >>> load_case("wscc9")
     PowerCase('wscc9', 9 buses, 9 branches, 3 machines, 100 MVA, 60 Hz)
+    >>> load_case("ieee39")
+    PowerCase('ieee39', 39 buses, 46 branches, 10 machines, 100 MVA, 60 Hz)
     >>> load_case("case39").n_machines
     10
     """
     if not isinstance(name, str):
         raise TypeError(f"load_case: name must be a string, got {name!r}")
-    if name in _BUILTIN:
-        return _BUILTIN[name]()
+    if name in SHIPPED_CASES:
+        return _shipped(name)
     import importlib
 
     pypower_cases = ("case4gs", "case6ww", "case9", "case9Q", "case14", "case24_ieee_rts", "case30", "case30Q",
                      "case39", "case57", "case118", "case300")
     if name not in pypower_cases:
-        raise ValueError(f"load_case: unknown case {name!r}; built in: {sorted(_BUILTIN)}, from PYPOWER: "
+        raise ValueError(f"load_case: unknown case {name!r}; shipped: {list(SHIPPED_CASES)}, from PYPOWER: "
                          f"{list(pypower_cases)}")
     mod = importlib.import_module(f"pypower.{name}")
     return case_from_ppc(getattr(mod, name)(), name=name)

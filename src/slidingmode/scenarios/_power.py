@@ -283,7 +283,9 @@ def _network_events(seq, t_f: float, t_c: float) -> list[Event]:
 
 def _wscc9_network_args(name: str, fault_bus, trip_line, trip_mode, fault_r, fault_x):
     if not isinstance(fault_bus, int) or isinstance(fault_bus, bool):
-        raise ValueError(f"{name}: fault_bus={fault_bus!r} must be a bus number (int), 1..9")
+        case = load_case("wscc9")
+        raise ValueError(f"{name}: fault_bus={fault_bus!r} must be a bus number (int) of case {case.name!r}, "
+                         f"{case.bus_range}")
     if not isinstance(trip_line, str):
         raise ValueError(f"{name}: trip_line={trip_line!r} must be a string like '5-7' or 'none'")
     return (fault_bus, trip_line, trip_mode, _check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"),

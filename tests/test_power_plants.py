@@ -28,7 +28,14 @@ from slidingmode.plants import (
     smib3_equilibrium,
     smib6_equilibrium,
 )
-from slidingmode.power import fault_sequence, load_case, machine_currents, power_flow, reduced_admittance
+from slidingmode.power import (
+    MACHINE_FIELDS,
+    fault_sequence,
+    load_case,
+    machine_currents,
+    power_flow,
+    reduced_admittance,
+)
 
 W60 = 2 * np.pi * 60
 
@@ -140,6 +147,73 @@ def test_an_other_size_network_classical_equilibrium_stays_put(name):
     assert _drift(held(plant, None), {"plant": x}, "plant.delta") < 1e-8
     plant, x, efd = one_axis_model(case)
     assert _drift(held(plant, efd), {"plant": x}, "plant.delta", T=5.0) < 1e-8
+
+
+def _other_3_machine_case():
+    """The 9-bus network with another operating point: heavier load at bus 5, G2 and G3 redispatched."""
+    import dataclasses
+
+    case = load_case("wscc9")
+    bus, gen = np.array(case.bus), np.array(case.gen)
+    bus[case.bus_position(5), 2:4] = [160.0, 60.0]  # P_D, Q_D [MW, Mvar] (was 125 + j50)
+    gen[1, 1], gen[2, 1] = 120.0, 130.0  # P_G of G2, G3 [MW] (was 163, 85)
+    return dataclasses.replace(case, name="wscc9-redispatched", bus=bus, gen=gen)
+
+
+def test_a_3_machine_network_other_than_the_9_bus_starts_from_its_own_equilibrium():
+    other, nine = _other_3_machine_case(), load_case("wscc9")
+    plant, x, efd = one_axis_model(other)
+    _, x9, _ = one_axis_model(nine)
+    assert np.max(np.abs(x[:3] - x9[:3])) > 0.05  # really another equilibrium (not the 9-bus one)
+    np.testing.assert_allclose(plant.params.P_m, power_flow(other).S_gen.real, atol=1e-12)
+    assert np.max(np.abs(deriv_of(plant, efd)(x))) < 1e-12  # at rest at t = 0
+    assert _drift(held(plant, efd), {"plant": x}, "plant.delta") < 1e-8  # and for 20 s
+    cl, xc = classical_model(other)
+    assert np.max(np.abs(deriv_of(cl, [])(xc))) < 1e-12
+    assert _drift(held(cl, None), {"plant": xc}, "plant.delta") < 1e-8
+    # what used to happen silently: any 3-machine network started from the 9-bus EP1, any other from δ = 0
+    with pytest.raises(ValueError, match=r"MultiMachine 'p': no equilibrium for these parameters: pass x_eq= "
+                                         r"\(the state at rest, delta1..3 \[rad\], omega1..3 \[rad/s\], "
+                                         r"Eq1..3 \[pu\]\) or build the plant from its network with "
+                                         r"one_axis_model\(case\)"):
+        MultiMachine("p", plant.params)
+    with pytest.raises(ValueError, match=r"Classical 'p': no equilibrium .* classical_model\(case\)"):
+        Classical("p", cl.params)
+    ep1 = np.concatenate([WSCC9_EP1["delta"], np.full(3, W60), WSCC9_EP1["Eq"]])
+    with pytest.raises(ValueError, match=r"MultiMachine 'p': x_eq is no equilibrium of the parameters: "
+                                         r"\|P_m - P_e\| = .* \[pu\] at machine"):
+        MultiMachine("p", plant.params, x_eq=ep1)
+    with pytest.raises(ValueError, match=r"x_eq is no equilibrium: omega2=377.0 \[rad/s\] must equal omega_s"):
+        Classical("p", cl.params, x_eq=np.r_[xc[:3], W60, 377.0, W60])
+    with pytest.raises(ValueError, match=r"one_axis_model: pf is the power flow of PowerCase\('wscc9', .*not of "
+                                         r"case PowerCase\('wscc9-redispatched'"):
+        one_axis_model(other, pf=power_flow(nine))
+    with pytest.raises(TypeError, match=r"classical_model: case must be a PowerCase"):
+        classical_model("wscc9")
+    # the 9-bus system is unchanged: its builders and the class defaults keep their equilibria
+    np.testing.assert_allclose(x9[:3], [0.039648, 0.344381, 0.229797], atol=1e-6)
+    np.testing.assert_array_equal(MultiMachine("mm").initial_state(MultiMachineParams()), ep1)
+    np.testing.assert_array_equal(Classical("c").initial_state(None), ep1[:6])
+
+
+def test_machine_parameters_follow_the_one_schema():
+    from slidingmode.params import field_info
+    from slidingmode.plants import ClassicalParams
+
+    schema = {f.name: f for f in MACHINE_FIELDS}
+    for P in (MultiMachineParams, ClassicalParams):
+        rows = [r for r in field_info(P) if r["name"] in schema]
+        assert {r["name"] for r in rows} >= {"H", "D"}
+        for r in rows:
+            f = schema[r["name"]]
+            assert r["unit"] == f.unit and r["doc"].startswith(f.doc), (P.__name__, r)
+            assert r["range"] == (">" if f.strict else ">=") + f" {f.lower:g}", (P.__name__, r)
+    assert {r["name"] for r in field_info(MultiMachineParams)} >= {"H", "D", "T_do", "X_d", "X_dp"}
+    # and the builders read the case's table field by field, whatever its size
+    case = load_case("ieee39")
+    plant, _, _ = one_axis_model(case)
+    for name in ("H", "D", "T_do", "X_d", "X_dp"):
+        np.testing.assert_array_equal(getattr(plant.params, name), getattr(case.machines, name))
 
 
 # -- the network algebra: kernels against the complex-matrix form --------------------------------------------------

@@ -5,8 +5,17 @@ impedances), Y_red = G + jB held as matrix parameters ``p.G[i, j]``,
 ``p.B[i, j]`` of declared shape ``("n", "n")``: a fault and its clearing are
 :class:`~slidingmode.Event` s that switch ``G`` and ``B``
 (:func:`slidingmode.power.fault_sequence` computes the three networks).
-Equilibria come from the power flow; the mechanical powers are set to the
-electrical powers there (P_m := P_e(x*)), so an undisturbed run does not drift.
+Equilibria come from the power flow of the plant's own case
+(:func:`one_axis_model`, :func:`classical_model`); the mechanical powers are set
+to the electrical powers there (P_m := P_e(x*)), so an undisturbed run does not
+drift. A plant built from parameters alone needs its equilibrium ``x_eq`` (it is
+checked); only the class defaults (the WSCC 9-bus system at EP1) come with
+their own. No plant falls back on another system's state.
+
+The machine fields (``H``, ``D``, ``X_d``, ``X_dp``, ``T_do``) take their unit,
+doc and bound from the one machine schema,
+:data:`slidingmode.power.MACHINE_FIELDS`, that the case files and
+:class:`~slidingmode.power.MachineTable` read.
 
 The network currents are accumulated over machine pairs (one sine and cosine
 per pair, n(n−1)/2 per evaluation) directly in the output arrays, so the
@@ -24,9 +33,11 @@ from slidingmode.blocks._base import ContinuousBlock
 from slidingmode.params import param, paramclass
 from slidingmode.plants._excitation import PerMachine
 from slidingmode.power import (
+    MACHINE_FIELDS,
     PowerCase,
     PowerFlow,
     classical_equilibrium,
+    electrical_power,
     internal_emfs,
     one_axis_equilibrium,
     power_flow,
@@ -34,7 +45,7 @@ from slidingmode.power import (
 from slidingmode.power import reduced_admittance as _reduced_admittance
 
 __all__ = ["MultiMachine", "MultiMachineParams", "Classical", "ClassicalParams", "one_axis_model",
-           "classical_model", "WSCC9_EP1"]
+           "classical_model", "WSCC9_EP1", "EQUILIBRIUM_TOL"]
 
 OMEGA_60HZ = 2.0 * math.pi * 60.0
 
@@ -56,21 +67,34 @@ def _pe(G: np.ndarray, B: np.ndarray, delta, E) -> np.ndarray:
 
 
 _PM9 = _pe(_G9, _B9, WSCC9_EP1["delta"], WSCC9_EP1["Eq"])
+_SCHEMA = {f.name: f for f in MACHINE_FIELDS}
+
+#: |P_m − P_e(x_eq)| [pu] and |ω − ω_s| [rad/s] up to which a given ``x_eq`` counts as an equilibrium (the
+#: power-flow equilibria hold to about 1e-14)
+EQUILIBRIUM_TOL = 1e-8
+
+
+def _machine(name: str, default, *, note: str = ""):
+    """A per-machine parameter field with the unit, doc and bound of :data:`MACHINE_FIELDS` entry ``name``."""
+    f = _SCHEMA[name]
+    return param(default, unit=f.unit, doc=f.doc + note, shape=("n",), **f.bound)
 
 
 @paramclass
 class MultiMachineParams:
-    """Parameters of the n-machine one-axis model (defaults: WSCC 9-bus at EP1, MODELS.md §3.5)."""
+    """Parameters of the n-machine one-axis model (defaults: WSCC 9-bus at EP1, MODELS.md §3.5).
+
+    ``H``, ``D``, ``T_do``, ``X_d`` and ``X_dp`` follow the machine schema
+    :data:`slidingmode.power.MACHINE_FIELDS` (unit, doc, bound).
+    """
 
     omega_s: float = param(OMEGA_60HZ, unit="rad/s", doc="synchronous electrical speed 2π f", gt=0)
-    H: np.ndarray = param(_WSCC9["H"], unit="s", doc="inertia constant per machine", shape=("n",), gt=0)
-    D: np.ndarray = param(_WSCC9["D"], unit="pu/(rad/s)", doc="damping on ω_i − ω_s", shape=("n",), ge=0)
+    H: np.ndarray = _machine("H", _WSCC9["H"])
+    D: np.ndarray = _machine("D", _WSCC9["D"])
     P_m: np.ndarray = param(_PM9, unit="pu", doc="mechanical power per machine", shape=("n",))
-    T_do: np.ndarray = param(_WSCC9["T_do"], unit="s", doc="d-axis transient open-circuit time constant T'_do",
-                             shape=("n",), gt=0)
-    X_d: np.ndarray = param(_WSCC9["X_d"], unit="pu", doc="d-axis synchronous reactance", shape=("n",), gt=0)
-    X_dp: np.ndarray = param(_WSCC9["X_dp"], unit="pu", doc="d-axis transient reactance X'_d (= X_q, eq. 18.17)",
-                             shape=("n",), gt=0)
+    T_do: np.ndarray = _machine("T_do", _WSCC9["T_do"])
+    X_d: np.ndarray = _machine("X_d", _WSCC9["X_d"])
+    X_dp: np.ndarray = _machine("X_dp", _WSCC9["X_dp"], note=" (= X_q, eq. 18.17)")
     G: np.ndarray = param(_G9, unit="pu", doc="reduced network conductance between internal nodes",
                           shape=("n", "n"))
     B: np.ndarray = param(_B9, unit="pu", doc="reduced network susceptance between internal nodes",
@@ -86,11 +110,14 @@ class MultiMachineParams:
 
 @paramclass
 class ClassicalParams:
-    """Parameters of the n-machine classical (constant-EMF) model (defaults: WSCC 9-bus at EP1)."""
+    """Parameters of the n-machine classical (constant-EMF) model (defaults: WSCC 9-bus at EP1).
+
+    ``H`` and ``D`` follow the machine schema :data:`slidingmode.power.MACHINE_FIELDS`.
+    """
 
     omega_s: float = param(OMEGA_60HZ, unit="rad/s", doc="synchronous electrical speed 2π f", gt=0)
-    H: np.ndarray = param(_WSCC9["H"], unit="s", doc="inertia constant per machine", shape=("n",), gt=0)
-    D: np.ndarray = param(_WSCC9["D"], unit="pu/(rad/s)", doc="damping on ω_i − ω_s", shape=("n",), ge=0)
+    H: np.ndarray = _machine("H", _WSCC9["H"])
+    D: np.ndarray = _machine("D", _WSCC9["D"])
     P_m: np.ndarray = param(_PM9, unit="pu", doc="mechanical power per machine", shape=("n",))
     E: np.ndarray = param(WSCC9_EP1["Eq"], unit="pu", doc="constant internal EMF |E'_i| behind X'_d",
                           shape=("n",), gt=0)
@@ -199,7 +226,12 @@ def classical_output(t, x, u, p, y):
 # -- blocks --------------------------------------------------------------------------------------------------------
 
 class _OnNetwork(PerMachine, ContinuousBlock):
-    """Common part: n from the parameters' shapes, an optional equilibrium state for ``initial_state``."""
+    """Common part: n from the parameters' shapes and the equilibrium ``x_eq`` that ``initial_state`` returns.
+
+    ``x_eq`` is required unless the parameters are the class defaults (whose equilibrium, the chapter's EP1,
+    comes with them), and it must be an equilibrium of the parameters: ω_i = ω_s and P_m,i = P_e,i(x_eq) within
+    :data:`EQUILIBRIUM_TOL`. A state to start from elsewhere is an initial state of ``simulate``, not ``x_eq``.
+    """
 
     _per_machine: dict[str, str] = {}  # state stem -> unit (states <stem>1..n)
     _port_units: dict[str, str] = {}
@@ -208,13 +240,49 @@ class _OnNetwork(PerMachine, ContinuousBlock):
         self.n = n = self.machines(params)
         self.states = tuple(f"{v}{i + 1}" for v in self._per_machine for i in range(n))
         self.units = self.per_machine_units(self._port_units, self._per_machine)
-        if x_eq is not None:
-            x_eq = np.array(x_eq, dtype=float)
-            if x_eq.shape != (len(self.states),):
-                raise ValueError(f"{type(self).__name__} '{name}': x_eq has shape {x_eq.shape}; the block has "
-                                 f"{len(self.states)} states {self.states[:3]}...")
-        self.x_eq = x_eq
         super().__init__(name, params)
+        who = f"{type(self).__name__} '{name}'"
+        if x_eq is None:
+            if self.params != self.Params():
+                layout = ", ".join(f"{stem}1..{n} [{unit}]" for stem, unit in self._per_machine.items())
+                raise ValueError(f"{who}: no equilibrium for these parameters: pass x_eq= (the state at rest, "
+                                 f"{layout}) or build the plant from its network with {self._builder}(case), "
+                                 "which starts it from the case's power-flow equilibrium (only the class defaults, "
+                                 "the WSCC 9-bus system at EP1, come with their own)")
+            x_eq = self._default_equilibrium()
+        x_eq = np.array(x_eq, dtype=float)
+        if x_eq.shape != (len(self.states),):
+            raise ValueError(f"{who}: x_eq has shape {x_eq.shape}; the block has "
+                             f"{len(self.states)} states {self.states[:3]}...")
+        self._check_equilibrium(who, x_eq)
+        x_eq.setflags(write=False)
+        self.x_eq = x_eq
+
+    def _default_equilibrium(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _electrical_power(self, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _check_equilibrium(self, who: str, x: np.ndarray) -> None:
+        n, P = self.n, self.params
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"{who}: x_eq must be finite, got {x.tolist()}")
+        dw = np.abs(x[n:2 * n] - P.omega_s)
+        if np.max(dw) > EQUILIBRIUM_TOL:
+            k = int(np.argmax(dw))
+            raise ValueError(f"{who}: x_eq is no equilibrium: omega{k + 1}={float(x[n + k])!r} [rad/s] must equal "
+                             f"omega_s={P.omega_s!r} [rad/s] (start elsewhere through simulate's initial state)")
+        miss = np.abs(P.P_m - self._electrical_power(x))
+        if np.max(miss) > EQUILIBRIUM_TOL:
+            k = int(np.argmax(miss))
+            raise ValueError(f"{who}: x_eq is no equilibrium of the parameters: |P_m - P_e| = {float(miss[k]):.3g} "
+                             f"[pu] at machine {k + 1} (tolerance {EQUILIBRIUM_TOL:g} pu); G, B and P_m must be the "
+                             f"network and powers x_eq was solved on ({self._builder}(case) computes both)")
+
+    def initial_state(self, params) -> np.ndarray:
+        """The equilibrium ``x_eq`` (also for other parameter values of a batch: they start from it)."""
+        return self.x_eq.copy()
 
 
 class MultiMachine(_OnNetwork):
@@ -230,8 +298,10 @@ class MultiMachine(_OnNetwork):
     params : MultiMachineParams
         The number of machines n is the length of ``H`` (structural: fixed when built).
     x_eq : array_like, optional
-        The state :meth:`initial_state` returns (default: the chapter's EP1 for the default 3 machines,
-        else δ = 0, ω = ω_s, E'_q = 1).
+        The equilibrium (δ*, ω_s, E'_q*) :meth:`initial_state` returns, checked against ``params``
+        (ω = ω_s, P_m = P_e within :data:`EQUILIBRIUM_TOL`). Required unless ``params`` are the class
+        defaults (the WSCC 9-bus system, whose equilibrium is the chapter's EP1); :func:`one_axis_model`
+        builds a case's plant at its power-flow equilibrium.
 
     Notes
     -----
@@ -262,12 +332,14 @@ class MultiMachine(_OnNetwork):
         self.outputs = {"delta": n, "omega": n, "Pe": n, "Id": n, "Iq": n, "Vt": n}
         super().__init__(name, params, x_eq)
 
-    def initial_state(self, params: MultiMachineParams) -> np.ndarray:
-        if self.x_eq is not None:
-            return self.x_eq.copy()
-        if self.n == 3:
-            return np.concatenate([WSCC9_EP1["delta"], np.full(3, params.omega_s), WSCC9_EP1["Eq"]])
-        return np.concatenate([np.zeros(self.n), np.full(self.n, params.omega_s), np.ones(self.n)])
+    _builder = "one_axis_model"
+
+    def _default_equilibrium(self) -> np.ndarray:
+        return np.concatenate([WSCC9_EP1["delta"], np.full(3, self.params.omega_s), WSCC9_EP1["Eq"]])
+
+    def _electrical_power(self, x: np.ndarray) -> np.ndarray:
+        n, P = self.n, self.params
+        return electrical_power(P.G + 1j * P.B, x[:n], x[2 * n:3 * n])  # E'_q I_q, the kernels' P_e
 
     @classmethod
     def example(cls) -> MultiMachine:
@@ -279,6 +351,16 @@ class Classical(_OnNetwork):
 
     Ports: no input; outputs ``delta`` (n) [rad], ``omega`` (n) [rad/s], ``Pe``
     (n) [pu]. States ``delta1..n``, ``omega1..n``.
+
+    Parameters
+    ----------
+    name : str
+    params : ClassicalParams
+        The number of machines n is the length of ``H``.
+    x_eq : array_like, optional
+        The equilibrium (δ*, ω_s) :meth:`initial_state` returns, checked against ``params`` (ω = ω_s,
+        P_m = P_e within :data:`EQUILIBRIUM_TOL`). Required unless ``params`` are the class defaults (the
+        WSCC 9-bus system at EP1); :func:`classical_model` builds a case's plant at its power-flow equilibrium.
 
     Notes
     -----
@@ -292,6 +374,19 @@ class Classical(_OnNetwork):
     --------
     >>> Classical("net").states
     ('delta1', 'delta2', 'delta3', 'omega1', 'omega2', 'omega3')
+    >>> two = ClassicalParams(H=[5.0, 5.0], D=[0, 0], P_m=[0.5, -0.5], E=[1.0, 1.0], G=np.zeros((2, 2)),
+    ...                       B=np.array([[-2.0, 2.0], [2.0, -2.0]]))
+    >>> Classical("net", two)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: Classical 'net': no equilibrium for these parameters: pass x_eq= (the state at rest, ...
+    >>> w = 2 * np.pi * 60  # at rest: P_e,1 = 2 sin(δ_1 − δ_2) = 0.5
+    >>> Classical("net", two, x_eq=[np.arcsin(0.25), 0.0, w, w]).x_eq[:2].round(6).tolist()
+    [0.25268, 0.0]
+    >>> Classical("net", two, x_eq=[0.3, 0.0, w, w])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: Classical 'net': x_eq is no equilibrium of the parameters: |P_m - P_e| = 0.091 [pu] at machine 1 ...
     """
 
     Params = ClassicalParams
@@ -306,11 +401,14 @@ class Classical(_OnNetwork):
         self.outputs = {"delta": n, "omega": n, "Pe": n}
         super().__init__(name, params, x_eq)
 
-    def initial_state(self, params: ClassicalParams) -> np.ndarray:
-        if self.x_eq is not None:
-            return self.x_eq.copy()
-        delta = WSCC9_EP1["delta"] if self.n == 3 else np.zeros(self.n)
-        return np.concatenate([delta, np.full(self.n, params.omega_s)])
+    _builder = "classical_model"
+
+    def _default_equilibrium(self) -> np.ndarray:
+        return np.concatenate([WSCC9_EP1["delta"], np.full(3, self.params.omega_s)])
+
+    def _electrical_power(self, x: np.ndarray) -> np.ndarray:
+        P = self.params
+        return electrical_power(P.G + 1j * P.B, x[:self.n], P.E)
 
     @classmethod
     def example(cls) -> Classical:
@@ -318,6 +416,25 @@ class Classical(_OnNetwork):
 
 
 # -- equilibria from the power flow -----------------------------------------------------------------------------------
+
+def _network_of(who: str, case: PowerCase, pf: PowerFlow | None, needed: bool) -> PowerFlow | None:
+    """The power flow the plant of ``case`` starts from: ``pf`` if it is ``case``'s, else solved (when needed)."""
+    if not isinstance(case, PowerCase):
+        raise TypeError(f"{who}: case must be a PowerCase (slidingmode.power.load_case or case_from_ppc), "
+                        f"got {type(case).__name__}")
+    if pf is None:
+        return power_flow(case) if needed else None
+    if not isinstance(pf, PowerFlow):
+        raise TypeError(f"{who}: pf must be a PowerFlow (slidingmode.power.power_flow(case)), got {type(pf).__name__}")
+    c = pf.case
+    same = c is case or (c.base_MVA == case.base_MVA and all(
+        getattr(c, k).shape == getattr(case, k).shape and np.array_equal(getattr(c, k), getattr(case, k))
+        for k in ("bus", "branch", "gen")) and c.machines.to_dict() == case.machines.to_dict())
+    if not same:
+        raise ValueError(f"{who}: pf is the power flow of {c!r}, not of case {case!r}; pass the case's own "
+                         "power flow (or none, and it is solved)")
+    return pf
+
 
 def one_axis_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str = "plant", delta=None, Eq=None,
                    D=None, pf: PowerFlow | None = None) -> tuple[MultiMachine, np.ndarray, np.ndarray]:
@@ -349,7 +466,7 @@ def one_axis_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str = 
     >>> plant.params.P_m.round(5).tolist(), efd.round(4).tolist()
     ([0.71641, 1.63, 0.85], [1.0811, 1.3236, 1.0371])
     """
-    pf = power_flow(case) if pf is None and (Y is None or delta is None or Eq is None) else pf
+    pf = _network_of("one_axis_model", case, pf, Y is None or delta is None or Eq is None)
     Y = _reduced_admittance(pf) if Y is None else np.asarray(Y, dtype=complex)
     m = case.machines
     if delta is None or Eq is None:
@@ -377,7 +494,7 @@ def classical_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str =
     >>> x[:3].round(6).tolist(), plant.params.E.round(6).tolist()
     ([0.039648, 0.344381, 0.229797], [1.056642, 1.050201, 1.016966])
     """
-    pf = power_flow(case) if pf is None else pf
+    pf = _network_of("classical_model", case, pf, True)
     Y = _reduced_admittance(pf) if Y is None else np.asarray(Y, dtype=complex)
     delta, E, Pm = classical_equilibrium(pf, Y)
     m = case.machines

@@ -260,3 +260,25 @@ def test_case_files_follow_the_machine_schema():
     with pytest.raises(ValueError, match=r"the machine table has 2 rows, the case 3 in-service generators"):
         case_from_json(edited(**{**{f.name: [1.0, 1.0] for f in MACHINE_FIELDS}, "X_dp": [0.2, 0.2]},
                               names=["a", "b"]))
+
+
+def test_relative_angles_remove_what_all_machines_share():
+    from slidingmode.power import angle_references, relative_angles
+
+    rng = np.random.default_rng(5)
+    H = np.array([23.64, 6.4, 3.01, 10.0])
+    d = rng.uniform(-1, 1, (50, 4))
+    shift = np.linspace(0, 20, 50)[:, None]  # a common rotation (a frequency change of the whole system)
+    for ref in angle_references(4)[1:]:
+        a, b = relative_angles(d, ref, H=H), relative_angles(d + shift, ref, H=H)
+        np.testing.assert_allclose(a, b, atol=1e-12)
+        np.testing.assert_allclose(a[:, 0] - a[:, 2], d[:, 0] - d[:, 2], atol=1e-12)  # differences kept
+    np.testing.assert_allclose(relative_angles(d, "coi", H=H) @ H, 0.0, atol=1e-12)  # Σ H_i (δ_i − δ_COI) = 0
+    np.testing.assert_array_equal(relative_angles(d, "G3")[:, 2], 0.0)
+    np.testing.assert_array_equal(relative_angles(d, "absolute"), d)
+    with pytest.raises(ValueError, match=r"reference='coi' needs the inertia constants H \[s\]"):
+        relative_angles(d, "coi")
+    with pytest.raises(ValueError, match=r"H=\[1.0, 2.0\] \[s\] must hold 4 finite values > 0"):
+        relative_angles(d, "coi", H=[1.0, 2.0])
+    with pytest.raises(ValueError, match=r"reference='G0' must be one of \['absolute', 'coi', 'G1'"):
+        relative_angles(d, "G0")

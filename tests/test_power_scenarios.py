@@ -146,6 +146,44 @@ def test_build_parameters_are_validated():
         build_wscc9_classical(trip_line="5-9")
     with pytest.raises(ValueError, match=r"efd_limits=\(3.0, 1.0\) \[pu\] must be finite with E_min < E_max"):
         build_smib_cl(efd_limits=(3.0, 1.0))
+    with pytest.raises(ValueError, match=r"build_wscc9_classical: angle_reference='G4' must be one of \['absolute', "
+                                         r"'coi', 'G1', 'G2', 'G3'\]"):
+        build_wscc9_classical(angle_reference="G4")
+    with pytest.raises(ValueError, match=r"build_wscc9_fault: fault_bus='7' must be a bus number \(int\) of case "
+                                         r"'wscc9', 1..9"):
+        build_wscc9_fault(fault_bus="7")
+
+
+@pytest.mark.parametrize("reference, label", [("coi", "δ_i − δ_COI [rad]"), ("G2", "δ_i − δ_2 [rad]"),
+                                              ("absolute", "δ_i [rad]")])
+def test_multi_machine_figures_draw_angles_against_the_chosen_reference(reference, label):
+    """Issue 21 part 4: the stable classical case no longer reads as a runaway in the centre-of-inertia frame."""
+    import matplotlib.pyplot as plt
+
+    sr = run_scenario("wscc9-classical", {"angle_reference": reference})
+    fig = sr.figure()
+    try:
+        axes = np.array(fig.axes[:6]).reshape(2, 3)
+        assert axes[0, 0].get_ylabel() == label
+        drawn = np.array([ax.lines[0].get_ydata() for ax in axes[0]])  # (3, t) δ rows
+        speeds = np.array([ax.lines[0].get_ydata() for ax in axes[1]])
+    finally:
+        plt.close(fig)
+    res = sr["open-loop"]
+    d = res["plant.delta"].T
+    H = np.asarray(res.params[0]["plant.H"])
+    if reference == "absolute":
+        np.testing.assert_array_equal(drawn, d)
+        assert d[:, -1].min() > 10.0  # the whole system speeds up after the fault: absolute angles ramp
+    else:
+        coi = H @ d / H.sum() if reference == "coi" else d[1]
+        np.testing.assert_allclose(drawn, d - coi, atol=1e-12)
+        assert np.ptp(drawn, axis=1).max() < 1.5  # a bounded swing, not a ramp
+        if reference == "coi":
+            np.testing.assert_allclose(H @ drawn, 0.0, atol=1e-9)
+            np.testing.assert_allclose(H @ speeds, 0.0, atol=1e-9)
+        else:
+            np.testing.assert_array_equal(drawn[1], 0.0)
 
 
 def test_ceiling_and_exciter_lag_blocks_sit_in_the_loop():

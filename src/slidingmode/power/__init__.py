@@ -35,6 +35,7 @@ from slidingmode.power._reduce import (
     TRIP_MODES,
     FaultSequence,
     Thevenin,
+    angle_references,
     classical_equilibrium,
     electrical_power,
     fault_sequence,
@@ -44,6 +45,7 @@ from slidingmode.power._reduce import (
     machine_currents,
     one_axis_equilibrium,
     reduced_admittance,
+    relative_angles,
     rotor_angle_separation,
     smib_thevenin,
 )
@@ -52,4 +54,5 @@ __all__ = ["PowerCase", "MachineTable", "MachineField", "MACHINE_FIELDS", "TYPIC
            "load_case", "case_from_ppc", "case_from_json", "PowerFlow", "power_flow",
            "bus_admittance", "internal_emfs", "load_admittances", "kron_reduce", "reduced_admittance",
            "FaultSequence", "fault_sequence", "machine_currents", "electrical_power", "classical_equilibrium",
-           "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES", "rotor_angle_separation"]
+           "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES", "rotor_angle_separation",
+           "relative_angles", "angle_references"]

@@ -28,7 +28,8 @@ from slidingmode.power._flow import PowerFlow, bus_admittance, power_flow
 
 __all__ = ["internal_emfs", "load_admittances", "kron_reduce", "reduced_admittance", "FaultSequence",
            "fault_sequence", "machine_currents", "electrical_power", "classical_equilibrium",
-           "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES", "rotor_angle_separation"]
+           "one_axis_equilibrium", "Thevenin", "smib_thevenin", "TRIP_MODES", "rotor_angle_separation",
+           "relative_angles", "angle_references"]
 
 TRIP_MODES = ("full", "AF")
 
@@ -304,6 +305,58 @@ def rotor_angle_separation(delta: np.ndarray) -> np.ndarray:
     if d.shape[-1] == 1:
         return np.abs(d[..., 0])
     return d.max(axis=-1) - d.min(axis=-1)
+
+
+def angle_references(n: int) -> tuple[str, ...]:
+    """The angle references of an n-machine system: ``"absolute"``, ``"coi"`` and ``"G1"`` .. ``"G<n>"``.
+
+    >>> angle_references(3)
+    ('absolute', 'coi', 'G1', 'G2', 'G3')
+    """
+    return ("absolute", "coi", *(f"G{i + 1}" for i in range(n)))
+
+
+def relative_angles(delta: np.ndarray, reference: str, *, H: np.ndarray | None = None) -> np.ndarray:
+    """Rotor angles relative to a reference [rad], machine axis last, same shape as ``delta``.
+
+    Parameters
+    ----------
+    delta : array_like, shape (..., n)
+        Rotor angles [rad] (any leading axes: time, batch).
+    reference : str
+        ``"absolute"`` (unchanged, the synchronous frame), ``"coi"`` (the centre of inertia,
+        δ_COI = Σ H_i δ_i / Σ H_i, which a uniform frequency change moves with the machines) or
+        ``"G<k>"``, machine k (1-based, as the figures name the machines).
+    H : array_like, shape (n,), optional
+        Inertia constants [s] on one base; required for ``"coi"``.
+
+    Examples
+    --------
+    >>> d = np.array([[0.1, 0.5, -0.2], [1.1, 1.5, 0.8]])    # the second row: everything advanced by 1 rad
+    >>> relative_angles(d, "G1").round(12).tolist()
+    [[0.0, 0.4, -0.3], [0.0, 0.4, -0.3]]
+    >>> relative_angles(d, "coi", H=[2.0, 1.0, 1.0]).round(12).tolist()
+    [[-0.025, 0.375, -0.325], [-0.025, 0.375, -0.325]]
+    >>> relative_angles(d, "G4")
+    Traceback (most recent call last):
+    ...
+    ValueError: relative_angles: reference='G4' must be one of ['absolute', 'coi', 'G1', 'G2', 'G3']
+    """
+    d = np.asarray(delta, dtype=float)
+    n = d.shape[-1]
+    allowed = angle_references(n)
+    if not isinstance(reference, str) or reference not in allowed:
+        raise ValueError(f"relative_angles: reference={reference!r} must be one of {list(allowed)}")
+    if reference == "absolute":
+        return d.copy()
+    if reference == "coi":
+        if H is None:
+            raise ValueError("relative_angles: reference='coi' needs the inertia constants H [s] (one per machine)")
+        h = np.asarray(H, dtype=float).ravel()
+        if h.shape != (n,) or not np.all(np.isfinite(h) & (h > 0)):
+            raise ValueError(f"relative_angles: H={np.asarray(H).tolist()!r} [s] must hold {n} finite values > 0")
+        return d - (d @ h / h.sum())[..., None]
+    return d - d[..., int(reference[1:]) - 1][..., None]
 
 
 # -- single machine, infinite bus (MODELS.md §3.3) ----------------------------------------------------------------

@@ -8,8 +8,11 @@
 - ``wscc9-classical``: the classical model through A&F's fault (open-loop cross-check).
 
 Every case records the rotor angles as ``"plant.delta"`` (one column per machine in the data's order,
-rad). The fault scenarios take ``t_fault`` and ``clear_after`` (fault duration, s); their events are
-named ``"fault"`` and ``"clear"`` (what :func:`slidingmode.analysis.critical_clearing_time` moves).
+rad). The multi-machine figures draw angles and speeds against the build parameter ``angle_reference``
+(``"coi"``, the centre of inertia, by default; ``"G<k>"`` or ``"absolute"``); the checks name their own
+reference (δ2 − δ1, or the reference-free separation max δ − min δ). The fault scenarios take
+``t_fault`` and ``clear_after`` (fault duration, s); their events are named ``"fault"`` and ``"clear"``
+(what :func:`slidingmode.analysis.critical_clearing_time` moves).
 Cases beside the chapter's HOSM loop: ``open-loop`` (E_fd = E_fd*) and ``avr-pss`` (static exciter +
 PSS tuned at the operating point, :mod:`slidingmode.scenarios._power_tuning`).
 
@@ -40,7 +43,14 @@ from slidingmode.plants import (
     one_axis_model,
     smib6_equilibrium,
 )
-from slidingmode.power import fault_sequence, load_case, rotor_angle_separation, smib_thevenin
+from slidingmode.power import (
+    angle_references,
+    fault_sequence,
+    load_case,
+    relative_angles,
+    rotor_angle_separation,
+    smib_thevenin,
+)
 from slidingmode.results import SimResult
 from slidingmode.scenarios._common import variant
 from slidingmode.scenarios._figures import Panel, compare_cases
@@ -281,6 +291,12 @@ def _network_events(seq, t_f: float, t_c: float) -> list[Event]:
             Event(CLEAR_EVENT, at=t_c, set={f"{PLANT}.G": seq.postfault.real, f"{PLANT}.B": seq.postfault.imag})]
 
 
+def _check_angle_reference(name: str, reference, n: int) -> None:
+    if not isinstance(reference, str) or reference not in angle_references(n):
+        raise ValueError(f"{name}: angle_reference={reference!r} must be one of {list(angle_references(n))} "
+                         "(the figure's rotor angles: centre of inertia, a machine, or the synchronous frame)")
+
+
 def _wscc9_network_args(name: str, fault_bus, trip_line, trip_mode, fault_r, fault_x):
     if not isinstance(fault_bus, int) or isinstance(fault_bus, bool):
         case = load_case("wscc9")
@@ -296,7 +312,8 @@ def build_wscc9_fault(*, Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0,
                       controller: str = "hosm", t_fault: float = 1.0, clear_after: float = 0.083,
                       fault_bus: int = 7, trip_line: str = "5-7", trip_mode: str = "full", fault_r: float = 0.0,
                       fault_x: float = 0.0, noise: float = 0.0, equilibrium: str = "chapter",
-                      efd_limits: tuple | None = None, exciter_lag: float = 0.0) -> tuple[Diagram, dict]:
+                      efd_limits: tuple | None = None, exciter_lag: float = 0.0,
+                      angle_reference: str = "coi") -> tuple[Diagram, dict]:
     """Fig. 18.5: the one-axis WSCC 9-bus system (eq. 18.17) through a fault, decentralized excitation control.
 
     Parameters
@@ -317,6 +334,10 @@ def build_wscc9_fault(*, Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0,
         Bound of i.i.d. uniform noise on each measured δ_i [rad], sampled every Ts (0: none).
     equilibrium : {"chapter", "power-flow"}
         The chapter's rounded EP1 (P_m and E_fd* made exact for it) or the power flow's full precision.
+    angle_reference : str
+        What the figure draws the rotor angles against (:func:`slidingmode.power.relative_angles`):
+        ``"coi"`` (centre of inertia, default), ``"G1"`` .. ``"G3"`` or ``"absolute"``. Only the figure
+        reads it; the checks name their own reference (δ2 − δ1; the separation max δ − min δ needs none).
 
     The reduced networks of the three stages come from :func:`slidingmode.power.fault_sequence`; the
     events ``fault`` and ``clear`` switch ``plant.G`` and ``plant.B``.
@@ -328,6 +349,7 @@ def build_wscc9_fault(*, Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0,
         raise ValueError(f"{name}: equilibrium={equilibrium!r} must be 'chapter' or 'power-flow'")
     t_f, t_c = _fault_times(name, t_fault, clear_after)
     case, seq = _wscc9_sequence(*_wscc9_network_args(name, fault_bus, trip_line, trip_mode, fault_r, fault_x))
+    _check_angle_reference(name, angle_reference, case.n_machines)
     plant, x, efd = _wscc9_plant(case, seq, equilibrium)
     tuning = _tuned_wscc9(equilibrium) if controller == "avr-pss" else None
     blocks, connect, x0 = _excitation(plant, x, efd, x[:plant.n], controller=controller, Ts=Ts, alpha=alpha, L=L,
@@ -345,7 +367,7 @@ build_wscc9_fault_noise = variant(build_wscc9_fault, "build_wscc9_fault_noise",
 
 def build_wscc9_classical(*, t_fault: float = 0.0, clear_after: float = 0.083, fault_bus: int = 7,
                           trip_line: str = "5-7", trip_mode: str = "full", fault_r: float = 0.0,
-                          fault_x: float = 0.0) -> tuple[Diagram, dict]:
+                          fault_x: float = 0.0, angle_reference: str = "coi") -> tuple[Diagram, dict]:
     """The classical WSCC 9-bus model at the power flow's equilibrium through A&F's fault (no control).
 
     Parameters as :func:`build_wscc9_fault` (MODELS.md §4: fault at t = 0 cleared after 0.083 s, ``full``).
@@ -353,6 +375,7 @@ def build_wscc9_classical(*, t_fault: float = 0.0, clear_after: float = 0.083, f
     name = "build_wscc9_classical"
     t_f, t_c = _fault_times(name, t_fault, clear_after)
     case, seq = _wscc9_sequence(*_wscc9_network_args(name, fault_bus, trip_line, trip_mode, fault_r, fault_x))
+    _check_angle_reference(name, angle_reference, case.n_machines)
     plant, x = classical_model(case, seq.prefault, pf=seq.pf)
     return Diagram([plant], connect={}, events=_network_events(seq, t_f, t_c)), {PLANT: x}
 
@@ -407,7 +430,7 @@ def _synchronism(res: SimResult) -> Check:
     """
     sep = _sep_deg(res)
     d = _deltas(res)
-    note = "synchronism: every machine within 180° of every other (the CCT criterion)"
+    note = "synchronism: every machine within 180° of every other (the CCT criterion; max δ − min δ, no reference)"
     over = np.flatnonzero(sep >= 180.0)
     if over.size:
         k = int(over[0])
@@ -688,17 +711,46 @@ def _draw_smib(spec):
     return draw
 
 
+def _angle_reference(results) -> str:
+    """The cases' common ``angle_reference`` (scenario parameter; ``"absolute"`` for builders without one)."""
+    refs = {res.meta["scenario_params"].get("angle_reference", "absolute") for res in results.values()}
+    if len(refs) > 1:
+        raise ValueError(f"the cases of one figure need one angle_reference; got {sorted(refs)}")
+    return refs.pop()
+
+
+def _relative_label(sym: str, ref: str) -> str:
+    """``δ_i − δ_COI``, ``δ_i − δ_2`` or, against the synchronous frame, ``δ_i`` and ``ω_i − ω_s``."""
+    if ref == "absolute":
+        return "δ_i" if sym == "δ" else "ω_i − ω_s"
+    return f"{sym}_i − {sym}_{'COI' if ref == 'coi' else ref[1:]}"
+
+
+def _relative(res: SimResult, what: str) -> np.ndarray:
+    """(n, t) rotor angles [rad] or speeds [rad/s] against the run's ``angle_reference``.
+
+    Speeds follow the angles (ω_i − ω_ref is the rate of δ_i − δ_ref); ``"absolute"`` draws ω_i − ω_s.
+    """
+    ref = res.meta["scenario_params"].get("angle_reference", "absolute")
+    n = _deltas(res).shape[0]
+    p = res.params[0]
+    v = _deltas(res) if what == "delta" else np.array([res[f"{PLANT}.x.omega{i + 1}"] for i in range(n)])
+    if ref == "absolute" and what == "omega":
+        return v - float(p[f"{PLANT}.omega_s"])
+    return relative_angles(v.T, ref, H=np.atleast_1d(np.asarray(p[f"{PLANT}.H"], dtype=float))).T
+
+
 def _draw_multi(spec):
-    """Rows δ_i, ω_i − ω_s, E'_q,i, E_fd,i (all nine states and the inputs); one column per machine."""
+    """Rows δ_i and ω_i (against the cases' ``angle_reference``), E'_q,i, E_fd,i; one column per machine."""
     def draw(results):
         import matplotlib.pyplot as plt
 
         first = next(iter(results.values()))
         n = _deltas(first).shape[0]
-        ws = float(first.params[0][f"{PLANT}.omega_s"])
         classical = f"{PLANT}.x.Eq1" not in first
-        rows = [("δ_i [rad]", lambda r, i: _deltas(r)[i]),
-                ("ω_i − ω_s [rad/s]", lambda r, i: r[f"{PLANT}.x.omega{i + 1}"] - ws)]
+        ref = _angle_reference(results)
+        rows = [(f"{_relative_label('δ', ref)} [rad]", lambda r, i: _relative(r, "delta")[i]),
+                (f"{_relative_label('ω', ref)} [rad/s]", lambda r, i: _relative(r, "omega")[i])]
         if not classical:
             rows += [("E'_q,i [pu]", lambda r, i: r[f"{PLANT}.x.Eq{i + 1}"]),
                      ("E_fd,i [pu]", lambda r, i: _columns(field_voltage(r))[:, i])]

@@ -141,3 +141,28 @@ def test_linearized_classical_modes_lie_in_the_electromechanical_band(ieee39):
     np.testing.assert_allclose(np.sqrt(w2[1:]) / (2 * np.pi), f, rtol=1e-6)
     assert abs(w2[0]) < 1e-9
     np.testing.assert_allclose(f, MODES_HZ, atol=6e-5)
+
+
+def test_one_axis_model_is_at_rest_and_its_modes_are_lightly_damped(ieee39):
+    """The one-axis model (eq. 18.17) of the 39-bus system at constant E_fd*: an exact equilibrium whose 9
+    electromechanical modes keep the classical frequencies and decay slowly (flux-decay damping only)."""
+    from slidingmode.plants import one_axis_model
+
+    case, pf = ieee39
+    plant, x, efd = one_axis_model(case, pf=pf)
+    p = plant.kernel_params()
+
+    def f(z):
+        dx = np.zeros(z.size)
+        plant.deriv(0.0, z, efd, p, dx)
+        return dx
+
+    assert np.max(np.abs(f(x))) < 1e-12 and np.all(efd > 0)  # measured 1.7e-14
+    h = 1e-6 * np.maximum(1.0, np.abs(x))
+    J = np.array([(f(x + e) - f(x - e)) / (2 * h[k]) for k, e in enumerate(np.diag(h))]).T
+    lam = np.linalg.eigvals(J)
+    assert np.sum(np.abs(lam) < 1e-4) == 2  # the angle-reference pair
+    osc = np.array(sorted(lam[lam.imag > 1e-3], key=lambda z: z.imag))
+    assert osc.size == 9
+    np.testing.assert_allclose(osc.imag / (2 * np.pi), MODES_HZ, atol=2e-3)  # measured within 1e-3 Hz
+    assert np.all(osc.real < 0) and np.all(osc.real > -0.2)  # measured -0.011 .. -0.083 1/s

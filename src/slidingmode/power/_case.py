@@ -188,7 +188,7 @@ def _schema_doc(indent: str = "    ") -> str:
     rows = []
     for f in MACHINE_FIELDS:
         rel = ">" if f.strict else ">="
-        rows.append(f"{indent}{f.name} : ndarray, shape (n,)\n{indent}    {f.doc[0].upper()}{f.doc[1:]} [{f.unit}], "
+        rows.append(f"{indent}{f.name} : ndarray, shape (n,)\n{indent}    {f.doc} [{f.unit}], "
                     f"{rel} {f.lower:g}.")
     return "\n".join(rows) + "\n"
 

@@ -224,3 +224,61 @@ def test_case_and_machine_table_validation():
                   case.machines)
     with pytest.raises(ValueError, match=r"load_case: unknown case 'case99'"):
         load_case("case99")
+
+
+def test_case_files_follow_the_machine_schema():
+    """Both shipped files read through one loader and one field list; bad tables are refused by name."""
+    import json
+    from importlib import resources
+
+    from slidingmode.power import MACHINE_FIELDS, SHIPPED_CASES, case_from_json
+
+    assert SHIPPED_CASES == ("wscc9", "ieee39")
+    for name in SHIPPED_CASES:
+        case = load_case(name)
+        assert [f.name for f in MACHINE_FIELDS] == list(case.machines.to_dict())[:-1]
+    for f in MACHINE_FIELDS:  # the docs are written from the same list
+        assert f"{f.name} : ndarray" in MachineTable.__doc__ and f"[{f.unit}]" in MachineTable.__doc__
+    d = json.loads(resources.files("slidingmode").joinpath("data/wscc9.json").read_text())
+
+    def edited(**machines):
+        e = json.loads(json.dumps(d))
+        e["machines"].update(machines)
+        for k, v in machines.items():
+            if v is None:
+                del e["machines"][k]
+        return json.dumps(e)
+
+    with pytest.raises(ValueError, match=r"machines lacks the fields \['T_do'\]"):
+        case_from_json(edited(T_do=None))
+    with pytest.raises(ValueError, match=r"unknown machine fields \['Xdp'\]; known: \['H', 'D'"):
+        case_from_json(edited(Xdp=[0.1, 0.1, 0.1]))
+    with pytest.raises(ValueError, match=r"machines.base='machine'; the machine table must be on the system base"):
+        case_from_json(edited(base="machine"))
+    with pytest.raises(ValueError, match=r"MachineTable.X_dp\[2\]=-0.1 \[pu\] must be > 0"):
+        case_from_json(edited(X_dp=[0.06, 0.12, -0.1]))
+    with pytest.raises(ValueError, match=r"the machine table has 2 rows, the case 3 in-service generators"):
+        case_from_json(edited(**{**{f.name: [1.0, 1.0] for f in MACHINE_FIELDS}, "X_dp": [0.2, 0.2]},
+                              names=["a", "b"]))
+
+
+def test_relative_angles_remove_what_all_machines_share():
+    from slidingmode.power import angle_references, relative_angles
+
+    rng = np.random.default_rng(5)
+    H = np.array([23.64, 6.4, 3.01, 10.0])
+    d = rng.uniform(-1, 1, (50, 4))
+    shift = np.linspace(0, 20, 50)[:, None]  # a common rotation (a frequency change of the whole system)
+    for ref in angle_references(4)[1:]:
+        a, b = relative_angles(d, ref, H=H), relative_angles(d + shift, ref, H=H)
+        np.testing.assert_allclose(a, b, atol=1e-12)
+        np.testing.assert_allclose(a[:, 0] - a[:, 2], d[:, 0] - d[:, 2], atol=1e-12)  # differences kept
+    np.testing.assert_allclose(relative_angles(d, "coi", H=H) @ H, 0.0, atol=1e-12)  # Σ H_i (δ_i − δ_COI) = 0
+    np.testing.assert_array_equal(relative_angles(d, "G3")[:, 2], 0.0)
+    np.testing.assert_array_equal(relative_angles(d, "absolute"), d)
+    with pytest.raises(ValueError, match=r"reference='coi' needs the inertia constants H \[s\]"):
+        relative_angles(d, "coi")
+    with pytest.raises(ValueError, match=r"H=\[1.0, 2.0\] \[s\] must hold 4 finite values > 0"):
+        relative_angles(d, "coi", H=[1.0, 2.0])
+    with pytest.raises(ValueError, match=r"reference='G0' must be one of \['absolute', 'coi', 'G1'"):
+        relative_angles(d, "G0")

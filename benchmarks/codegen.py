@@ -17,6 +17,7 @@ Run: ``python benchmarks/codegen.py [--quick]``.
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import time
 
@@ -39,6 +40,10 @@ def _driver(kernel):
             kernel(x, U[k], p, tau, Y[k])
 
     return drive
+
+
+def _run_from(drive, x0, U, p, tau, Y):
+    drive(x0.copy(), U, p, tau, Y)
 
 
 def _alternate(a, b, rounds):
@@ -74,10 +79,8 @@ def step_times(rounds: int, steps: int) -> None:
         Yr, _ = reference(model, U0)
         assert np.array_equal(Yr, Yn[:U0.shape[0]])
 
-        def numba_run():
-            drive(model.parts[0].x0.copy(), U, p, b.sample_period, Yn)
-
-        tn, tc = _alternate(numba_run, lambda: host.run(U), rounds)
+        numba_run = functools.partial(_run_from, drive, model.parts[0].x0, U, p, b.sample_period, Yn)
+        tn, tc = _alternate(numba_run, functools.partial(host.run, U), rounds)
         print(f"    {b.label():42s} Numba {1e9 * tn / U.shape[0]:6.1f}  C {1e9 * tc / U.shape[0]:6.1f}  "
               f"ratio {tc / tn:.2f}")
 

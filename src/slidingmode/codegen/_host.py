@@ -129,7 +129,9 @@ def _need_compiler() -> str:
     return cc
 
 
-_SHIM = """#include "{n}.h"
+_SHIM = """/* the host loop and the code in one translation unit, so that the compiler may inline the step into
+ * the loop as Numba inlines a kernel into the engine's */
+#include "{n}.c"
 
 void {n}_host_run(long steps, const {n}_real *U, {n}_real *Y, {n}_real *X)
 {{
@@ -177,7 +179,7 @@ class HostBuild:
         (self.dir / f"{n}_host.c").write_text(_SHIM.format(n=n, N=n.upper()))
         lib = self.dir / f"lib{n}.so"
         cmd = [_need_compiler(), *flags, *MANDATORY_FLAGS, *WARNING_FLAGS, "-Werror", "-fPIC", "-shared",
-               "-o", str(lib), str(self.dir / f"{n}.c"), str(self.dir / f"{n}_host.c"), "-lm"]
+               "-o", str(lib), str(self.dir / f"{n}_host.c"), "-lm"]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode:
             raise RuntimeError(f"slidingmode.codegen: the C compiler refused the export of {n!r}:\n"

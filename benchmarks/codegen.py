@@ -80,7 +80,8 @@ def step_times(rounds: int, steps: int) -> None:
         assert np.array_equal(Yr, Yn[:U0.shape[0]])
 
         numba_run = functools.partial(_run_from, drive, model.parts[0].x0, U, p, b.sample_period, Yn)
-        tn, tc = _alternate(numba_run, functools.partial(host.run, U), rounds)
+        Yc2, Xc2 = np.zeros((U.shape[0], max(model.ny, 1))), np.zeros(max(model.nx, 1))
+        tn, tc = _alternate(numba_run, functools.partial(host.run_into, U, Yc2, Xc2), rounds)
         print(f"    {b.label():42s} Numba {1e9 * tn / U.shape[0]:6.1f}  C {1e9 * tc / U.shape[0]:6.1f}  "
               f"ratio {tc / tn:.2f}")
 

@@ -201,6 +201,10 @@ class HostBuild:
         self._run(U.shape[0], Uc.ctypes.data, Y.ctypes.data, X.ctypes.data)
         return Y[:, :m.ny].astype(float), X[:m.nx].astype(float)
 
+    def run_into(self, U: np.ndarray, Y: np.ndarray, X: np.ndarray) -> None:
+        """:meth:`run` into preallocated C-contiguous arrays of the build's dtype (no copies; for timing)."""
+        self._run(U.shape[0], U.ctypes.data, Y.ctypes.data, X.ctypes.data)
+
     def kernel(self) -> Any:
         """The block's exported kernel as a ctypes function (single-block exports with feedthrough)."""
         p = self.model.parts[0]

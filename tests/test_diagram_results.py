@@ -127,3 +127,21 @@ def test_xarray_variables_carry_their_declared_units(tmp_path):
     assert "units" not in ds["e.y"].attrs and ds["time"].attrs["units"] == "s"  # a constant's unit is what it feeds
     with xr.open_dataset(res.to_netcdf(tmp_path / "r.nc"), engine="scipy") as back:
         assert back["p.delta"].attrs["units"] == "rad"
+
+
+def test_per_machine_signals_share_one_named_xarray_dimension():
+    """The machines of a network are one axis in the Dataset (issue 19): delta, omega and Pe all on `machine`."""
+    pytest.importorskip("xarray")
+    from slidingmode.plants import classical_model
+    from slidingmode.power import load_case
+
+    plant, x = classical_model(load_case("wscc9"))
+    gain = Gain("k")  # a 1-wide signal keeps no component axis; a block that names none keeps its own
+    d = Diagram([plant, Integrator("i"), gain], connect={"i.u": "k.y", "k.u": "plant.delta[0]"})
+    res = simulate(d, {"plant": x}, grid=Grid(dt=1e-3, T=0.01))
+    assert res.meta["dims"] == {"plant.delta": "machine", "plant.omega": "machine", "plant.Pe": "machine"}
+    ds = res.to_xarray()
+    for name in ("plant.delta", "plant.omega", "plant.Pe"):
+        assert ds[name].dims == ("time", "machine")
+    assert ds.coords["machine"].values.tolist() == [1, 2, 3]
+    assert np.array_equal(ds["plant.delta"].sel(machine=2).values, res["plant.delta"][:, 1])

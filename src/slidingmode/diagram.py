@@ -383,6 +383,21 @@ class Diagram:
                 out[alias] = unit
         return out
 
+    def signal_dims(self) -> dict[str, str]:
+        """Named component axes of the diagram's outputs (:attr:`Block.dims <slidingmode.blocks.Block>`), by the
+        names results use (subsystem output ports included when they select a whole port).
+
+        >>> from slidingmode.plants import Classical
+        >>> Diagram([Classical("g")], connect={}).signal_dims()["g.delta"]
+        'machine'
+        """
+        out = {f"{path}.{port}": dim for path, block in self.blocks.items() for port, dim in block.dims.items()}
+        for alias, ref in self.aliases.items():
+            full = f"{ref.block}.{ref.port}"
+            if full in out and ref.start == 0 and ref.stop == self.blocks[ref.block].outputs[ref.port]:
+                out[alias] = out[full]
+        return out
+
     def _check_connected(self) -> None:
         for t in self._net.unfed():
             via = self._net.feeding(t)

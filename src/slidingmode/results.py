@@ -320,22 +320,30 @@ class SimResult:
 
     def to_xarray(self) -> Any:
         """Convert to an ``xarray.Dataset`` (needs the ``io`` extra); each signal whose unit the blocks declare
-        carries it as its ``units`` attribute (time in s)."""
+        carries it as its ``units`` attribute (time in s), and signals whose blocks name their components' axis
+        (``meta["dims"]``: the machines of a network) share that dimension, numbered from 1."""
         try:
             import xarray as xr
         except ImportError as err:  # pragma: no cover - depends on the environment
             raise ImportError("SimResult.to_xarray needs xarray: pip install 'slidingmode[io]'") from err
         bdims = ("run",) if self.batch_shape else ()
         units = self.meta.get("units", {})
-        data = {}
+        named = self.meta.get("dims", {})
+        data, sizes = {}, {}
         for k, v in self.signals.items():
-            dims = bdims + ("time",) + ((f"{k}.component",) if v.ndim > len(bdims) + 1 else ())
-            data[k] = (dims, v, {"units": units[k]} if k in units else {})
+            comp = ()
+            if v.ndim > len(bdims) + 1:
+                dim = named.get(k)
+                if dim is None or sizes.setdefault(dim, v.shape[-1]) != v.shape[-1]:
+                    dim = f"{k}.component"  # no named axis, or one of another length: its own axis
+                comp = (dim,)
+            data[k] = (bdims + ("time",) + comp, v, {"units": units[k]} if k in units else {})
         data["status"] = (bdims, self.status.astype(str))
         attrs = {"meta": json.dumps(self.meta, default=_jsonable),
                  "params": json.dumps(list(self.params), default=_jsonable)}
-        time = xr.Variable(("time",), self.time, {"units": "s"})
-        return xr.Dataset(data, coords={"time": time}, attrs=attrs)
+        coords = {"time": xr.Variable(("time",), self.time, {"units": "s"})}
+        coords.update({dim: np.arange(1, n + 1) for dim, n in sizes.items()})  # machine 1..n
+        return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def to_netcdf(self, path: str | Path) -> Path:
         """Write a NetCDF (version 3, SciPy backend) file through :meth:`to_xarray` (needs the ``io`` extra)."""

@@ -141,6 +141,9 @@ class Block:
     """The initial state comes from the run's seed through :meth:`seeded_state`, never from ``x0``."""
     fixed_states: ClassVar[tuple[str, ...]] = ()
     """States the engine owns and ``x0`` may not set (a delay line's position): kernels index arrays with them."""
+    dims: Mapping[str, str] = MappingProxyType({})
+    """Named axes of multi-component outputs by port name (``{"delta": "machine"}``): results and their xarray
+    form share one dimension across every signal with that name and length (default: none, each port its own)."""
     units: Mapping[str, str] = MappingProxyType({})
     """Units of the block's signals by port name and ``"x.<state>"`` (default: none declared)."""
 

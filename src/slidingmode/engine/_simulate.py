@@ -467,6 +467,7 @@ def _structure_meta(plan: Plan, diagram: Diagram) -> dict:
             "connections": {f"{d}.{p}": str(s) for (d, p), s in diagram.connections.items()},
             "aliases": {k: str(s) for k, s in diagram.aliases.items()},
             "units": diagram.signal_units(),
+            "dims": diagram.signal_dims(),
             "versions": {"slidingmode": __version__, "numpy": np.__version__, "numba": numba.__version__},
         }
     return {k: dict(v) for k, v in memo["meta"].items()}  # each result owns its dicts

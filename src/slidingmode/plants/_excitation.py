@@ -41,6 +41,11 @@ class PerMachine:
         """The number of machines the parameters (or the class defaults) describe."""
         return dims_of(params if params is not None else self.Params())["n"]
 
+    @property
+    def dims(self) -> dict[str, str]:
+        """Every output with one entry per machine shares the ``machine`` axis (1..n) in results."""
+        return {port: "machine" for port, w in self.outputs.items() if w == self.n}
+
     def per_machine_units(self, ports: dict[str, str], states: dict[str, str]) -> dict[str, str]:
         """``units`` of the block: ``ports`` and, for each ``{stem: unit}`` of ``states``, ``x.<stem><i>``, i = 1..n."""
         return {**ports, **{f"x.{stem}{i + 1}": unit for stem, unit in states.items() for i in range(self.n)}}

@@ -248,3 +248,14 @@ def test_smib3_cl_accuracy_follows_the_tau_cubed_law():
     fit = loglog_fit(taus, np.array(errs))
     assert abs(fit.slope - 3.0) < 0.3, (fit, errs)
     assert np.all(np.array(errs) / taus**3 < 3e4)
+
+
+def test_smib3_legend_names_the_values_the_run_used():
+    """A dotted-path override (exc.ctrl.alpha=8) shows in the legend, not the build default α = 20."""
+    from slidingmode.scenarios import run_scenario
+
+    res = run_scenario("smib3-cl", {"exc.ctrl.alpha": 8.0}, cases=["hosm"], quick=True)
+    from matplotlib.text import Text
+
+    labels = [t.get_text() for t in res.figure().findobj(Text) if "α =" in t.get_text()]
+    assert any("α = 8" in t for t in labels) and not any("α = 20" in t for t in labels), labels

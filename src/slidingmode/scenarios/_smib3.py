@@ -27,6 +27,7 @@ CONTROLLERS = ("hosm", "open-loop")
 # signal and block names the checks and the figure read (one place to follow a renaming)
 EXC = "exc"
 CTRL = f"{EXC}.ctrl"  # the controller inside the output-feedback subsystem
+DIFF = f"{EXC}.diff"  # its differentiator
 EFD_OPEN = "efd"  # the constant field voltage of the open loop
 
 SETTLE_TOL = 0.01  # rad, |δ − δ*| that counts as settled (MODELS.md §4 smib-cl)
@@ -125,7 +126,9 @@ def _draw(results):
             labels[case] = f"{case} (E_fd = E_fd*)"
             styles[case] = {"color": "0.45", "lw": 0.9}
         else:
-            labels[case] = f"{case} (Ts = {sp['Ts'] * 1e3:g} ms, α = {sp['alpha']:g}, {sp['discretization']})"
+            # the values the run used (a dotted-path override such as exc.ctrl.alpha=8 changes them, not sp)
+            alpha, Ts = _scalar(res.params[0][f"{CTRL}.alpha"]), res.meta["sample_periods"][CTRL]
+            labels[case] = f"{case} (Ts = {Ts * 1e3:g} ms, α = {alpha:g}, {res.meta['discretizations'][DIFF]})"
     panels = [
         Panel("δ [rad]", lambda r: r["plant.delta"], reference=_delta_star),
         Panel("ω − ω_s [rad/s]", lambda r: r["plant.omega"] - omega_s),

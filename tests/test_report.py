@@ -137,3 +137,16 @@ def test_report_renders_in_headless_chromium_with_every_image_loaded(report, tmp
     copy.mkdir()
     shutil.copy(report / "index.html", copy / "index.html")
     assert all(img["width"] == 0 for img in _open_in_chromium(copy)["images"])
+
+
+def test_a_scenario_without_checks_on_its_grid_reads_as_such(tmp_path):
+    """Not '0 / 0' and 'pass': the quick open-loop run of smib3-cl has no check (its horizon is too short)."""
+    from slidingmode.report import ReportEntry, render_report
+    from slidingmode.scenarios import run_scenario
+
+    sres = run_scenario("smib3-cl", cases=["open-loop"], quick=True)
+    assert not sres.summary()["cases"]["open-loop"]["checks"]
+    page = render_report([ReportEntry(get_scenario("smib3-cl"), sres.summary())], tmp_path / "index.html",
+                         quick=True, total_time=1.0).read_text()
+    row = page.split('<table id="summary">')[1].split("</table>")[0]
+    assert "no check on this grid" in row and "0 / 0" not in row and ">ran<" in row

@@ -320,8 +320,9 @@ as each scenario's checks compute them from the parameters it ran with.</p>
 <th>drawing</th></tr>
 {% for e in entries %}
 <tr><td><a href="#{{ e.anchor }}">{{ e.id }}</a></td><td>{{ e.figure }}</td><td>{{ e.title }}</td>
-<td class="num">{{ e.n_passed }} / {{ e.n_checks }}</td>
-<td class="{{ 'pass' if e.passed else 'fail' }}">{{ "pass" if e.passed else ("error" if e.error else "FAIL") }}</td>
+<td class="num">{% if e.n_checks %}{{ e.n_passed }} / {{ e.n_checks }}{% else %}no check on this grid{% endif %}</td>
+<td class="{{ 'pass' if e.passed else 'fail' }}">{% if e.error %}error{% elif not e.passed %}FAIL{%
+elif e.n_checks %}pass{% else %}ran{% endif %}</td>
 <td class="num">{{ "%.2f"|format(e.wall_time) }} s</td><td class="num">{{ "%.2f"|format(e.figure_time) }} s</td></tr>
 {% endfor %}
 </table>

@@ -64,3 +64,34 @@ def test_every_import_points_down():
                 if RANKS[theirs] > RANKS[mine] or theirs in FORBIDDEN.get(mine, ()):
                     bad.append(f"{name} imports {t} ({mine} rank {RANKS[mine]} -> {theirs} rank {RANKS[theirs]})")
     assert not bad, "\n".join(bad)
+
+
+#: private attributes of third-party objects the engine must use, each with its reason
+THIRD_PARTY_PRIVATE = {
+    ("_codegen.py", "self.fn._cache"): "Numba's dispatcher cache: load a cached loop without compiling (no public API)",
+    ("_stack.py", "ary._getvalue"): "Numba's array model in an @intrinsic (stack arrays): the documented codegen idiom",
+}
+
+
+def test_the_engine_reads_no_private_field_of_another_package():
+    """engine/ uses the public seams of diagram, params and blocks (DiagramParams.batch_view, field_meta)."""
+    root = ROOT / "engine"
+    own = set()
+    for path in root.glob("*.py"):
+        for n in ast.walk(ast.parse(path.read_text())):
+            if isinstance(n, (ast.FunctionDef, ast.ClassDef)):
+                own.add(n.name)
+            elif isinstance(n, ast.Attribute) and isinstance(n.ctx, ast.Store):
+                own.add(n.attr)
+    bad = []
+    for path in sorted(root.glob("*.py")):
+        for n in ast.walk(ast.parse(path.read_text())):
+            if not (isinstance(n, ast.Attribute) and n.attr.startswith("_") and not n.attr.startswith("__")):
+                continue
+            if isinstance(n.value, ast.Name) and n.value.id in ("self", "cls"):
+                continue
+            text = ast.unparse(n)
+            if (path.name, text) in THIRD_PARTY_PRIVATE or (n.attr in own and "params." not in text):
+                continue
+            bad.append(f"engine/{path.name}:{n.lineno}: {text}")
+    assert not bad, "\n".join(bad)

@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import re
 from collections.abc import Iterable, Mapping
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -41,7 +42,7 @@ from slidingmode.blocks._base import Block
 from slidingmode.params import check_value, fields_of
 from slidingmode.subsystem import Network, Subsystem, flattened
 
-__all__ = ["Diagram", "Event", "DiagramParams", "SignalRef", "Subsystem"]
+__all__ = ["Diagram", "Event", "DiagramParams", "BatchView", "Setting", "SignalRef", "Subsystem"]
 
 @dataclasses.dataclass(frozen=True)
 class Event:
@@ -81,6 +82,44 @@ class Event:
         if not self.set:
             raise ValueError(f"Event '{self.name}': set must name at least one 'block.field'")
         object.__setattr__(self, "set", dict(self.set))
+
+
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    """One value set over a block's own: ``key`` is ``"block.field"``, ``value`` maybe batched (leading run axis)."""
+
+    key: str
+    block: str
+    field: str
+    value: Any
+    meta: Mapping[str, Any]
+
+    @property
+    def batched(self) -> bool:
+        """The value has one entry per run (a leading axis over the field's own dimensions)."""
+        return np.ndim(self.value) == self.meta["ndim"] + 1
+
+
+@dataclasses.dataclass(frozen=True)
+class BatchView:
+    """What a batch of runs is made of (:meth:`DiagramParams.batch_view`), for the engine and other readers.
+
+    Attributes
+    ----------
+    base : mapping
+        Block path -> the block's parameter object (unbatched, no setting applied).
+    settings : tuple of Setting
+        Block fields set over the base (fixed or batched); event times are in ``event_times``.
+    event_times : mapping
+        Event name -> its time ``at`` [s] (a float or one per run).
+    event_sets : mapping
+        Event name -> the settings the event applies at its time.
+    """
+
+    base: Mapping[str, Any]
+    settings: tuple[Setting, ...]
+    event_times: Mapping[str, Any]
+    event_sets: Mapping[str, tuple[Setting, ...]]
 
 
 class DiagramParams:
@@ -131,6 +170,39 @@ class DiagramParams:
         where = (f"subsystem {g[0]!r} holds {self._groups[g[0]]}" if g else
                  f"blocks are {sorted(self._base)}")
         raise KeyError(f"unknown block {owner!r} in parameter {key!r}; {where}")
+
+    def field_meta(self, key: str) -> tuple[str, str, dict]:
+        """``(block path or event, field, metadata)`` of parameter ``key`` (unit, ndim, bounds, ...).
+
+        >>> from slidingmode.blocks import Gain
+        >>> Diagram([Gain("g")], connect={"g.u": "g.y"}, check=False).params.field_meta("g.k")[2]["ndim"]
+        0
+        """
+        return self._meta(key)
+
+    def batch_view(self) -> BatchView:
+        """The base parameter objects, the settings over them, the event times and the events' settings.
+
+        >>> from slidingmode.blocks import Gain
+        >>> v = Diagram([Gain("g")], connect={"g.u": "g.y"}, check=False).params.with_values({"g.k": [1.0, 2.0]})
+        >>> [(s.key, s.batched) for s in v.batch_view().settings]
+        [('g.k', True)]
+        """
+        def setting(key: str, value: Any) -> Setting:
+            bname, fname, meta = self._meta(key)
+            return Setting(key, bname, fname, value, MappingProxyType(meta))
+
+        times = dict(self._event_times)
+        settings = []
+        for key, value in self._over.items():
+            bname, fname, _ = self._meta(key)
+            if bname in self._event_times and fname == "at":
+                times[bname] = value
+            else:
+                settings.append(setting(key, value))
+        sets = {e: tuple(setting(k, v) for k, v in values.items()) for e, values in self._sets.items()}
+        return BatchView(MappingProxyType(dict(self._base)), tuple(settings), MappingProxyType(times),
+                         MappingProxyType(sets))
 
     def _meta(self, key: str) -> tuple[str, str, dict]:
         bname, fname = self.split(key)

@@ -27,7 +27,7 @@ import numpy as np
 
 from slidingmode._paths import split_path
 from slidingmode.blocks._base import Block, BlockKind
-from slidingmode.diagram import Diagram, DiagramParams
+from slidingmode.diagram import BatchView, Diagram, DiagramParams
 from slidingmode.engine._grid import Grid, multiple_of
 from slidingmode.engine._plan import Plan, Slot
 from slidingmode.params import _check_shapes, fields_of
@@ -73,10 +73,6 @@ class RunArrays:
 RUN_ARGS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(RunArrays))
 
 
-def _batched(value: Any, meta: Mapping) -> bool:
-    return np.ndim(value) == meta["ndim"] + 1
-
-
 def _direct(block: Block) -> bool:
     """Do the kernels read the parameter fields as they are (so a batched field is a packed column)?"""
     return type(block).kernel_values is Block.kernel_values and not hasattr(block.Params, "_check")
@@ -102,16 +98,13 @@ def _packed(block: Block, params: Any) -> np.ndarray:
 class _Runs:
     """The batch's per-block parameter objects, built only where a run differs from the base."""
 
-    def __init__(self, params: DiagramParams, B: int) -> None:
+    def __init__(self, view: BatchView, B: int) -> None:
         self.B = B
-        self.base: dict[str, Any] = dict(params._base)
+        self.base: dict[str, Any] = dict(view.base)
         self.varying: dict[str, dict[str, np.ndarray]] = {}  # block -> batched fields
         fixed: dict[str, dict[str, Any]] = {}
-        for key, value in params._over.items():
-            bname, fname, meta = params._meta(key)
-            if bname in params._event_times and fname == "at":
-                continue
-            (self.varying if _batched(value, meta) else fixed).setdefault(bname, {})[fname] = value
+        for s in view.settings:
+            (self.varying if s.batched else fixed).setdefault(s.block, {})[s.field] = s.value
         for bname, fields in fixed.items():
             self.base[bname] = dataclasses.replace(self.base[bname], **fields)
         self._cache: dict[str, list[Any]] = {}
@@ -239,7 +232,7 @@ def _events(diagram: Diagram, plan: Plan, params: DiagramParams, runs: _Runs, gr
     slot_of = {s.name: s for s in plan.slots}
     events = diagram.events
     apps = [(e, name) for e, ev in enumerate(events)
-            for name in dict.fromkeys(params._meta(k)[0] for k in ev.set)]
+            for name in dict.fromkeys(params.field_meta(k)[0] for k in ev.set)]
     EVOFF = np.array([slot_of[b].p[0] for _, b in apps], dtype=np.int64)
     EVLEN = np.array([slot_of[b].p[1] - slot_of[b].p[0] for _, b in apps], dtype=np.int64)
     EVVOFF = (np.concatenate([[0], np.cumsum(EVLEN)[:-1]]) if apps else np.zeros(0)).astype(np.int64)
@@ -260,29 +253,28 @@ def _events(diagram: Diagram, plan: Plan, params: DiagramParams, runs: _Runs, gr
     EVV = np.zeros((B, int(EVLEN.sum())))
     if not apps:
         return EVSTEP, EVOFF, EVLEN, EVVOFF, EVV
-    sets = params._sets
-    per_run = any(_batched(v, params._meta(k)[2]) for vals in sets.values() for k, v in vals.items()) or any(
+    sets = params.batch_view().event_sets
+    per_run = any(s.batched for settings in sets.values() for s in settings) or any(
         b in runs.varying for _, b in apps)
     order = np.lexsort((np.broadcast_to(np.arange(len(events)), times.shape), times))  # per run: time, then index
     cases: dict[tuple, np.ndarray] = {}
     for i in range(B):
         key = (i,) if per_run else tuple(order[i])
         if key not in cases:
-            cases[key] = _event_values(events, apps, order[i], params, runs, i, plan, slot_of, EVVOFF, EVLEN)
+            cases[key] = _event_values(events, apps, order[i], sets, runs, i, plan, slot_of, EVVOFF, EVLEN)
         EVV[i] = cases[key]
     return EVSTEP, EVOFF, EVLEN, EVVOFF, EVV
 
 
-def _event_values(events, apps, order, params, runs, i, plan, slot_of, EVVOFF, EVLEN) -> np.ndarray:
+def _event_values(events, apps, order, sets, runs, i, plan, slot_of, EVVOFF, EVLEN) -> np.ndarray:
     """Run ``i``: the packed parameters each application leaves behind, events applied in time order."""
     out = np.zeros(int(EVLEN.sum()))
     current: dict[str, Any] = {}
     for e in order:
         ev = events[e]
         per_block: dict[str, dict[str, Any]] = {}
-        for key, v in params._sets.get(ev.name, {}).items():
-            bname, fname, meta = params._meta(key)
-            per_block.setdefault(bname, {})[fname] = v[i] if _batched(v, meta) else v
+        for s in sets.get(ev.name, ()):
+            per_block.setdefault(s.block, {})[s.field] = s.value[i] if s.batched else s.value
         for bname, fields in per_block.items():
             try:
                 current[bname] = dataclasses.replace(current.get(bname, runs.of(bname, i)), **fields)
@@ -304,11 +296,11 @@ def _record(diagram: Diagram, params: DiagramParams, runs: _Runs) -> RunParams:
             columns[f"{ev.name}.at"] = np.asarray(t, dtype=float)
         else:
             base[f"{ev.name}.at"] = float(t)
-        for key, v in params._sets.get(ev.name, {}).items():
-            if _batched(v, params._meta(key)[2]):
-                columns[f"{ev.name}.set.{key}"] = v
+        for s in params.batch_view().event_sets.get(ev.name, ()):
+            if s.batched:
+                columns[f"{ev.name}.set.{s.key}"] = s.value
             else:
-                base[f"{ev.name}.set.{key}"] = _plain(v)
+                base[f"{ev.name}.set.{s.key}"] = _plain(s.value)
     return RunParams(base, columns, runs.B)
 
 
@@ -333,7 +325,7 @@ def _parameter_part(diagram: Diagram, plan: Plan, params: DiagramParams, grid: G
     key = (id(plan), grid.dt, grid.T)
     part = cache.get(key)
     if part is None or part.plan is not plan:
-        runs = _Runs(params, params.batch_size or 1)
+        runs = _Runs(params.batch_view(), params.batch_size or 1)
         X0C, X0D = _default_states(plan, runs)
         part = _ParameterPart(plan, _pack(plan, runs), X0C, X0D, _events(diagram, plan, params, runs, grid),
                               _record(diagram, params, runs))

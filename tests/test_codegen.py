@@ -122,7 +122,7 @@ def test_generated_harness_and_makefile(tmp_path):
     assert run.returncode == 0, run.stdout + run.stderr
 
 
-@pytest.mark.filterwarnings("ignore:Cannot cache compiled function:numba.NumbaWarning")
+@pytest.mark.filterwarnings("error::numba.NumbaWarning")  # compiled in memory: Numba is never asked to cache it
 def test_software_in_the_loop_gives_the_engines_trajectory_bit_for_bit():
     """The SMIB HOSM loop with the exported C differentiator and controller in the compiled loop."""
     plant = SMIB3("plant")

@@ -29,6 +29,7 @@ never loaded. An unreadable cache entry is ignored with a
 from __future__ import annotations
 
 import builtins
+import ctypes
 import enum
 import hashlib
 import os
@@ -47,6 +48,9 @@ __all__ = ["njit", "DependencyCache", "CacheWarning", "Unfingerprintable", "fing
 
 #: Top-level packages not walked: their code is pinned by their version (``versions()``).
 EXTERNAL = frozenset({"numpy", "numba", "llvmlite"}) | frozenset(sys.stdlib_module_names)
+
+#: ctypes' foreign function type: a loaded C function is known by its address only
+_C_FUNCTION = ctypes.CFUNCTYPE(None).__mro__[1]
 
 #: Bumped when the fingerprint's token format changes (invalidates every entry).
 SCHEMA = 1
@@ -185,6 +189,8 @@ class _Walker:
             inner = getattr(v, "_defn", None) or getattr(v, "_dispatcher", None) or getattr(v, "_pyfunc", None)
             if inner is not None:  # @intrinsic, @vectorize, @cfunc: walk their Python definition
                 return ("numba", type(v).__qualname__, self.value(inner, names))
+        if isinstance(v, _C_FUNCTION):  # an address in this process (software in the loop): never a cache key
+            raise Unfingerprintable(f"the C function {getattr(v, '__name__', v)!r} is an address in this process")
         if _external(mod) or isinstance(v, numba.core.types.Type):
             r = repr(v)
             if " at 0x" in r:  # an identity, not a description: keep the name, if any

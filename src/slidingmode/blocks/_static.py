@@ -295,7 +295,7 @@ def linear_surface_output(t, u, p, y):
 
 
 class LinearSurface(StaticBlock):
-    """Linear sliding variable ``sigma = e^(m) + c_(m-1) e^(m-1) + ... + c_0 e`` (``sigma = c e + e'`` for m = 1).
+    """Linear sliding variable ``sigma = e^(m) + c_(m-1) e^(m-1) + … + c_0 e`` (``sigma = c e + e'`` for m = 1).
 
     Ports: in ``e`` = (e, e', ..., e^(m)) (width m + 1); or, with
     ``reference=True``, in ``x`` and ``r`` (both width m + 1: a signal and its

@@ -220,7 +220,9 @@ def build_smib_fault(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0,
                      efd_limits: tuple | None = None, exciter_lag: float = 0.0) -> tuple[Diagram, dict]:
     """Fig. 18.3: the SMIB from its equilibrium through the three-phase fault of MODELS.md §3.3.
 
-    Parameters (besides those of :func:`build_smib_cl`)
+    The parameters of :func:`build_smib_cl`, and:
+
+    Parameters
     ----------
     t_fault : float
         Fault instant [s] (1.0 [assumed]).

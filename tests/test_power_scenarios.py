@@ -29,10 +29,10 @@ POWER = ["smib-cl", "smib-fault", "wscc9-fault", "wscc9-fault-noise", "wscc9-cla
 
 #: per scenario and case, checks that must be present (the MODELS.md numbers, not only the general laws)
 REQUIRED = {
-    "smib-cl": {"hosm": {"undershoot min δ", "settling time (MODELS.md)", "last 2 s max |δ − δ*|"},
+    "smib-cl": {"hosm": {"undershoot min δ", "settling time (reference)", "last 2 s max |δ − δ*|"},
                 "hosm-fast": {"last 2 s max |δ − δ*|"}},
     "smib-fault": {"hosm": {"first swing max δ", "back-swing min δ", "max |ω − ω_s|", "post-fault mean E_fd (last 2 s)",
-                            "post-fault E'_q (end)", "settling time (MODELS.md)"},
+                            "post-fault E'_q (end)", "settling time (reference)"},
                    "hosm-slow": {"Ts = 10 ms: last 2 s max |δ − δ*|"},
                    "open-loop": {"open loop: first swing max δ", "open loop: min δ over 5-10 s"}},
     "wscc9-fault": {"hosm": {"peak δ2 − δ1", "last settling time |δ_i − δ_i*| < 0.01", "min E_fd", "max E_fd",

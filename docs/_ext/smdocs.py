@@ -75,12 +75,10 @@ def _escape_plain(text: str) -> str:
     return re.sub("\x00(\\d+)\x00", lambda m: keep[int(m.group(1))], text)
 
 
-def _escape_docstring(app, what, name, obj, options, lines: list[str]) -> None:
-    """autodoc-process-docstring, before numpydoc: docstrings are written to read well in ``help()``, with
-    plain-text maths such as ``|z_i − f^(i)| <= μ_i L τ^(n−i+1)``; RST would take ``|...|`` for a substitution
-    and a lone ``*`` for emphasis. Escape them outside inline literals, roles, doctests, directive bodies,
-    literal blocks and tables, so the rendered page shows what ``help()`` shows."""
-    skip_indent = None  # inside a block that must stay verbatim: its minimum indentation
+def _prose_lines(lines: list[str]):
+    """Indices of the lines of a docstring that are running text: not doctests, directive bodies, literal
+    blocks, tables or section underlines."""
+    skip_indent = None  # inside a block that must stay verbatim: the indentation of the line that opened it
     in_doctest = False
     for i, line in enumerate(lines):
         stripped = line.strip()
@@ -103,13 +101,23 @@ def _escape_docstring(app, what, name, obj, options, lines: list[str]) -> None:
         grid_table = stripped.startswith(("+-", "+=")) or (stripped.startswith("| ") and stripped.endswith(" |"))
         if not stripped or grid_table or set(stripped) <= set("=-~^ "):
             continue
-        parts = _INLINE.split(line)
+        yield i
+
+
+def _escape_docstring(app, what, name, obj, options, lines: list[str]) -> None:
+    """autodoc-process-docstring, before numpydoc: docstrings are written to read well in ``help()``, with
+    plain-text maths such as ``|z_i − f^(i)| <= μ_i L τ^(n−i+1)``; RST would take ``|...|`` for a substitution
+    and a lone ``*`` for emphasis. Escape them in running text (outside inline literals and roles), so the
+    rendered page shows what ``help()`` shows."""
+    for i in _prose_lines(lines):
+        parts = _INLINE.split(lines[i])
         lines[i] = "".join(p if j % 2 else _escape_plain(p) for j, p in enumerate(parts))
 
 
 def _link_citations(app, what, name, obj, options, lines: list[str]) -> None:
     """autodoc-process-docstring: link every citation that is not inside inline literals or maths."""
-    for i, line in enumerate(lines):
+    for i in list(_prose_lines(lines)):
+        line = lines[i]
         if "docs: models/" not in line:
             continue
         parts = re.split(r"(``.*?``|:math:`[^`]*`|`[^`]*`)", line)
@@ -436,4 +444,5 @@ def setup(app):
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
 
 
-__all__ = ["CITATION", "citation_target", "param_classes", "write_parameters", "write_gallery", "write_api", "generate", "setup"]
+__all__ = ["CITATION", "citation_target", "param_classes", "write_parameters", "write_gallery", "write_api", "generate",
+           "setup"]

@@ -29,10 +29,10 @@ from slidingmode.params import positive
 __all__ = ["Derivatives", "differentiate", "METHODS", "FORMS"]
 
 METHODS: tuple[str, ...] = ("euler", "taylor", "implicit")
-"""Discretizations accepted by :func:`differentiate` (MODELS.md §2.3)."""
+"""Discretizations accepted by :func:`differentiate` (docs: models/discretizations)."""
 
 FORMS: tuple[str, ...] = ("recursive", "nonrecursive")
-"""Forms of the RED (MODELS.md §2.1); identical right-hand sides up to round-off."""
+"""Forms of the RED (docs: models/differentiators#red); identical right-hand sides up to round-off."""
 
 # the kernels' named parameter ``p.k`` (the coefficients Levant.kernel_values computes); a module-level
 # class, so Numba's on-disk cache of the compiled loop recognises it in the next process
@@ -53,7 +53,7 @@ class Derivatives:
         ``z[..., k, i]`` estimates f^(i) at ``time[k]``; it is the state right
         after reading sample k.
     time : numpy.ndarray, shape (N,)
-        Label times [s] (MODELS.md §1): explicit schemes (``euler``,
+        Label times [s] (docs: models/conventions#time-alignment): explicit schemes (``euler``,
         ``taylor``) label the state produced by reading sample k (taken at
         ``k dt``) with t_(k+1) = ``(k + 1) dt``, the implicit scheme with
         t_k = ``k dt``.
@@ -171,9 +171,9 @@ def differentiate(
         Differentiator order n >= 1 (n = 1 is the super-twisting differentiator).
     L : float
         Bound on |f^(n+1)| [signal units / s^(n+1)], > 0. Choose with margin:
-        MODELS.md §5 item 7 recommends L >= 2 sup|f^(n+1)|.
+        docs: models/limitations#item-7 recommends L >= 2 sup|f^(n+1)|.
     method : {"taylor", "euler", "implicit"}
-        Discretization (MODELS.md §2.3). ``"taylor"`` (Livne & Levant 2014)
+        Discretization (docs: models/discretizations). ``"taylor"`` (Livne & Levant 2014)
         attains Levant's accuracy ``mu_i L dt^(n-i+1)``; ``"euler"`` (the
         chapter's) lags intermediate derivatives by ≈ (dt/2)|f^(i+1)|;
         ``"implicit"`` is chattering-free and insensitive to an overestimated
@@ -197,7 +197,7 @@ def differentiate(
     Derivatives
         ``z`` of shape (*batch, N, order + 1) and label ``time``
         of shape (N,): t_(k+1) for the explicit methods, t_k for ``implicit``
-        (MODELS.md §1). Compare ``z[..., k, i]`` with f^(i)(time[k]).
+        (docs: models/conventions). Compare ``z[..., k, i]`` with f^(i)(time[k]).
 
     Raises
     ------
@@ -212,7 +212,7 @@ def differentiate(
     :math:`|z_i - f^{(i)}| \\le \\mu_i L\\,dt^{n-i+1}`; with noise
     :math:`|\\eta| \\le \\varepsilon`,
     :math:`|z_i - f^{(i)}| \\le \\mu_i L^{i/(n+1)} \\varepsilon^{(n-i+1)/(n+1)}`
-    (Levant 2003; MODELS.md §2.2).
+    (Levant 2003; docs: models/differentiators#accuracy).
 
     Examples
     --------

@@ -5,7 +5,7 @@ produced: its figure(s), its metrics (JSON: parameters, checks with their bands,
 run times) and, when asked, the signals of every case. :func:`reproduce` runs
 every registered scenario (or those named), saves each one's outputs and
 renders an ``index.html`` report: per scenario the figure, the metrics beside
-their expected bands (MODELS.md §4, as coded in each scenario's checks) with
+their expected bands (docs: models/scenarios, as coded in each scenario's checks) with
 pass/fail, the parameters used and the run time. The page is rendered by
 Jinja2 with autoescaping (the ``report`` extra), links its figures by relative
 path and needs no server.
@@ -313,7 +313,7 @@ _TEMPLATE = """<!DOCTYPE html>
 <h1>slidingmode {{ version }}: reproduced figures of the chapter{{ " (quick grids)" if quick }}</h1>
 <p class="meta">Generated {{ generated }} on {{ machine }} in {{ "%.1f"|format(total_time) }} s.
 {% if quick %}Quick grids: short horizons for CI; checks whose horizon the run does not cover are left out.
-{% else %}Full grids: the chapter's settings.{% endif %} Expected bands are those of MODELS.md §4,
+{% else %}Full grids: the chapter's settings.{% endif %} Expected bands are those of docs: models/scenarios,
 as each scenario's checks compute them from the parameters it ran with.</p>
 <table id="summary">
 <tr><th>scenario</th><th>figure</th><th>what it shows</th><th>checks passed</th><th>result</th><th>run time</th>

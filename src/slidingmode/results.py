@@ -177,7 +177,7 @@ class SimResult:
         return name, int(start), int(stop)
 
     def label_time(self, key: str) -> np.ndarray:
-        """The times the values of signal ``key`` estimate (MODELS.md §1).
+        """The times the values of signal ``key`` estimate (docs: models/conventions).
 
         ``time`` plus the owning block's label offset: an explicit
         differentiator or observer output read at t_k is its prediction for

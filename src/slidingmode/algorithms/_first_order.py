@@ -1,4 +1,4 @@
-"""First-order sliding-mode control (baselines), MODELS.md §2.7.
+"""First-order sliding-mode control (baselines), docs: models/controllers#first-order.
 
 On ``σ̇ = f + g u`` (``g > 0`` after the control direction is taken out):
 

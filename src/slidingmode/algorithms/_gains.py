@@ -3,7 +3,8 @@
 The uncertain system is written as the differential inclusion (18.9),
 ``σ^(r) ∈ [-C, C] + [K_m, K_M] u`` with ``0 < K_m <= ∂σ^(r)/∂u <= K_M`` and
 ``|σ^(r)|_(u=0)| <= C`` (18.8). Every returned value carries the condition it comes from
-as text, so that a design report can quote it (MODELS.md §2.4-§2.5).
+as text, so that a design report can quote it (docs: models/controllers#quasi-continuous, docs:
+models/controllers#super-twisting).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ __all__ = [
     "check_twisting_gains",
 ]
 
-#: Starting values ``alpha = factor·C/K_m`` per relative degree r [ref: MODELS.md §2.4, closed
+#: Starting values ``alpha = factor·C/K_m`` per relative degree r [ref: docs: models/controllers#gain-selection, closed
 #: loops on σ^(r) = 0.5 sin t + u from σ(0) = 1: r = 2 converges with alpha = 2, r = 3 with 10
 #: (not 3), r = 4 with 10 (not 5), r = 5 with 50 (not <= 20); r = 1 [assumed]]. Simulation-tested
 #: values, not guarantees: check the closed loop.
@@ -115,7 +116,7 @@ def suggest_gains(
         if r not in LEVANT_QC_BETA:
             raise ValueError(f"r={r}: no standard beta table (r <= 5); pass beta of length {r - 1}")
         beta_t = LEVANT_QC_BETA[r]
-        beta_txt = f"Levant's standard table for r = {r} (IEEE TAC 50(11), 2005; MODELS.md §2.4)"
+        beta_txt = f"Levant's standard table for r = {r} (IEEE TAC 50(11), 2005; docs: models/controllers#beta)"
     else:
         beta_t = tuple(positive(f"beta[{i}]", b) for i, b in enumerate(beta))
         if len(beta_t) != r - 1:
@@ -127,7 +128,7 @@ def suggest_gains(
         fac = QC_ALPHA_FACTOR[r]
         alpha_v = fac * C / K_m
         how = (f"alpha = {fac:g}*C/K_m, a simulation-tested starting value for r = {r} "
-               "(MODELS.md §2.4), not a guarantee")
+               "(docs: models/controllers#gain-selection), not a guarantee")
     else:
         alpha_v = positive("alpha", alpha)
         how = "given by the caller"
@@ -167,7 +168,7 @@ def super_twisting_gains(C: float) -> SuperTwistingGains:
     """Levant's standard super-twisting gains ``k1 = 1.5 √C``, ``k2 = 1.1 C``.
 
     For ``σ̇ = h + u`` with ``|ḣ| <= C`` (g = 1) [Levant, Automatica 34(3), 1998; IJC 76(9/10),
-    2003; MODELS.md §2.5]. The same pair, with C = f⁺, is the super-twisting observer's rule of
+    2003; docs: models/controllers#super-twisting]. The same pair, with C = f⁺, is the super-twisting observer's rule of
     thumb ``λ = 1.5 √f⁺``, ``α = 1.1 f⁺`` (§2.6).
 
     Examples
@@ -208,7 +209,7 @@ def check_twisting_gains(r1: float, r2: float, C: float, K_m: float, K_M: float)
     """Check the twisting convergence conditions on ``σ̈ ∈ [-C, C] + [K_m, K_M] u``.
 
     ``0 < r2 < r1``, ``(r1 + r2) K_m - C > (r1 - r2) K_M + C`` and ``(r1 - r2) K_m > C``
-    [Levant, IJC 58(6), 1993; Automatica 43, 2007; MODELS.md §2.5].
+    [Levant, IJC 58(6), 1993; Automatica 43, 2007; docs: models/controllers#twisting].
 
     Examples
     --------

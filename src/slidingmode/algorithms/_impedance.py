@@ -1,4 +1,4 @@
-"""Impedance control laws of bilateral teleoperation (eqs. (18.30)-(18.36) as corrected in MODELS.md §3.7).
+"""Impedance control laws of bilateral teleoperation (eqs. (18.30)-(18.36) as corrected in docs: models/teleoperation).
 
 Master impedance control (18.30), giving ``M̄_m ẍ_m + C̄_m ẋ_m + K̄_m x_m = f_h − K_f f_e^d`` (18.31)::
 
@@ -17,7 +17,7 @@ Slave second-order sliding-mode impedance control (18.32)-(18.36), with the trac
 18.31 gives ``M_s Ω̇ = −K_g Ω``; on ``Ω ≡ 0``, ``I_e = −K_i S2`` with ``Ṡ2 = sign I_e``, so ``I_e → 0`` in
 finite time and the target impedance ``M̄_s x̃̈ + C̄_s x̃̇ + K̄_s x̃ = −f_e`` (18.32) holds.
 
-Baseline (MODELS.md §3.7): the delayed-position PD slave
+Baseline (docs: models/teleoperation#pd): the delayed-position PD slave
 ``u_s = k_p (K_p x_m^d − x_s) + k_d (K_p v̂_m^d − v̂_s) + C_s v̂_s``.
 
 Kernel layouts (engine contract ``update(x, u, p, tau, y)``, no state for the master and the PD):
@@ -88,7 +88,7 @@ def slave_impedance_update(x, u, p, tau, y):
     """Engine kernel: slave second-order sliding-mode impedance control, eqs. (18.33)-(18.36) corrected.
 
     The delayed master acceleration is the delayed 18.31,
-    ``(f_h^d − K_f f_e^dd − C̄_m v̂_m^d − K̄_m x_m^d)/M̄_m`` (MODELS.md §3.7).
+    ``(f_h^d − K_f f_e^dd − C̄_m v̂_m^d − K̄_m x_m^d)/M̄_m`` (docs: models/teleoperation).
 
     Examples
     --------
@@ -130,7 +130,7 @@ def slave_impedance_acc_update(x, u, p, tau, y):
 
 @njit(cache=True, error_model="numpy")
 def slave_pd_update(x, u, p, tau, y):
-    """Engine kernel: the delayed-position PD slave of MODELS.md §3.7 (the baseline of ``teleop-pd``).
+    """Engine kernel: the delayed-position PD slave of docs: models/teleoperation#pd (the baseline of ``teleop-pd``).
 
     Examples
     --------

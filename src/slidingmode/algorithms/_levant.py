@@ -1,11 +1,11 @@
 """Levant's arbitrary-order robust exact differentiator (RED): gain tables and kernels.
 
 The order-n RED estimates z_0..z_n of f, f', ..., f^(n) from samples of f with
-``|f^(n+1)| <= L`` (MODELS.md §2.1; chapter eq. (18.16) with n = r - 1, (18.20)
+``|f^(n+1)| <= L`` (docs: models/differentiators#gains; chapter eq. (18.16) with n = r - 1, (18.20)
 for n = 2, (18.23) for n = 1; Levant, *Int. J. Control* 76(9/10), 2003). For
 n = 1 it is the super-twisting differentiator (STD).
 
-Gains are named by the term they multiply (MODELS.md §1): ``lam[0]`` multiplies
+Gains are named by the term they multiply (docs: models/conventions#gain-names): ``lam[0]`` multiplies
 the z_0 term ``⌈z_0 - f⌋^(n/(n+1))`` and ``lam[n]`` the pure sign term. The
 chapter's λ_k is ``lam[n+1-k]`` (chapter λ_1 = 1.1 is ``lam[n]``).
 
@@ -17,7 +17,7 @@ one per equation (length n + 1, see :func:`recursive_coefficients` and
 ``len(x) - 1``. No kernel allocates, raises or reads globals.
 
 =================================  =============  ======================================
-kernel                             ``p.k``        scheme (MODELS.md §2.3)
+kernel                             ``p.k``        scheme (docs: models/discretizations)
 =================================  =============  ======================================
 :func:`red_recursive_euler`        recursive      explicit Euler (the chapter's)
 :func:`red_recursive_taylor`       recursive      Livne & Levant (2014) matching Taylor
@@ -60,19 +60,19 @@ __all__ = [
 ]
 
 # ---------------------------------------------------------------------------------------------
-# Gain tables (MODELS.md §2.1)
+# Gain tables (docs: models/differentiators#gains)
 # ---------------------------------------------------------------------------------------------
 
 RECURSIVE_SEQUENCE: tuple[float, ...] = (1.1, 1.5, 2.0, 3.0, 5.0, 7.0, 10.0, 12.0)
 """Recursive gain sequence S_0..S_7; the order-n RED uses ``lam = (S_n, ..., S_0)``.
 
-n = 2 gives the chapter's (18.20) values (2, 1.5, 1.1). Source: MODELS.md §2.1
+n = 2 gives the chapter's (18.20) values (2, 1.5, 1.1). Source: docs: models/differentiators#gains
 [verified against Mojallizadeh/DifferentiationToolbox ``E_AO_STD.m``]; the
 attribution "valid for n <= 7" to Levant & Livne is literature, unverified.
 """
 
 LEVANT_2003_SEQUENCE: tuple[float, ...] = (1.1, 1.5, 2.0, 3.0, 5.0, 8.0)
-"""Older sequence for n <= 5 (Levant, Int. J. Control 76, 2003; MODELS.md §2.1, unverified).
+"""Older sequence for n <= 5 (Levant, Int. J. Control 76, 2003; docs: models/differentiators#gains, unverified).
 
 n = 5 gives ``k = (8, 26.39, 34.93, 21.37, 6.93, 1.1)``.
 """
@@ -88,7 +88,7 @@ NONRECURSIVE_GAINS: dict[int, tuple[float, ...]] = {
 }
 """Published non-recursive gains ``k[0..n]`` (equation order, sign gain last), 2 decimals.
 
-Table of MODELS.md §2.1 [verified: Mojallizadeh/DifferentiationToolbox
+Table of docs: models/differentiators#gains [verified: Mojallizadeh/DifferentiationToolbox
 ``E_AO_STD.m``, recomputed by :func:`lam_to_k` from :data:`RECURSIVE_SEQUENCE`].
 The public table prints 101.96 for n = 6, k[3]; the exact conversion gives
 101.9548, so 101.95 is stored. For computation use :func:`lam_to_k` (exact);
@@ -131,7 +131,7 @@ def default_lam(order: int, sequence: tuple[float, ...] = RECURSIVE_SEQUENCE) ->
 def lam_to_k(lam: np.ndarray) -> np.ndarray:
     """Exact conversion of recursive gains ``lam`` to non-recursive gains ``k``.
 
-    ``k[0] = lam[0]``, ``k[j] = lam[j] k[j-1]^((n-j)/(n-j+1))`` (MODELS.md §2.1),
+    ``k[0] = lam[0]``, ``k[j] = lam[j] k[j-1]^((n-j)/(n-j+1))`` (docs: models/differentiators#nonrecursive),
     so that ``z_(j+1) - v_j = k[j] L^((j+1)/(n+1)) ⌈e⌋^((n-j)/(n+1))`` and both
     forms have the same right-hand side. Leading axes are batch axes.
 
@@ -262,7 +262,7 @@ def red_recursive_euler(x, u, p, tau, y):
     tau : float
         Sample period [s].
     y : float64[n+1]
-        Output: the new state, labelled t_(k+1) (MODELS.md §1).
+        Output: the new state, labelled t_(k+1) (docs: models/conventions#time-alignment).
 
     Notes
     -----
@@ -272,8 +272,8 @@ def red_recursive_euler(x, u, p, tau, y):
         \\quad v_n = -k_n\\,\\mathrm{sign}(z_n - v_{n-1}),\\quad z_j^+ = z_j + \\tau v_j.
 
     The intermediate derivatives 0 < i < n are biased, O(τ) instead of
-    O(τ^(n-i+1)) (MODELS.md §2.3): z_i lags i half-steps, error
-    ≈ (iτ/2)|f^(i+1)| (measured; MODELS states τ/2, which is the i = 1 case,
+    O(τ^(n-i+1)) (docs: models/discretizations#euler): z_i lags i half-steps, error
+    ≈ (iτ/2)|f^(i+1)| (measured; for i = 1 half a step,
     e.g. n = 2, sin t, τ = 1e-4: 5.004e-5). For n = 1 it equals the Taylor
     scheme bit for bit.
 
@@ -295,7 +295,7 @@ def red_recursive_taylor(x, u, p, tau, y):
 
     ``z_j <- z_j + tau v_j + sum_(m=2..n-j) tau^m/m! z_(j+m)`` (old state on the
     right). This is the scheme for which Levant's accuracy
-    ``|z_i - f^(i)| <= mu_i L tau^(n-i+1)`` holds (MODELS.md §2.2). Arguments as
+    ``|z_i - f^(i)| <= mu_i L tau^(n-i+1)`` holds (docs: models/differentiators#accuracy). Arguments as
     :func:`red_recursive_euler`; output labelled t_(k+1).
 
     Examples
@@ -316,7 +316,7 @@ def red_nonrecursive_euler(x, u, p, tau, y):
 
     ``e = z_0 - f_k``, ``z_(n+1) := 0``, coefficients ``p.k[j] = kappa[j] L^((j+1)/(n+1))``
     (:func:`nonrecursive_coefficients`). The same right-hand side as the
-    recursive form up to round-off (MODELS.md §2.1). For n = 1 with
+    recursive form up to round-off (docs: models/differentiators#red). For n = 1 with
     ``p.k = (k_sqrt, k_sign)`` this is the explicit STD (eq. (18.23)).
 
     Examples
@@ -386,10 +386,10 @@ def std_implicit_solve(z0, z1, y, h, k_sqrt, k_sign):
     """Closed-form implicit Euler step of the super-twisting differentiator.
 
     Solves ``z0+ = z0 + h(-k_sqrt ⌈e+⌋^(1/2) + z1+)``, ``z1+ = z1 - h k_sign s``,
-    ``s ∈ Sign(e+)``, ``e+ = z0+ - y`` (MODELS.md §2.3; Acary & Brogliato,
+    ``s ∈ Sign(e+)``, ``e+ = z0+ - y`` (docs: models/discretizations#implicit-std; Acary & Brogliato,
     *Syst. Control Lett.* 59, 2010; same structure as
     Mojallizadeh/DifferentiationToolbox ``I_STD.m``). Also the implicit
-    super-twisting controller step (MODELS.md §2.5) with ``y = 0``,
+    super-twisting controller step (docs: models/controllers#super-twisting) with ``y = 0``,
     ``z0 = sigma_k``, ``z1 = v_k``, ``u_k = (e+ - sigma_k)/h``.
 
     Parameters
@@ -413,7 +413,8 @@ def std_implicit_solve(z0, z1, y, h, k_sqrt, k_sign):
     With :math:`b = z_0 + h z_1 - y`: if :math:`|b| \\le h^2 k_{sign}` then
     :math:`e^+ = 0,\\ z_1^+ = z_1 - b/h`; otherwise
     :math:`\\rho = 2(|b| - h^2 k_{sign}) / (h k_{sqrt} + \\sqrt{h^2 k_{sqrt}^2 + 4(|b| - h^2 k_{sign})})`
-    (the cancellation-free form of MODELS' root), :math:`e^+ = \\mathrm{sign}(b)\\rho^2`,
+    (the cancellation-free form of the root, docs: models/discretizations#implicit-std), :math:`e^+ =
+    \\mathrm{sign}(b)\\rho^2`,
     :math:`z_1^+ = z_1 - h k_{sign}\\mathrm{sign}(b)`.
 
     Examples
@@ -479,7 +480,7 @@ def _implicit_root(k, n, h, d):
 def red_implicit(x, u, p, tau, y):
     """Implicit Euler RED: closed-form STD for n = 1, scalar root + back-substitution for n >= 2.
 
-    Naive implicit Euler of the non-recursive form (MODELS.md §2.3). With
+    Naive implicit Euler of the non-recursive form (docs: models/discretizations#implicit-red). With
     ``a_j = h^(j+1) k_j`` (``k = p.k``) and ``b = sum_m h^m z_m - y_k``, ``e+`` solves
     ``e+ + sum_j a_j ⌈e+⌋^((n-j)/(n+1)) = b`` (the j = n term set-valued): if
     ``|b| <= a_n`` then ``e+ = 0``; otherwise ``|e+| = x^(n+1)`` with x the
@@ -499,7 +500,7 @@ def red_implicit(x, u, p, tau, y):
     tau : float
         Sample period h [s].
     y : float64[n+1]
-        Output: the new state, labelled t_k (MODELS.md §1).
+        Output: the new state, labelled t_k (docs: models/conventions#time-alignment).
 
     Notes
     -----
@@ -507,7 +508,7 @@ def red_implicit(x, u, p, tau, y):
     this kernel is the implicit Euler scheme of both. It keeps chattering
     freedom (TV(z_i)/TV(f^(i)) ≈ 1) and independence of an overestimated L,
     but loses Levant's order: on sin t the z_1 error is ≈ 0.5 h and the z_2
-    error ≈ 1.0 h (MODELS.md §2.3, Seeber arXiv:2404.02770), in general
+    error ≈ 1.0 h (docs: models/discretizations#implicit-red, Seeber arXiv:2404.02770), in general
     ≈ (i h/2)|f^(i+1)| (z_i lags i half-steps), i.e. O(h) for every i >= 1
     instead of O(h^(n-i+1)). The output is labelled t_k, so the lag shows
     as this error.

@@ -1,4 +1,4 @@
-"""Sliding-mode observers for ``ẋ1 = x2, ẋ2 = F`` (eq. (18.37)), MODELS.md §2.6.
+"""Sliding-mode observers for ``ẋ1 = x2, ẋ2 = F`` (eq. (18.37)), docs: models/observers.
 
 Super-twisting observer (STO) [Davila, Fridman & Levant, IEEE TAC 50(11), 2005]::
 
@@ -6,11 +6,12 @@ Super-twisting observer (STO) [Davila, Fridman & Levant, IEEE TAC 50(11), 2005]:
 
 with the nominal F̂ (0 if unknown) and ``|F - F̂| <= f⁺``; rule of thumb α ≈ 1.1 f⁺,
 λ ≈ 1.5 √f⁺. Kernel layout: ``x = (x̂1, x̂2)``, ``u = (x1,)`` or ``(x1, F̂)``,
-named parameters ``p.alpha`` (α), ``p.lam`` (λ), ``y = (x̂1, x̂2)`` from the *post-update* state (MODELS.md §1: after
+named parameters ``p.alpha`` (α), ``p.lam`` (λ), ``y = (x̂1, x̂2)`` from the *post-update* state (docs:
+models/conventions: after
 reading y_k the ``euler`` state is labelled t_(k+1), the ``implicit`` one t_k). The
-``implicit`` step is the implicit STD of MODELS.md §2.3 with ``z_1 = x̂2 + τ F̂``.
+``implicit`` step is the implicit STD of docs: models/discretizations#implicit-std with ``z_1 = x̂2 + τ F̂``.
 
-Step-by-step observer, eq. (18.38) as corrected in MODELS.md §2.6 [Floquet & Barbot,
+Step-by-step observer, eq. (18.38) as corrected in docs: models/observers#step-by-step [Floquet & Barbot,
 Int. J. Systems Science 38, 2007]; ``e1 = x1 - x̂1``, ``e2 = x̃2 - x̂2``::
 
     x̂̇1 = x̃2 + λ1 ⌈e1⌋^(1/2)           x̃̇2 = α1 sign e1
@@ -74,7 +75,8 @@ def sto_update_euler(x, u, p, tau, y):
 
 @njit(cache=True, error_model="numpy")
 def sto_update_implicit(x, u, p, tau, y):
-    """Engine kernel: super-twisting observer, implicit Euler in closed form (MODELS.md §2.3).
+    """Engine kernel: super-twisting observer, implicit Euler in closed form (docs:
+    models/discretizations#implicit-std).
 
     Examples
     --------
@@ -200,7 +202,7 @@ def sto_observe(
     Returns
     -------
     t : ndarray, shape (n,)
-        Label times: ``(k+1) dt`` for ``euler``, ``k dt`` for ``implicit`` (MODELS.md §1).
+        Label times: ``(k+1) dt`` for ``euler``, ``k dt`` for ``implicit`` (docs: models/conventions#time-alignment).
     x_hat : ndarray, shape (*batch, n, 2)
         ``(x̂1, x̂2)`` available right after reading sample k.
 

@@ -1,6 +1,6 @@
 """Quasi-continuous r-sliding controller, eqs. (18.12)-(18.15) [Levant, IEEE TAC 50(11), 2005].
 
-The law is evaluated by the recursion of MODELS.md §2.4 (the chapter's eq. (18.12)
+The law is evaluated by the recursion of docs: models/controllers#quasi-continuous (the chapter's eq. (18.12)
 exponent corrected to (r-i)/(r-i+1)); the closed forms for r = 2 and r = 3
 (eq. (18.18)) are kept for tests and documentation only, because their negative
 powers blow up at the origin.
@@ -35,7 +35,7 @@ __all__ = [
 #: Levant's standard quasi-continuous gains ``beta_1..beta_(r-1)`` per relative degree r.
 #: r = 1..4: Levant, "Quasi-continuous high-order sliding-mode controllers", IEEE TAC 50(11),
 #: 2005 (r = 2 is also eq. (18.24), r = 3 is eq. (18.18)); r = 5: public repository
-#: bucleator/Singular-LQ (stated tested to r = 6). MODELS.md §2.4.
+#: bucleator/Singular-LQ (stated tested to r = 6). docs: models/controllers#beta.
 LEVANT_QC_BETA: dict[int, tuple[float, ...]] = {
     1: (),
     2: (1.0,),
@@ -59,7 +59,7 @@ def qc_psi(sigma, beta):
     Returns
     -------
     float
-        ``Ψ_(r-1)`` in ``[-1, 1]``; ``Ψ_i := 0`` where ``N_i = 0`` (MODELS.md §2.4).
+        ``Ψ_(r-1)`` in ``[-1, 1]``; ``Ψ_i := 0`` where ``N_i = 0`` (docs: models/controllers#quasi-continuous).
 
     Notes
     -----
@@ -141,7 +141,7 @@ def qc_kernel(r: int):
 
 
 def qc_closed_form_r2(s: float, ds: float, alpha: float = 1.0) -> float:
-    """Closed form of the r = 2 law (beta_1 = 1), MODELS.md §2.4 / eq. (18.24) read as QC.
+    """Closed form of the r = 2 law (beta_1 = 1), docs: models/controllers#closed-forms / eq. (18.24) read as QC.
 
     ``u = -alpha (σ̇ + ⌈σ⌋^(1/2)) / (|σ̇| + |σ|^(1/2))``; undefined at ``σ = σ̇ = 0``
     (tests and documentation only; use :func:`qc_psi`).
@@ -196,7 +196,7 @@ def quasi_continuous_control(
     beta : array_like, shape (r-1,), optional
         Gains; default :data:`LEVANT_QC_BETA` ``[r]`` (r <= 5).
     direction : {1, -1}
-        ``sign(∂σ^(r)/∂u)`` (MODELS.md §1).
+        ``sign(∂σ^(r)/∂u)`` (docs: models/conventions).
     u_ff : float
         Feed-forward (equilibrium) control.
 

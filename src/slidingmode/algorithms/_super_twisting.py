@@ -1,4 +1,5 @@
-"""Super-twisting controller, MODELS.md §2.5 [Levant, Automatica 34(3), 1998; IJC 76(9/10), 2003].
+"""Super-twisting controller, docs: models/controllers#super-twisting [Levant, Automatica 34(3), 1998; IJC 76(9/10),
+2003].
 
 On ``σ̇ = h + g u`` with ``|ḣ| <= C`` the law is
 
@@ -12,11 +13,11 @@ Discretizations (the integrator state ``v`` advances at the sample instants with
     ``w_k = -k1 ⌈σ_k⌋^(1/2) + v_k``, ``v_(k+1) = v_k - τ k2 sign σ_k``.
 ``implicit`` [Acary & Brogliato, SCL 59, 2010]
     the implicit-Euler super-twisting step solved in closed form by the implicit STD
-    solver of MODELS.md §2.3 (``algorithms._levant.std_implicit_solve``) with ``y_k = 0``,
+    solver of docs: models/discretizations#implicit-std (``algorithms._levant.std_implicit_solve``) with ``y_k = 0``,
     ``z_0 = σ_k``, ``z_1 = v_k``:
     ``w_k = (e⁺ - σ_k)/τ`` where ``e⁺`` is the predicted next σ, and ``v_(k+1) = z_1⁺``.
     Chattering-free and gain-independent on the sliding set. With a nominal input gain
-    ``g`` (``σ̇ = h + g u``; MODELS.md fixes g = 1, this is the library's extension) the
+    ``g`` (``σ̇ = h + g u``; docs: models/controllers#super-twisting has g = 1, this is the library's extension) the
     same solver runs on ``z_1 = g v`` with gains ``g k1``, ``g k2``, and
     ``w_k = (e⁺ - σ_k)/(τ g)``, ``v_(k+1) = z_1⁺/g``.
 
@@ -38,7 +39,8 @@ def sta_implicit_step(sigma, v, k1, k2, h, g=1.0):
     """One implicit super-twisting step: returns ``(w_k, v_(k+1))``.
 
     Solves ``σ⁺ = σ + h g(-k1 ⌈σ⁺⌋^(1/2) + v⁺)``, ``v⁺ = v - h k2 s``, ``s ∈ Sign(σ⁺)`` and
-    returns ``w_k = (σ⁺ - σ)/(h g)`` (MODELS.md §2.5, §2.3; ``g`` is the nominal input gain).
+    returns ``w_k = (σ⁺ - σ)/(h g)`` (docs: models/controllers#super-twisting, docs: models/discretizations; ``g`` is
+    the nominal input gain).
 
     Examples
     --------
@@ -75,7 +77,7 @@ def sta_update_euler(x, u, p, tau, y):
 
 @njit(cache=True, error_model="numpy")
 def sta_update_implicit(x, u, p, tau, y):
-    """Engine kernel: implicit super-twisting controller (Acary-Brogliato), MODELS.md §2.5.
+    """Engine kernel: implicit super-twisting controller (Acary-Brogliato), docs: models/controllers#super-twisting.
 
     Same layout as :func:`sta_update_euler`.
 

@@ -1,4 +1,4 @@
-"""Twisting and nested 2-sliding controllers, MODELS.md §2.5.
+"""Twisting and nested 2-sliding controllers, docs: models/controllers#twisting.
 
 Both act on ``σ̈ = h + g u`` with ``|h| <= C``, ``0 < K_m <= g <= K_M`` (eqs. (18.8)-(18.9), r = 2)
 and read ``u = (σ, σ̇)`` (measured or from a differentiator). They are stateless.

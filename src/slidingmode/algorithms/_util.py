@@ -14,7 +14,7 @@ __all__ = ["sgn", "spow", "upow", "sat"]
 
 @njit(cache=True, error_model="numpy", inline="always")
 def sgn(x: float) -> float:
-    """Sign with ``sgn(0) = 0`` (MODELS.md §1).
+    """Sign with ``sgn(0) = 0`` (docs: models/conventions#signs).
 
     >>> sgn(-2.0), sgn(0.0), sgn(3.0)
     (-1.0, 0.0, 1.0)

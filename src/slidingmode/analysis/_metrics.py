@@ -97,7 +97,7 @@ def total_variation(t: Any, x: Any, *, window=None, per_second: bool = False) ->
     per_second : bool
         Divide by the window's duration ``t_last - t_first`` (a chattering measure:
         the explicit sign law gives ``≈ 2k/tau``, a chattering-free law ``≈ TV`` of the
-        disturbance, MODELS.md §2.3).
+        disturbance, docs: models/discretizations).
 
     Returns
     -------
@@ -306,7 +306,7 @@ def control_effort(t: Any, u: Any, *, window=None, norm: str = "l2") -> np.ndarr
 def theory_ratio(error: Any, L: Any, tau: Any, p: Any) -> np.ndarray:
     """Theory-scaled error ``error / (L tau^p)`` (broadcast), e.g. Levant's constants μ_i.
 
-    For an order-n differentiator ``|z_i - f^(i)| <= μ_i L tau^(n-i+1)`` (MODELS.md §2.2); for
+    For an order-n differentiator ``|z_i - f^(i)| <= μ_i L tau^(n-i+1)`` (docs: models/differentiators#accuracy); for
     the r-sliding QC loop ``sup|σ^(i)| <= μ_i tau^(r-i)`` (L = 1, §2.4).
 
     Examples

@@ -354,7 +354,7 @@ class DiscreteBlock(Block):
         ``"gaussian"`` distribution; ``None`` for a block with one law;
     ``discretization``
         how the sampled update approximates the continuous law (``"euler"``,
-        ``"taylor"``, ``"implicit"``, MODELS.md §1); ``None`` where the notion
+        ``"taylor"``, ``"implicit"``, docs: models/discretizations); ``None`` where the notion
         does not apply (a noise, a delay).
 
     A key is a discretization name (``"euler"`` stands for ``(None, "euler")``:
@@ -415,7 +415,7 @@ class DiscreteBlock(Block):
     kind = BlockKind.DISCRETE
     kernels: ClassVar[dict[str | tuple[str | None, str | None] | None, Callable]] = {}
     output_kernel: ClassVar[Callable | None] = None  # only for feedthrough = False
-    #: discretizations whose outputs at t_k are predictions for t_(k+1) (MODELS.md §1)
+    #: discretizations whose outputs at t_k are predictions for t_(k+1) (docs: models/conventions#time-alignment)
     predicting: ClassVar[frozenset[str]] = frozenset()
 
     def __init__(self, name: str, params: Any = None, *, sample_period: float,

@@ -2,9 +2,9 @@
 
 Every controller is a sampled block with feedthrough (``DiscreteBlock``): at its sample
 instant t_k it reads its ``sigma`` input (measured or the differentiator's ``z`` just
-produced, MODELS.md §1) and writes ``u``; the engine holds ``u`` until the next instant.
+produced, docs: models/conventions) and writes ``u``; the engine holds ``u`` until the next instant.
 The control direction and an equilibrium feed-forward are parameters of every law:
-``u = u_ff - direction·(…)`` with ``direction = sign(∂σ^(r)/∂u)`` (MODELS.md §1).
+``u = u_ff - direction·(…)`` with ``direction = sign(∂σ^(r)/∂u)`` (docs: models/conventions#control-direction).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ __all__ = [
     "FirstOrderSMC", "FirstOrderSMCParams",
 ]
 
-_DIRECTION_DOC = "control direction sign(dσ^(r)/du): +1 or -1 (MODELS.md §1)"
+_DIRECTION_DOC = "control direction sign(dσ^(r)/du): +1 or -1 (docs: models/conventions#control-direction)"
 
 
 def _check_direction(params) -> None:
@@ -74,7 +74,7 @@ class QuasiContinuous(DiscreteBlock):
 
     Input ``sigma`` (width r) = (σ, σ̇, …, σ^(r-1)) or the differentiator's ``z``; output
     ``u`` (width 1); no state. ``u = u_ff - direction·alpha·Ψ_(r-1)`` by the recursion of
-    MODELS.md §2.4 (``Ψ_i := 0`` where ``N_i = 0``).
+    docs: models/controllers#quasi-continuous (``Ψ_i := 0`` where ``N_i = 0``).
 
     Parameters
     ----------
@@ -165,7 +165,7 @@ class _SlidingLaw(DiscreteBlock):
 # --------------------------------------------------------------------------- super-twisting
 @paramclass
 class SuperTwistingControllerParams:
-    """Parameters of :class:`SuperTwistingController` (MODELS.md §2.5).
+    """Parameters of :class:`SuperTwistingController` (docs: models/controllers#twisting).
 
     Examples
     --------
@@ -196,7 +196,7 @@ class SuperTwistingController(_SlidingLaw):
 
     Input ``sigma`` (width 1); output ``u`` (width 1); state ``v`` (the integral term).
     ``u = u_ff + direction·(-k1 ⌈σ⌋^(1/2) + v)``, ``v̇ = -k2 sign σ``, advanced at the sample
-    instants by the block's discretization (MODELS.md §2.5).
+    instants by the block's discretization (docs: models/controllers#super-twisting).
 
     Parameters
     ----------
@@ -241,7 +241,7 @@ class SuperTwistingController(_SlidingLaw):
 # --------------------------------------------------------------------------- twisting
 @paramclass
 class TwistingParams:
-    """Parameters of :class:`Twisting`; ``0 < r2 < r1`` (MODELS.md §2.5).
+    """Parameters of :class:`Twisting`; ``0 < r2 < r1`` (docs: models/controllers#twisting).
 
     Examples
     --------
@@ -349,7 +349,7 @@ class NestedTwoSliding(_SlidingLaw):
 # --------------------------------------------------------------------------- first order
 @paramclass
 class FirstOrderSMCParams:
-    """Parameters of :class:`FirstOrderSMC` (MODELS.md §2.7).
+    """Parameters of :class:`FirstOrderSMC` (docs: models/controllers#first-order).
 
     Examples
     --------
@@ -370,7 +370,7 @@ class FirstOrderSMCParams:
 class FirstOrderSMC(_SlidingLaw):
     """First-order sliding-mode control: the sign law or its boundary layer, sampled or implicit.
 
-    Input ``sigma`` (width 1); output ``u``; no state (MODELS.md §2.7). The ``law``:
+    Input ``sigma`` (width 1); output ``u``; no state (docs: models/controllers#first-order). The ``law``:
 
     ``sign``
         ``u = u_ff - direction·k·sign σ``;
@@ -439,5 +439,5 @@ class FirstOrderSMC(_SlidingLaw):
 
     @classmethod
     def example(cls) -> FirstOrderSMC:
-        """Implicit first-order SMC with k = 10 at 10 ms (MODELS.md §2.3 table)."""
+        """Implicit first-order SMC with k = 10 at 10 ms (docs: models/discretizations#ratios table)."""
         return cls("smc", FirstOrderSMCParams(k=10.0), sample_period=1e-2, discretization="implicit")

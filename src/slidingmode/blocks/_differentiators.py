@@ -3,7 +3,7 @@
 Both are discrete blocks with feedthrough: at each sample instant the engine
 calls ``block.update(x, u, p, tau, y)`` with ``u[0] = f(t_k)``; the output ``z``
 is the new state (z_0..z_n). Explicit discretizations label it t_(k+1), the
-implicit one t_k (MODELS.md §1).
+implicit one t_k (docs: models/conventions).
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ class Levant(DiscreteBlock):
     sample_period : float
         Sample period tau [s].
     discretization : {"taylor", "euler", "implicit"}
-        MODELS.md §2.3. ``taylor`` (Livne & Levant 2014) attains Levant's
+        docs: models/discretizations. ``taylor`` (Livne & Levant 2014) attains Levant's
         accuracy; ``euler`` is the chapter's; ``implicit`` is chattering-free.
     form : {"recursive", "nonrecursive"}
         Eq. (18.16) or the non-recursive form (same right-hand side).
@@ -192,7 +192,7 @@ class SuperTwistingDifferentiator(DiscreteBlock):
     ``z0' = -k_sqrt ⌈z_0 - f⌋^(1/2) + z_1``, ``z1' = -k_sign sign(z_0 - f)``.
     Input ``f``, output ``z`` (width 2), states ``z0``, ``z1``. Discretizations
     ``euler`` (equal to Levant's Taylor scheme for n = 1) and ``implicit``
-    (closed form, Acary & Brogliato; MODELS.md §2.3), the kernels of
+    (closed form, Acary & Brogliato; docs: models/discretizations#implicit-std), the kernels of
     :class:`Levant` with order 1 (``p.k = (k_sqrt, k_sign)``, see :meth:`kernel_values`).
 
     Examples

@@ -1,12 +1,13 @@
 """Impedance controllers of bilateral teleoperation: master (18.30), slave 2-SMC (18.33-18.36), PD baseline.
 
-Sampled blocks with feedthrough (MODELS.md §1): at t_k each reads its measurements, the observers'
+Sampled blocks with feedthrough (docs: models/conventions#sampled-data): at t_k each reads its measurements, the
+observers'
 estimates produced from the same samples and the channel's delayed messages, and writes ``u``
 (held until the next instant). Kernels: :mod:`slidingmode.algorithms._impedance`.
 
 Each controller carries the model it needs as its own parameters (STYLE P1): the slave law knows
 the slave's nominal ``M_s``, ``C_s`` and the master's *target* impedance ``M̄_m, C̄_m, K̄_m, K_f``
-(MODELS.md §5 item 8: delay independence rests on that and on receiving ``f_h^d``), never the plants.
+(docs: models/limitations#item-8: delay independence rests on that and on receiving ``f_h^d``), never the plants.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ __all__ = ["MasterImpedance", "MasterImpedanceParams", "SlaveImpedanceSMC", "Sla
 # --------------------------------------------------------------------------- master
 @paramclass
 class MasterImpedanceParams:
-    """Master model and target impedance of eq. (18.30) (the chapter's values, MODELS.md §3.7)."""
+    """Master model and target impedance of eq. (18.30) (the chapter's values, docs: models/teleoperation#master)."""
 
     M_m: float = param(1.9, unit="kg", doc="master mass (the controller's model)", gt=0)
     C_m: float = param(0.9, unit="N·s/m", doc="master viscous friction (the controller's model)", ge=0)
@@ -72,7 +73,7 @@ class MasterImpedance(DiscreteBlock):
 # --------------------------------------------------------------------------- slave 2-SMC
 @paramclass
 class SlaveImpedanceSMCParams:
-    """Parameters of the slave's second-order sliding-mode impedance control (MODELS.md §3.7 [ch]).
+    """Parameters of the slave's second-order sliding-mode impedance control (docs: models/teleoperation#slave [ch]).
 
     ``Cbar_s = 0.5`` (the chapter prints "0.1 0.5"; 0.1 is a variant). The last four fields are the
     master's target impedance, which the slave must know (they are the master controller's values).
@@ -100,7 +101,8 @@ class SlaveImpedanceSMCParams:
 
 
 class SlaveImpedanceSMC(DiscreteBlock):
-    """Slave second-order sliding-mode impedance control, eqs. (18.32)-(18.36) as corrected (MODELS.md §3.7).
+    """Slave second-order sliding-mode impedance control, eqs. (18.32)-(18.36) as corrected (docs:
+    models/teleoperation#slave).
 
     With ``x̃ = x_s − K_p x_m^d`` (and its estimated derivatives), the law (18.36) makes
     ``M_s Ω̇ = −K_g Ω`` for the extended error Ω (18.35); on Ω ≡ 0 the impedance error
@@ -113,7 +115,7 @@ class SlaveImpedanceSMC(DiscreteBlock):
     [m/s], â_s [m/s²]), ``f_e`` (measured environment force [N]); from the channel ``x_m_d``,
     ``v_m_d``, ``a_m_d``, ``f_h_d``, ``f_e_dd``. Outputs ``u`` (u_s [N]), ``I_e`` [N] and
     ``Omega`` [m/s] (for inspection). States ``S1`` [N·s], ``S2`` [s], ``S3`` [s²], the integrals
-    of (18.35), advanced after ``u`` (MODELS.md §3.7).
+    of (18.35), advanced after ``u`` (docs: models/teleoperation#slave).
 
     Parameters
     ----------
@@ -159,7 +161,7 @@ class SlaveImpedanceSMC(DiscreteBlock):
 # --------------------------------------------------------------------------- PD baseline
 @paramclass
 class SlavePDParams:
-    """The delayed-position PD slave of MODELS.md §3.7 (the ``teleop-pd`` baseline)."""
+    """The delayed-position PD slave of docs: models/teleoperation#pd (the ``teleop-pd`` baseline)."""
 
     k_p: float = param(200.0, unit="N/m", doc="position gain", ge=0)
     k_d: float = param(40.0, unit="N·s/m", doc="velocity gain", ge=0)
@@ -168,7 +170,8 @@ class SlavePDParams:
 
 
 class SlavePD(DiscreteBlock):
-    """Baseline slave: ``u_s = k_p (K_p x_m^d − x_s) + k_d (K_p v̂_m^d − v̂_s) + C_s v̂_s`` (MODELS.md §3.7).
+    """Baseline slave: ``u_s = k_p (K_p x_m^d − x_s) + k_d (K_p v̂_m^d − v̂_s) + C_s v̂_s`` (docs:
+    models/teleoperation#pd).
 
     Ports: inputs ``x`` (measured x_s [m]), ``v`` (v̂_s [m/s]), ``x_m_d`` [m], ``v_m_d`` [m/s]
     (from the channel); output ``u`` (u_s [N]). No state.

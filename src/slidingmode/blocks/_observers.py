@@ -1,7 +1,7 @@
 """Observer blocks for ``ẋ1 = x2, ẋ2 = F`` (eq. (18.37)): super-twisting and step-by-step.
 
 Both are sampled blocks with feedthrough: at t_k they read the measured ``y = x1(t_k)``
-and advance their estimates with step tau (MODELS.md §1, §2.6).
+and advance their estimates with step tau (docs: models/conventions#sampled-data, docs: models/observers).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ __all__ = [
 class SuperTwistingObserverParams:
     """Parameters of :class:`SuperTwistingObserver` [Davila, Fridman & Levant, TAC 50(11), 2005].
 
-    The names follow MODELS.md §2.6 and the paper: here ``lam`` is the *absolute* gain on
+    The names follow docs: models/observers#super-twisting and the paper: here ``lam`` is the *absolute* gain on
     the square-root term and ``alpha`` the gain on the sign term (in
     :class:`~slidingmode.blocks.LevantParams` ``lam`` are normalised gains scaled by ``L``,
     and in :class:`~slidingmode.blocks.QuasiContinuousParams` ``alpha`` is the control
@@ -41,19 +41,20 @@ class SuperTwistingObserverParams:
 
     @classmethod
     def from_bound(cls, f_plus: float) -> SuperTwistingObserverParams:
-        """Rule of thumb ``alpha = 1.1 f⁺``, ``lam = 1.5 √f⁺`` for ``|F - F̂| <= f⁺`` (MODELS.md §2.6)."""
+        """Rule of thumb ``alpha = 1.1 f⁺``, ``lam = 1.5 √f⁺`` for ``|F - F̂| <= f⁺`` (docs:
+        models/observers#super-twisting)."""
         f_plus = positive("f_plus", f_plus, "[x1]/s^2", owner=f"{cls.__name__}.from_bound")
         return cls(alpha=1.1 * f_plus, lam=1.5 * np.sqrt(f_plus))
 
 
 class SuperTwistingObserver(DiscreteBlock):
-    """Super-twisting observer [Davila, Fridman & Levant, IEEE TAC 50(11), 2005], MODELS.md §2.6.
+    """Super-twisting observer [Davila, Fridman & Levant, IEEE TAC 50(11), 2005], docs: models/observers#super-twisting.
 
     ``x̂̇1 = x̂2 + lam ⌈x1 - x̂1⌋^(1/2)``, ``x̂̇2 = F̂ + alpha sign(x1 - x̂1)``.
 
     Inputs ``y`` (width 1, the measured x1) and, with ``nominal=True``, ``F_hat`` (width 1,
     the nominal F; otherwise F̂ = 0). Output ``x_hat`` (width 2) = (x̂1, x̂2) from the state just
-    produced (``euler``: labelled t_(k+1); ``implicit``: labelled t_k, MODELS.md §1).
+    produced (``euler``: labelled t_(k+1); ``implicit``: labelled t_k, docs: models/conventions#time-alignment).
     States ``x1_hat``, ``x2_hat``. Kernel parameters ``p.alpha``, ``p.lam``.
 
     Parameters
@@ -64,7 +65,7 @@ class SuperTwistingObserver(DiscreteBlock):
     sample_period : float
         Sample period [s].
     discretization : {"euler", "implicit"}
-        Explicit Euler, or the closed-form implicit Euler step of MODELS.md §2.3.
+        Explicit Euler, or the closed-form implicit Euler step of docs: models/discretizations#implicit-std.
     nominal : bool
         Add the ``F_hat`` input.
 
@@ -132,7 +133,7 @@ class StepByStepObserverParams:
 
 
 class StepByStepObserver(DiscreteBlock):
-    """Step-by-step observer, eq. (18.38) as corrected in MODELS.md §2.6 [Floquet & Barbot 2007].
+    """Step-by-step observer, eq. (18.38) as corrected in docs: models/observers#step-by-step [Floquet & Barbot 2007].
 
     With ``e1 = x1 - x̂1``, ``e2 = x̃2 - x̂2``:
     ``x̂̇1 = x̃2 + lam1 ⌈e1⌋^(1/2)``, ``x̃̇2 = alpha1 sign e1``,

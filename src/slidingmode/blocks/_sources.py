@@ -137,7 +137,8 @@ def square_output(t, u, p, y):
 class Square(_Source):
     """``y = offset + amplitude sq(2π f t + phase)``, ``sq(φ) = +1`` if ``sin φ >= 0`` else ``-1``.
 
-    This is the chapter's azimuth reference shape (MODELS.md §3.6). Ports: no input; out ``y`` (width 1).
+    This is the chapter's azimuth reference shape (docs: models/twin-rotor#references). Ports: no input; out ``y``
+    (width 1).
 
     Examples
     --------

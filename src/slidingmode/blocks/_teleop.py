@@ -1,4 +1,5 @@
-"""A communication channel of named signals with constant delays each way (eq. (18.27), MODELS.md §3.7).
+"""A communication channel of named signals with constant delays each way (eq. (18.27), docs:
+models/teleoperation#channel).
 
 Two :class:`~slidingmode.blocks.Delay` lines in a :class:`~slidingmode.subsystem.Subsystem`: the
 master → slave line delays its messages by ``T1``, the slave → master line by ``T2``. Every
@@ -99,7 +100,7 @@ def channel(name: str = "channel", *, T1: float, T2: float | None = None, sample
         (>= 1 unless ``allow_zero``); ``T2`` defaults to ``T1``. A signal is 0 until its first
         sample arrives. They are parameters: ``"<name>.m2s.delay"`` and ``"<name>.s2m.delay"``.
     sample_period : float
-        Sample period of both lines [s] (messages are pushed at every sample, MODELS.md §1).
+        Sample period of both lines [s] (messages are pushed at every sample, docs: models/conventions#sampled-data).
     max_delay : float, optional
         The longest delay of any run [s], structural (it sizes both buffers; default: the larger of
         ``T1`` and ``T2``). A sweep over delays up to ``max_delay`` is one batch with one compiled loop.

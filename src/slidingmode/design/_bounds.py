@@ -382,7 +382,7 @@ def recommend(b: Bounds, r: int | None = None, *, alpha: float | None = None, be
     g = suggest_gains(r, C_used, K_m, K_M, alpha=alpha, beta=None if beta is None else tuple(beta))
     if lam is None:
         lam_t = tuple(default_lam(r - 1).tolist()) if r >= 2 else ()
-        lam_txt = (f"Levant's recursive gains for order {r - 1} (MODELS.md §2.1)" if r >= 2 else
+        lam_txt = (f"Levant's recursive gains for order {r - 1} (docs: models/differentiators#gains)" if r >= 2 else
                    "r = 1: no differentiator")
     else:
         lam_t = tuple(float(v) for v in lam)

@@ -67,7 +67,8 @@ def _hashable(v: Any) -> bool:
 
 @dataclasses.dataclass(frozen=True)
 class SymbolicModel:
-    """A plant's equations as SymPy expressions, traced from its kernels (MODELS.md's equations, written once).
+    """A plant's equations as SymPy expressions, traced from its kernels (the equations of the docs' model pages,
+    written once).
 
     Attributes
     ----------

@@ -1,4 +1,5 @@
-"""Excitation equipment as explicit blocks: field ceiling, exciter lag, static AVR with a PSS (MODELS.md §5 item 2).
+"""Excitation equipment as explicit blocks: field ceiling, exciter lag, static AVR with a PSS (docs:
+models/limitations#item-2).
 
 The chapter's excitation laws are bang-bang in E_fd (±20 pu about E_fd* on
 the SMIB), which no exciter follows. These blocks put the physical limits in
@@ -120,7 +121,7 @@ def exciter_lag_output(t, x, u, p, y):
 
 
 class ExciterLag(PerMachine, ContinuousBlock):
-    """First-order exciter T_E,i dE_fd,i/dt = u_i − E_fd,i per machine (MODELS.md §5 item 2).
+    """First-order exciter T_E,i dE_fd,i/dt = u_i − E_fd,i per machine (docs: models/limitations#item-2).
 
     Ports: input ``u`` (n) [pu] (the commanded field voltage), output ``Efd`` (n) [pu].
     States ``Efd1..n``; :meth:`initial_state` is ``x_eq`` (the equilibrium field voltages) if given.

@@ -1,4 +1,5 @@
-"""Multi-machine power systems on a reduced network: one-axis (eq. 18.17, corrected) and classical, MODELS.md §3.4.
+"""Multi-machine power systems on a reduced network: one-axis (eq. 18.17, corrected) and classical, docs:
+models/multimachine#one-axis.
 
 n machines on the network reduced to their internal nodes (loads constant
 impedances), Y_red = G + jB held as matrix parameters ``p.G[i, j]``,
@@ -41,8 +42,10 @@ OMEGA_60HZ = 2.0 * math.pi * 60.0
 #: The chapter's equilibrium EP1 (δ*, E'_q*) of the WSCC system as printed [ch] (A&F's internal EMFs, rounded)
 WSCC9_EP1 = {"delta": (0.0396, 0.3444, 0.2300), "Eq": (1.0566, 1.0502, 1.017)}
 
-# Defaults of the parameter classes: WSCC 9-bus machines (MODELS.md §3.5) on A&F's prefault network to the
-# 4 decimals of MODELS.md's table; P_m makes EP1 exact on that matrix. Library paths (scenarios, one_axis_model)
+# Defaults of the parameter classes: WSCC 9-bus machines (docs: models/multimachine#wscc9) on A&F's prefault network to
+# the
+# 4 decimals of the table in docs: models/multimachine#reduction; P_m makes EP1 exact on that matrix. Library paths
+# (scenarios, one_axis_model)
 # always compute the network from the power flow instead.
 _WSCC9 = {"H": (23.64, 6.40, 3.01), "D": (0.0, 0.0, 0.0), "T_do": (8.96, 6.00, 5.89),
           "X_d": (0.1460, 0.8958, 1.3125), "X_dp": (0.0608, 0.1198, 0.1813)}
@@ -60,7 +63,7 @@ _PM9 = _pe(_G9, _B9, WSCC9_EP1["delta"], WSCC9_EP1["Eq"])
 
 @paramclass
 class MultiMachineParams:
-    """Parameters of the n-machine one-axis model (defaults: WSCC 9-bus at EP1, MODELS.md §3.5)."""
+    """Parameters of the n-machine one-axis model (defaults: WSCC 9-bus at EP1, docs: models/multimachine#wscc9)."""
 
     omega_s: float = param(OMEGA_60HZ, unit="rad/s", doc="synchronous electrical speed 2π f", gt=0)
     H: np.ndarray = param(_WSCC9["H"], unit="s", doc="inertia constant per machine", shape=("n",), gt=0)
@@ -104,7 +107,7 @@ class ClassicalParams:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _currents_into(x, p, out, oq, od):
-    """I_q,i -> out[oq + i], I_d,i -> out[od + i] for EMFs x[2n + i]∠x[i] (MODELS.md §3.4).
+    """I_q,i -> out[oq + i], I_d,i -> out[od + i] for EMFs x[2n + i]∠x[i] (docs: models/multimachine#one-axis).
 
     I_q,i = G_ii E_i + Σ_(j≠i) E_j [G_ij cos(δ_j − δ_i) − B_ij sin(δ_j − δ_i)],
     I_d,i = −B_ii E_i − Σ_(j≠i) E_j [G_ij sin(δ_j − δ_i) + B_ij cos(δ_j − δ_i)]; one sin/cos per pair i < j.
@@ -177,7 +180,7 @@ def _classical_power_into(x, p, out, o):
 
 @njit(cache=True, error_model="numpy")
 def classical_deriv(t, x, u, p, dx):
-    """Classical swing equations M_i dω_i/dt = P_m,i − D_i(ω_i − ω_s) − P_e,i (MODELS.md §3.4)."""
+    """Classical swing equations M_i dω_i/dt = P_m,i − D_i(ω_i − ω_s) − P_e,i (docs: models/multimachine#classical)."""
     n = p.H.shape[0]
     _classical_power_into(x, p, dx, n)
     for i in range(n):
@@ -240,7 +243,7 @@ class MultiMachine(_OnNetwork):
         \\dot\\omega_i = \\frac{\\omega_s}{2H_i}\\bigl(P_{mi} - D_i(\\omega_i - \\omega_s) - E'_{qi}I_{qi}\\bigr),\\quad
         T'_{doi}\\dot E'_{qi} = E_{fd,i} - E'_{qi} - (X_{di} - X'_{di})I_{di}
 
-    with :math:`I_{qi} + \\ldots` of MODELS.md §3.4, i.e. :math:`I = Y_{red}(E'_q e^{j\\delta})`,
+    with :math:`I_{qi} + \\ldots` of docs: models/multimachine#one-axis, i.e. :math:`I = Y_{red}(E'_q e^{j\\delta})`,
     :math:`I_{qi} = \\mathrm{Re}(I_i e^{-j\\delta_i})`, :math:`I_{di} = -\\mathrm{Im}(I_i e^{-j\\delta_i})`.
 
     Examples
@@ -275,7 +278,8 @@ class MultiMachine(_OnNetwork):
 
 
 class Classical(_OnNetwork):
-    """n machines, classical constant-EMF model on a reduced network (MODELS.md §3.4, cross-validation).
+    """n machines, classical constant-EMF model on a reduced network (docs: models/multimachine#classical,
+    cross-validation).
 
     Ports: no input; outputs ``delta`` (n) [rad], ``omega`` (n) [rad/s], ``Pe``
     (n) [pu]. States ``delta1..n``, ``omega1..n``.
@@ -340,7 +344,8 @@ def one_axis_model(case: PowerCase, Y: np.ndarray | None = None, *, name: str = 
     Returns
     -------
     (MultiMachine, ndarray, ndarray)
-        The plant (its ``P_m`` := P_e(x*), MODELS.md §3.5), the state x* and E_fd* = E'_q + (X_d − X'_d) I_d(x*).
+        The plant (its ``P_m`` := P_e(x*), docs: models/multimachine#equilibrium), the state x* and E_fd* = E'_q + (X_d
+        − X'_d) I_d(x*).
 
     Examples
     --------

@@ -1,9 +1,9 @@
 """Single machine infinite bus, one-axis (3rd order) model: the design model of §3.2.
 
-MODELS.md §3.2 (eqs. 18.3–18.5, corrected). State ``(δ, ω, E'_q)``, input
+docs: models/smib#third-order (eqs. 18.3–18.5, corrected). State ``(δ, ω, E'_q)``, input
 ``E_fd``; Thevenin network ``V_th∠θ_th`` behind ``R_th + jX_th``. The network
 quantities are parameters, so a fault is an :class:`~slidingmode.Event` that
-switches ``V_th``, ``X_th`` (MODELS.md §3.3).
+switches ``V_th``, ``X_th`` (docs: models/smib#fault).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ __all__ = ["SMIB3", "SMIB3Params", "smib3_equilibrium"]
 
 @paramclass
 class SMIB3Params:
-    """Parameters of the one-axis SMIB model (chapter values, MODELS.md §3.1–3.2)."""
+    """Parameters of the one-axis SMIB model (chapter values, docs: models/smib)."""
 
     omega_s: float = param(377.0, unit="rad/s", doc="synchronous electrical speed", gt=0)
     H: float = param(3.542, unit="s", doc="inertia constant", gt=0)
@@ -35,7 +35,7 @@ class SMIB3Params:
     V_th: float = param(1.0, unit="pu", doc="Thevenin (infinite-bus) voltage magnitude", ge=0)
     theta_th: float = param(0.0, unit="rad", doc="Thevenin voltage angle")
     R_th: float = param(0.0, unit="pu", doc="Thevenin resistance", ge=0)
-    X_th: float = param(0.65, unit="pu", doc="Thevenin reactance X_ep (MODELS.md §3.1 fix)", gt=0)
+    X_th: float = param(0.65, unit="pu", doc="Thevenin reactance X_ep (docs: models/smib#parameters, corrected)", gt=0)
 
     def _check(self) -> None:
         if self.X_dp >= self.X_d:
@@ -79,7 +79,7 @@ def smib3_output(t, x, u, p, y):
 
 
 class SMIB3(ContinuousBlock):
-    """One-axis SMIB plant (3rd order), MODELS.md §3.2.
+    """One-axis SMIB plant (3rd order), docs: models/smib#third-order.
 
     Ports: input ``Efd`` [pu]; outputs ``delta`` [rad], ``omega`` [rad/s],
     ``Te`` [pu], ``Vt`` [pu]. States ``delta``, ``omega``, ``Eq`` (E'_q).

@@ -1,4 +1,4 @@
-"""Single machine infinite bus, two-axis model with one damper per axis (6th order), MODELS.md §3.1.
+"""Single machine infinite bus, two-axis model with one damper per axis (6th order), docs: models/smib#sixth-order.
 
 Eqs. (18.1)–(18.2) as corrected: Sauer–Pai's sub-transient model with stator
 and network transients neglected. State ``(δ, ω, E'_q, E'_d, ψ_1d, ψ_2q)``,
@@ -23,13 +23,15 @@ from slidingmode.plants._smib3 import SMIB3Params, smib3_equilibrium
 __all__ = ["SMIB6", "SMIB6Params", "smib6_equilibrium", "CHAPTER_STATE"]
 
 #: The chapter's printed initial state (δ, ω, E'_q, E'_d, ψ_1d, ψ_2q) [ch]; an equilibrium only to its rounding
-#: (dω/dt = −0.34 rad/s² there, MODELS.md §3.1), so the library solves :func:`smib6_equilibrium` instead.
+#: (dω/dt = −0.34 rad/s² there, docs: models/smib#initialisation), so the library solves :func:`smib6_equilibrium`
+#: instead.
 CHAPTER_STATE = (0.744, 377.0, 1.34, 0.165, 1.109, -0.48)
 
 
 @paramclass
 class SMIB6Params:
-    """Parameters of the 6th-order SMIB model (chapter values, MODELS.md §3.1; X_ep = 0.65, X_ls = 0 [fix])."""
+    """Parameters of the 6th-order SMIB model (chapter values, docs: models/smib#parameters; X_ep = 0.65, X_ls = 0
+    [fix])."""
 
     omega_s: float = param(377.0, unit="rad/s", doc="synchronous electrical speed", gt=0)
     H: float = param(3.542, unit="s", doc="inertia constant", gt=0)
@@ -45,12 +47,13 @@ class SMIB6Params:
     X_qp: float = param(1.04, unit="pu", doc="q-axis transient reactance X'_q", gt=0)
     X_dpp: float = param(0.25, unit="pu", doc="d-axis sub-transient reactance X''_d", gt=0)
     X_qpp: float = param(0.25, unit="pu", doc="q-axis sub-transient reactance X''_q", gt=0)
-    X_ls: float = param(0.0, unit="pu", doc="stator leakage reactance (MODELS.md §3.1 fix: 0)", ge=0)
+    X_ls: float = param(0.0, unit="pu", doc="stator leakage reactance (docs: models/smib#parameters: 0, corrected)",
+                        ge=0)
     R_s: float = param(0.0, unit="pu", doc="stator resistance", ge=0)
     V_th: float = param(1.0, unit="pu", doc="Thevenin (infinite-bus) voltage magnitude V_s", ge=0)
     theta_th: float = param(0.0, unit="rad", doc="Thevenin voltage angle θ_vs")
     R_th: float = param(0.0, unit="pu", doc="Thevenin resistance R_e", ge=0)
-    X_th: float = param(0.65, unit="pu", doc="Thevenin reactance X_ep (MODELS.md §3.1 fix)", gt=0)
+    X_th: float = param(0.65, unit="pu", doc="Thevenin reactance X_ep (docs: models/smib#parameters, corrected)", gt=0)
 
     def _check(self) -> None:
         chains = (("X_ls", "X_dpp", "X_dp", "X_d"), ("X_ls", "X_qpp", "X_qp", "X_q"))
@@ -75,7 +78,8 @@ def _flux_shares(p):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _smib6_currents(delta, eqp, edp, psi1d, psi2q, p):
-    """(I_d, I_q) from the two stator/network equations of (18.2), corrected (MODELS.md §3.1): a 2×2 solve.
+    """(I_d, I_q) from the two stator/network equations of (18.2), corrected (docs: models/smib#sixth-order): a 2×2
+    solve.
 
     R I_d − (X''_q + X) I_q = k_q1 E'_d − k_q2 ψ_2q − V_th sin(δ − θ_th)
     (X''_d + X) I_d + R I_q = k_d1 E'_q + k_d2 ψ_1d − V_th cos(δ − θ_th)
@@ -105,7 +109,7 @@ def _smib6_torque(eqp, edp, psi1d, psi2q, i_d, i_q, p):
 
 @njit(cache=True, error_model="numpy")
 def smib6_deriv(t, x, u, p, dx):
-    """Eq. (18.1), corrected (MODELS.md §3.1)."""
+    """Eq. (18.1), corrected (docs: models/smib#sixth-order)."""
     delta, omega, eqp, edp, psi1d, psi2q = x[0], x[1], x[2], x[3], x[4], x[5]
     i_d, i_q = _smib6_currents(delta, eqp, edp, psi1d, psi2q, p)
     te = _smib6_torque(eqp, edp, psi1d, psi2q, i_d, i_q, p)
@@ -122,7 +126,8 @@ def smib6_deriv(t, x, u, p, dx):
 
 @njit(cache=True, error_model="numpy")
 def smib6_output(t, x, u, p, y):
-    """Outputs (δ, ω, T_e, V_t); V_d, V_q of the terminal behind the Thevenin network (MODELS.md §3.1)."""
+    """Outputs (δ, ω, T_e, V_t); V_d, V_q of the terminal behind the Thevenin network (docs:
+    models/smib#sixth-order)."""
     delta, eqp, edp, psi1d, psi2q = x[0], x[2], x[3], x[4], x[5]
     i_d, i_q = _smib6_currents(delta, eqp, edp, psi1d, psi2q, p)
     vd = p.V_th * math.sin(delta - p.theta_th) + p.R_th * i_d - p.X_th * i_q
@@ -134,7 +139,7 @@ def smib6_output(t, x, u, p, y):
 
 
 class SMIB6(ContinuousBlock):
-    """Two-axis SMIB plant with dampers (6th order), MODELS.md §3.1, eqs. (18.1)–(18.2) corrected.
+    """Two-axis SMIB plant with dampers (6th order), docs: models/smib#sixth-order, eqs. (18.1)–(18.2) corrected.
 
     Ports: input ``Efd`` [pu]; outputs ``delta`` [rad], ``omega`` [rad/s]
     (absolute), ``Te`` [pu], ``Vt`` [pu]. States ``delta``, ``omega``,
@@ -196,7 +201,7 @@ def smib6_equilibrium(params: SMIB6Params, *, delta: float, tol: float = 1e-12,
     Newton's method on the five equations dω/dt = 0, dE'_q/dt = dE'_d/dt =
     dψ_1d/dt = dψ_2q/dt = 0 for (E'_q, E'_d, ψ_1d, ψ_2q, E_fd), from the
     one-axis equilibrium (:func:`~slidingmode.plants.smib3_equilibrium`),
-    to ``tol`` on the scaled residual (MODELS.md §3.1: never trust printed values).
+    to ``tol`` on the scaled residual (docs: models/smib#initialisation: never trust printed values).
 
     Returns
     -------

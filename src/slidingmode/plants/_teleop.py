@@ -1,12 +1,12 @@
 """Bilateral teleoperation: master and slave mass-dampers, the human operator and the environment.
 
-MODELS.md §3.7 (eqs. (18.25)-(18.29)). The master is pushed by the operator and the slave pushed
+docs: models/teleoperation#plants (eqs. (18.25)-(18.29)). The master is pushed by the operator and the slave pushed
 back by its environment::
 
     M_m ẍ_m + C_m ẋ_m = u_m + f_h          (18.25)
     M_s ẍ_s + C_s ẋ_s = u_s − f_e          (18.26)
 
-The operator and the environment are modelling assumptions of MODELS.md (the chapter names
+The operator and the environment are modelling assumptions (docs: models/teleoperation#operator; the chapter names
 neither): a spring-damper pulling the master towards an intended trajectory, and free space or a
 unilateral spring-damper wall. Units SI (kg, N·s/m, N/m, N, m).
 """
@@ -26,7 +26,7 @@ FORCES = ("applied", "reaction")
 """How the external force enters a :class:`MassDamper`: ``+f`` (an operator's push) or ``−f`` (a contact)."""
 
 ENVIRONMENTS = ("free", "wall")
-"""The environment models of MODELS.md §3.7."""
+"""The environment models of docs: models/teleoperation#operator."""
 
 
 @paramclass
@@ -78,7 +78,7 @@ class MassDamper(ContinuousBlock):
 
     Ports: inputs ``u`` (control force [N]) and ``f`` (external force [N]); outputs ``pos`` [m]
     and ``vel`` [m/s] (the true state; the controllers use the position and the observers'
-    estimates, MODELS.md §3.7). States ``x`` [m], ``v`` [m/s].
+    estimates, docs: models/teleoperation#plants). States ``x`` [m], ``v`` [m/s].
 
     Parameters
     ----------
@@ -142,7 +142,7 @@ def mass_damper_semi_implicit_update(x, u, p, tau):
 
 
 class MassDamperSemiImplicit(DiscreteBlock):
-    """:class:`MassDamper` stepped by semi-implicit Euler at its sample period (MODELS.md §4 ``teleop-free``).
+    """:class:`MassDamper` stepped by semi-implicit Euler at its sample period (docs: models/scenarios#teleop-free).
 
     The same equation (one text), ports, states, parameters and ``force`` argument as
     :class:`MassDamper` (inputs ``u``, ``f`` [N]; outputs ``pos`` [m], ``vel`` [m/s]; states ``x`` [m],
@@ -192,7 +192,7 @@ class MassDamperSemiImplicit(DiscreteBlock):
 # --------------------------------------------------------------------------- human operator
 @paramclass
 class HumanOperatorParams:
-    """The operator as a spring-damper towards an intended trajectory [assumed, MODELS.md §3.7].
+    """The operator as a spring-damper towards an intended trajectory [assumed, docs: models/teleoperation#operator].
 
     ``x_d(t) = amplitude · sin(2π frequency t)``; the usual intention-PD model of pHRI
     (cf. EmanueleFeola/phri).
@@ -218,7 +218,7 @@ def human_output(t, u, p, y):
 class HumanOperator(StaticBlock):
     """Human operator: ``f_h = K_h (x_d − x_m) + B_h (ẋ_d − ẋ_m)``, ``x_d = A sin(2π f t)`` [assumed].
 
-    A modelling assumption (MODELS.md §3.7: the chapter gives no operator model): the operator's
+    A modelling assumption (docs: models/teleoperation#operator: the chapter gives no operator model): the operator's
     arm is a spring-damper pulling the master handle towards the position they intend, on the
     true master state (the hand feels the handle, it does not estimate it).
 
@@ -253,7 +253,8 @@ class HumanOperator(StaticBlock):
 # --------------------------------------------------------------------------- environment
 @paramclass
 class EnvironmentParams:
-    """A unilateral spring-damper wall at ``x_w`` [assumed, MODELS.md §3.7; stiff variant 1e4, 20]."""
+    """A unilateral spring-damper wall at ``x_w`` [assumed, docs: models/teleoperation#operator; stiff variant 1e4,
+    20]."""
 
     x_w: float = param(0.3, unit="m", doc="wall position (contact for x_s > x_w)")
     K_e: float = param(1000.0, unit="N/m", doc="wall stiffness", ge=0)
@@ -271,12 +272,13 @@ def environment_output(t, u, p, y):
 
 
 class Environment(StaticBlock):
-    """The slave's environment: free space (``f_e = 0``) or a unilateral wall [assumed, MODELS.md §3.7].
+    """The slave's environment: free space (``f_e = 0``) or a unilateral wall [assumed, docs:
+    models/teleoperation#operator].
 
     ``wall``: ``f_e = max(0, K_e (x_s − x_w) + B_e ẋ_s)`` while ``x_s > x_w``, else 0 — a
     spring-damper that pushes and never pulls (the ``max``: a damper leaving the wall faster than
     the spring relaxes would otherwise glue the slave to it). The force sensor at the slave reads
-    ``f_e`` exactly (MODELS.md §3.7).
+    ``f_e`` exactly (docs: models/teleoperation).
 
     Ports: inputs ``pos`` [m], ``vel`` [m/s] (the slave's true state); output ``f`` (f_e [N],
     the force the environment exerts on the slave, entering its plant with a minus sign).

@@ -1,14 +1,15 @@
-"""Twin-rotor helicopter, Inteco TRAS (2-DOF): the plant of the chapter's §18.3, MODELS.md §3.6.
+"""Twin-rotor helicopter, Inteco TRAS (2-DOF): the plant of the chapter's §18.3, docs: models/twin-rotor.
 
 Eq. (18.22) is the Inteco "Two Rotor Aero-dynamical System" model (User's Manual §3.2, eqs. 5–8) with
-the chapter's typos fixed (MODELS.md §3.6): pitch θ and azimuth ψ of a beam carrying a main (vertical
+the chapter's typos fixed (docs: models/twin-rotor#model): pitch θ and azimuth ψ of a beam carrying a main (vertical
 thrust) and a tail (horizontal thrust) rotor, each rotor a first-order lag through its static rpm curve.
 
 State ``(θ, Ω_v, ψ, Ω_h, ū_v, ū_h)``; inputs ``uv`` (main rotor) and ``uh`` (tail rotor), normalised
 PWM in [−1, 1] (±24 V on the rig). The PWM saturation is *not* inside the plant: a
 :class:`~slidingmode.blocks.Saturation` block in front of it makes it visible in the diagram (STYLE P4).
 The rotor states ū stay in [−1, 1] by themselves when the inputs do (dū/dt = K(u − ū)/H′(ū) points
-inwards at ±1, H′ > 0 there), so MODELS.md's "ū clipped to [−1, 1]" is an invariant here, not a clip;
+inwards at ±1, H′ > 0 there), so the model's "ū clipped to [−1, 1]" (docs: models/twin-rotor#model) is an invariant
+here, not a clip;
 the rpm curves are only fitted on [−1, 1], so feeding |u| > 1 extrapolates them.
 
 Two integrations of the same equations (one text, :func:`_tras_terms`):
@@ -19,11 +20,12 @@ Two integrations of the same equations (one text, :func:`_tras_terms`):
   azimuth damping λ = (f_h + a2|ω_h|)/J_h(θ) ≤ 6.9e3 1/s at θ = 0 (hλ = 0.69 against RK4's real-axis limit
   2.785); J_h(θ) shrinks towards ±π/2, and hλ passes 2.785 for |θ| > 1.169 rad at full tail speed.
 - :class:`TRASSemiImplicit`, a discrete block that steps itself at its sample period h, semi-implicit in
-  the damping (MODELS.md §4 ``tras-seed``): the reference integration of MODELS.md, unconditionally stable
+  the damping (docs: models/scenarios#tras-seed): the integration the reference values were made with, unconditionally
+  stable
   in the damping (the seed set with physical pairing winds the beam through ±π/2). Kernels stay pure: the
   step is a map ``x_(k+1) = step(x_k, u_k, p, h)`` with u held over the step (STYLE P2).
 
-Static curves [lit data: Inteco ``tras_char.mat``, degree-5 least-squares refits, MODELS.md §3.6]:
+Static curves [lit data: Inteco ``tras_char.mat``, degree-5 least-squares refits, docs: models/twin-rotor#curves]:
 ``ω = H(ū)`` [rpm] and the thrust ``F(ω)`` [N], polynomials with the highest power first.
 """
 
@@ -43,7 +45,8 @@ __all__ = ["TRAS", "TRASParams", "TRASSemiImplicit", "TRAS_CURVES", "TRAS_SETS",
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 
 #: Static curves of the Inteco TRAS [lit data: ``tras_char.mat`` of RolandBistrischi/Twin-Rotor-System, 81 points
-#: each; degree-5 least-squares refits, highest power first; MODELS.md §3.6]. ``H_v``, ``H_h``: ū -> ω [rpm]
+#: each; degree-5 least-squares refits, highest power first; docs: models/twin-rotor#curves]. ``H_v``, ``H_h``: ū -> ω
+#: [rpm]
 #: (fit RMS 80 and 41 rpm, monotone on [−1, 1]); ``F_v``, ``F_h``: ω [rpm] -> thrust [N] (RMS 0.010 and
 #: 0.009 N on |ω| <= 3950 and 7500 rpm). The fits do not pass through 0: H(0) ≈ −8.4 / −9.2 rpm,
 #: F_v(0) = −0.0142 N, F_h(0) = +0.0091 N (within the fit RMS; see :func:`tras_rest_pitch`).
@@ -54,12 +57,13 @@ TRAS_CURVES = {
     "F_h": (-2.561e-20, 4.09653e-17, 3.16711e-12, -7.34253e-09, 2.12932e-05, 0.00913551),
 }
 
-_CURVE_DOC = "polynomial coefficients, highest power first (MODELS.md §3.6)"
+_CURVE_DOC = "polynomial coefficients, highest power first (docs: models/twin-rotor#curves)"
 
 
 @paramclass
 class TRASParams:
-    """Parameters of the TRAS model, eq. (18.22) as corrected (MODELS.md §3.6); default: the ``inteco`` set.
+    """Parameters of the TRAS model, eq. (18.22) as corrected (docs: models/twin-rotor#model); default: the ``inteco``
+    set.
 
     The named sets are :func:`tras_params` ``("inteco" | "seed" | "inteco-manual")``. ``c_theta`` and ``m_J``
     are the two structural differences between the Inteco model and the chapter's printed one, as weights
@@ -122,23 +126,25 @@ def _set(**kw) -> dict:
     return kw
 
 
-#: The named parameter sets of MODELS.md §3.6 (field -> value; the curves are :data:`TRAS_CURVES` in all).
+#: The named parameter sets of docs: models/twin-rotor#parameters (field -> value; the curves are :data:`TRAS_CURVES` in
+#: all).
 TRAS_SETS = {
     # [lit: Inteco TRAS_2dof_model.mdl]; D, E from E − D = 0.023790, D + F = 0.0030096 with F = 0.0021
     "inteco": _set(),
-    # the chapter's values [ch], signs fixed (MODELS.md §3.6): g(A−B) = 9.8 (1.0671 − 1.4678), gC = 9.8·0.0044,
+    # the chapter's values [ch], signs fixed (docs: models/twin-rotor#parameters): g(A−B) = 9.8 (1.0671 − 1.4678), gC =
+    # 9.8·0.0044,
     # H_c = A + B + C (dimensionally wrong, as printed), k_hv = +18, k_vh = +20 (no cos θ), no dJ_h/dt term;
     # rotor gains and curves are Inteco's [assumed]
     "seed": _set(J_v=0.02421, gAB=9.8 * (1.0671 - 1.4678), gC=9.8 * 0.0044, H_c=1.0671 + 1.4678 + 0.0044,
                  D=0.0006225, E=0.0224, F=0.0021, f_v=45.0, f_h=90.0, a1=0.1, a2=0.1, k_hv=18.0, k_vh=20.0,
                  c_theta=0.0, m_J=0.0),
-    # the Inteco manual's physical sums (MODELS.md §3.6, optional set)
+    # the Inteco manual's physical sums (docs: models/twin-rotor#parameters, optional set)
     "inteco-manual": _set(J_v=0.0307, gAB=-0.0536, gC=0.1088, H_c=0.02876, D=0.0013, E=0.0279, F=0.0021),
 }
 
 
 def tras_params(name: str = "inteco", **changes) -> TRASParams:
-    """The named parameter set ``name`` of MODELS.md §3.6, with optional field ``changes``.
+    """The named parameter set ``name`` of docs: models/twin-rotor#parameters, with optional field ``changes``.
 
     Parameters
     ----------
@@ -187,7 +193,7 @@ def _dpoly(c, x):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _tras_terms(x, uv, uh, p):
-    """Every term of eq. (18.22) at state ``x`` and held inputs ``uv``, ``uh`` (MODELS.md §3.6).
+    """Every term of eq. (18.22) at state ``x`` and held inputs ``uv``, ``uh`` (docs: models/twin-rotor#model).
 
     Returns ``(tv, bv, J_h, th, bh, duv, duh, wv, wh)``: the pitch torque without its damping ``tv`` and the
     damping coefficient ``bv`` (J_v dΩ_v/dt = tv − bv Ω_v), the azimuth inertia ``J_h``, torque ``th`` and
@@ -211,7 +217,8 @@ def _tras_terms(x, uv, uh, p):
 
 @njit(cache=True, error_model="numpy")
 def tras_deriv(t, x, u, p, dx):
-    """Eq. (18.22), corrected (MODELS.md §3.6): dx/dt of (θ, Ω_v, ψ, Ω_h, ū_v, ū_h); ``u = (u_v, u_h)``."""
+    """Eq. (18.22), corrected (docs: models/twin-rotor#model): dx/dt of (θ, Ω_v, ψ, Ω_h, ū_v, ū_h);
+    ``u = (u_v, u_h)``."""
     tv, bv, J_h, th, bh, duv, duh, wv, wh = _tras_terms(x, u[0], u[1], p)
     dx[0] = x[1]
     dx[1] = (tv - bv * x[1]) / p.J_v
@@ -241,7 +248,7 @@ def tras_semi_implicit_output(x, p, y):
 
 @njit(cache=True, error_model="numpy")
 def tras_semi_implicit_update(x, u, p, tau):
-    """One step of length ``tau`` semi-implicit in the damping (MODELS.md §4 ``tras-seed``), u held.
+    """One step of length ``tau`` semi-implicit in the damping (docs: models/scenarios#tras-seed), u held.
 
     Every term is evaluated at the old state; then ``Ω⁺ = (Ω + τ·rhs/J)/(1 + τ·b/J)`` for both rates
     (the damping ``b Ω`` taken at Ω⁺), the angles advance with the new rates (``θ⁺ = θ + τ Ω_v⁺``) and
@@ -269,7 +276,7 @@ _UNITS = {"uv": "-", "uh": "-", "theta": "rad", "psi": "rad", "omega_v": "rpm", 
 
 
 class TRAS(ContinuousBlock):
-    """Inteco two-rotor aero-dynamical system, eq. (18.22) as corrected in MODELS.md §3.6.
+    """Inteco two-rotor aero-dynamical system, eq. (18.22) as corrected in docs: models/twin-rotor#model.
 
     Ports: inputs ``uv`` (main rotor), ``uh`` (tail rotor), normalised PWM [−1, 1] (put a
     :class:`~slidingmode.blocks.Saturation` in front); outputs ``theta`` [rad] (pitch), ``psi`` [rad]
@@ -325,7 +332,7 @@ class TRAS(ContinuousBlock):
 
 
 class TRASSemiImplicit(DiscreteBlock):
-    """The TRAS stepped semi-implicitly in the damping at its sample period (MODELS.md §4 ``tras-seed``).
+    """The TRAS stepped semi-implicitly in the damping at its sample period (docs: models/scenarios#tras-seed).
 
     The same equations, ports, states and parameters as :class:`TRAS` (one text, :func:`_tras_terms`): inputs
     ``uv``, ``uh`` [-]; outputs ``theta``, ``psi`` [rad], ``omega_v``, ``omega_h`` [rpm]; states ``theta``,
@@ -381,7 +388,7 @@ def tras_hover(params: TRASParams | None = None, *, theta: float = 0.0) -> tuple
     """Main-rotor input that holds the pitch at ``theta`` at rest (Ω = 0, u_h = 0): ``(u_v, ω_v, F_v)``.
 
     Solves ``l_m F_v(H_v(u_v)) + g(A−B) cos θ − gC sin θ = 0`` on [−1, 1] (the static balance of the pitch
-    row of eq. 18.22; ū_v = u_v at rest). MODELS.md §3.6's check: Inteco hover at θ = 0 needs
+    row of eq. 18.22; ū_v = u_v at rest). The check of docs: models/twin-rotor#curves: Inteco hover at θ = 0 needs
     F_v = 0.248 N, ω_v ≈ 1890 rpm, u_v ≈ 0.29 (the degree-5 refit gives 0.304).
 
     Returns

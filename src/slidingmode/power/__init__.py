@@ -1,4 +1,5 @@
-"""Power networks beneath the machine models: data, power flow, faults and Kron reduction (MODELS.md §3.3, §3.5).
+"""Power networks beneath the machine models: data, power flow, faults and Kron reduction (docs: models/smib#fault,
+docs: models/multimachine#reduction).
 
 Plain NumPy/SciPy (and PYPOWER for the admittance matrix and the Newton power
 flow), below the plants in the house (STYLE §1): a MATPOWER-format

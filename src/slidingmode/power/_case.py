@@ -1,4 +1,4 @@
-"""Network data: a MATPOWER-format case plus a machine table (MODELS.md §3.5).
+"""Network data: a MATPOWER-format case plus a machine table (docs: models/multimachine#wscc9).
 
 The network is held in the field's lingua franca, the MATPOWER case format
 (version 2: ``bus``, ``branch`` and ``gen`` arrays with MATPOWER's columns, as
@@ -60,7 +60,7 @@ class MachineTable:
     H : ndarray, shape (n,)
         Inertia constant [s] on the system base.
     D : ndarray
-        Damping [pu per rad/s] multiplying ω − ω_s in the swing equation (MODELS.md §1).
+        Damping [pu per rad/s] multiplying ω − ω_s in the swing equation (docs: models/conventions#units).
     X_d, X_dp, X_q, X_qp : ndarray
         Synchronous and transient reactances [pu] (X'_d, X'_q as ``X_dp``, ``X_qp``).
     T_do, T_qo : ndarray

@@ -134,7 +134,7 @@ def power_flow(case: PowerCase, *, tol: float = 1e-12, max_iter: int = 30) -> Po
     >>> pf = power_flow(load_case("wscc9"))
     >>> pf.vm.round(4).tolist()
     [1.04, 1.025, 1.025, 1.0258, 0.9956, 1.0127, 1.0258, 1.0159, 1.0324]
-    >>> round(float(pf.S_gen[0].real), 5)   # the slack machine's P_g1 (MODELS.md §3.5)
+    >>> round(float(pf.S_gen[0].real), 5)   # the slack machine's P_g1 (docs: models/multimachine#reduction)
     0.71641
     """
     from pypower.bustypes import bustypes

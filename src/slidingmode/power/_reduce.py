@@ -1,4 +1,5 @@
-"""Generator internal nodes, constant-impedance loads, faults, line trips and Kron reduction (MODELS.md §3.3, §3.5).
+"""Generator internal nodes, constant-impedance loads, faults, line trips and Kron reduction (docs: models/smib#fault,
+docs: models/multimachine#reduction).
 
 What the library adds to the power flow: the network the machine models see.
 
@@ -34,7 +35,8 @@ TRIP_MODES = ("full", "AF")
 
 
 def internal_emfs(pf: PowerFlow) -> np.ndarray:
-    """Internal EMFs E'_i∠δ_i = V_t + jX'_d (S_g / V_t)* [pu] of every machine (MODELS.md §3.5 step 3).
+    """Internal EMFs E'_i∠δ_i = V_t + jX'_d (S_g / V_t)* [pu] of every machine (docs: models/multimachine#reduction step
+    3).
 
     Examples
     --------
@@ -49,7 +51,8 @@ def internal_emfs(pf: PowerFlow) -> np.ndarray:
 
 
 def load_admittances(pf: PowerFlow) -> np.ndarray:
-    """Constant-impedance load of every bus, y_L = (P_L − jQ_L) / |V|² [pu] (MODELS.md §3.5 step 4).
+    """Constant-impedance load of every bus, y_L = (P_L − jQ_L) / |V|² [pu] (docs: models/multimachine#reduction step
+    4).
 
     Examples
     --------
@@ -108,7 +111,8 @@ def _fault_admittance(fault_impedance: Any) -> complex | None:
 
 def reduced_admittance(pf: PowerFlow, *, fault_bus: Any = None, fault_impedance: Any = 0.0,
                        trip: Any = (), trip_mode: str = "full") -> np.ndarray:
-    """G + jB between the machines' internal nodes for one network state [pu] (MODELS.md §3.5 steps 1-6).
+    """G + jB between the machines' internal nodes for one network state [pu] (docs: models/multimachine#reduction steps
+    1-6).
 
     Parameters
     ----------
@@ -220,7 +224,7 @@ def fault_sequence(case_or_pf: PowerCase | PowerFlow, *, fault_bus: Any, trip_li
     >>> from slidingmode.power import load_case
     >>> seq = fault_sequence(load_case("wscc9"), fault_bus=7, trip_line="5-7")
     >>> G, B = seq.stage("postfault")
-    >>> round(float(G[0, 0]), 4), round(float(B[0, 0]), 4)    # MODELS.md §3.5, postfault 'full'
+    >>> round(float(G[0, 0]), 4), round(float(B[0, 0]), 4)    # docs: models/multimachine#reduction, postfault 'full'
     (1.1386, -2.2966)
     """
     pf = case_or_pf if isinstance(case_or_pf, PowerFlow) else power_flow(case_or_pf)
@@ -247,7 +251,8 @@ def _buses(numbers: list[float]) -> str:
 # -- the machines on the reduced network (plain NumPy; the plants' kernels compute the same in loops) ------------
 
 def machine_currents(Y: np.ndarray, delta: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(I_d, I_q)`` of each machine for internal EMFs E_i∠δ_i on the reduced network Y (MODELS.md §3.4).
+    """``(I_d, I_q)`` of each machine for internal EMFs E_i∠δ_i on the reduced network Y (docs:
+    models/multimachine#one-axis).
 
     I = Y (E e^{jδ}); I_q,i = Re(I_i e^{−jδ_i}), I_d,i = −Im(I_i e^{−jδ_i}) (Sauer–Pai frame at δ − π/2).
     """
@@ -277,7 +282,8 @@ def one_axis_equilibrium(Y: np.ndarray, delta: np.ndarray, Eq: np.ndarray, X_d: 
                          X_dp: np.ndarray) -> dict[str, np.ndarray]:
     """P_m, E_fd* and the currents that make (δ*, ω_s, E'_q*) an equilibrium of eq. (18.17) on ``Y``.
 
-    P_m,i := E'_q,i I_q,i(x*) and E_fd,i* := E'_q,i + (X_d,i − X'_d,i) I_d,i(x*) (MODELS.md §3.5).
+    P_m,i := E'_q,i I_q,i(x*) and E_fd,i* := E'_q,i + (X_d,i − X'_d,i) I_d,i(x*) (docs:
+    models/multimachine#equilibrium).
 
     Examples
     --------
@@ -306,7 +312,8 @@ def rotor_angle_separation(delta: np.ndarray) -> np.ndarray:
     return d.max(axis=-1) - d.min(axis=-1)
 
 
-# -- single machine, infinite bus (MODELS.md §3.3) ----------------------------------------------------------------
+# -- single machine, infinite bus (docs: models/smib#fault)
+# ----------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
 class Thevenin:
@@ -324,7 +331,7 @@ class Thevenin:
 
 def smib_thevenin(stage: str, *, X_t: float = 0.47, X_l1: float = 0.45, X_l2: float = 0.30, V_inf: float = 1.0,
                   fault_at: float = 0.0, fault_impedance: Any = 0.0, trip: str = "line2") -> Thevenin:
-    """Thevenin equivalent of the SMIB network of MODELS.md §3.3 for one stage, by nodal reduction.
+    """Thevenin equivalent of the SMIB network of docs: models/smib#fault for one stage, by nodal reduction.
 
     Topology: generator terminal — X_t — HV bus — two parallel lines X_l1, X_l2 —
     infinite bus V_inf∠0. The fault sits on line 2 at the fraction ``fault_at``

@@ -1,4 +1,5 @@
-"""Power-system scenarios of section 18.2 (MODELS.md §3.1–3.5, §4): SMIB and WSCC 9-bus, faults, excitation control.
+"""Power-system scenarios of section 18.2 (docs: models/smib, docs: models/multimachine, docs: models/scenarios): SMIB
+and WSCC 9-bus, faults, excitation control.
 
 - ``smib-cl`` (Fig. 18.2): 6th-order SMIB, output-feedback QC r = 3 + RED n = 2 on δ, from δ* + 0.2 rad;
 - ``smib-fault`` (Fig. 18.3): the same from the equilibrium through the §3.3 three-phase fault;
@@ -14,7 +15,7 @@ Cases beside the chapter's HOSM loop: ``open-loop`` (E_fd = E_fd*) and ``avr-pss
 PSS tuned at the operating point, :mod:`slidingmode.scenarios._power_tuning`).
 
 Checks: the general laws (E_fd within E_fd* ± α, settling, the τ³ law of r = 3) for every parameter
-set; MODELS.md §4's [ref] numbers only where the run's parameters are the ones they were produced with.
+set; the [ref] numbers of docs: models/scenarios only where the run's parameters are the ones they were produced with.
 """
 
 from __future__ import annotations
@@ -56,9 +57,9 @@ CONTROLLERS = ("hosm", "open-loop", "avr-pss")
 PLANT = "plant"
 FAULT_EVENT, CLEAR_EVENT = "fault", "clear"
 DELTA_SIGNAL = "plant.delta"
-LAM, BETA = (2.0, 1.5, 1.1), (1.0, 2.0)  # RED n = 2 and QC r = 3 gains [ch] (MODELS.md §4)
+LAM, BETA = (2.0, 1.5, 1.1), (1.0, 2.0)  # RED n = 2 and QC r = 3 gains [ch] (docs: models/scenarios)
 SMIB_DELTA = 0.744  # rad, the chapter's operating point
-SETTLE_TOL = 0.01  # rad: |δ − δ*| that counts as settled (MODELS.md §4)
+SETTLE_TOL = 0.01  # rad: |δ − δ*| that counts as settled (docs: models/scenarios)
 TAU3_MU = 5e4  # rad/s³: last-2-s |δ − δ*| <= μ Ts³ + floor (measured μ ≈ 2.5e4 at 1 ms, 2.7e4 at 0.1 ms)
 TAU3_FLOOR = 1e-7  # rad: what RK4 at h = 1e-4 s and round-off leave below the τ³ law
 
@@ -194,7 +195,7 @@ def build_smib_cl(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0, di
     Ts : float
         Sample period of the differentiator and the controller [s].
     alpha : float
-        QC magnitude [pu]: E_fd within E_fd* ± alpha (MODELS.md §4: 20).
+        QC magnitude [pu]: E_fd within E_fd* ± alpha (docs: models/scenarios: 20).
     L : float
         Differentiator bound [rad/s³] (200 [ch]).
     discretization : str
@@ -205,7 +206,7 @@ def build_smib_cl(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0, di
     efd_limits : (float, float), optional
         A field-voltage ceiling block (E_min, E_max) [pu] (the chapter has none).
     exciter_lag : float
-        Exciter time constant T_E [s] (0: none; MODELS.md §5 item 2).
+        Exciter time constant T_E [s] (0: none; docs: models/limitations#item-2).
     """
     _common("build_smib_cl", Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
             exciter_lag=exciter_lag)
@@ -218,7 +219,7 @@ def build_smib_fault(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0,
                      controller: str = "hosm", t_fault: float = 1.0, clear_after: float = 0.1,
                      fault_at: float = 0.0, fault_r: float = 0.0, fault_x: float = 0.0, trip: str = "line2",
                      efd_limits: tuple | None = None, exciter_lag: float = 0.0) -> tuple[Diagram, dict]:
-    """Fig. 18.3: the SMIB from its equilibrium through the three-phase fault of MODELS.md §3.3.
+    """Fig. 18.3: the SMIB from its equilibrium through the three-phase fault of docs: models/smib#fault.
 
     The parameters of :func:`build_smib_cl`, and:
 
@@ -302,7 +303,7 @@ def build_wscc9_fault(*, Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0,
     Parameters
     ----------
     Ts, alpha, L, discretization, controller, efd_limits, exciter_lag
-        As :func:`build_smib_cl`; MODELS.md §4: Ts = 1 ms, α = 5 pu [assumed], L = 500 [ch].
+        As :func:`build_smib_cl`; docs: models/scenarios: Ts = 1 ms, α = 5 pu [assumed], L = 500 [ch].
     t_fault, clear_after : float
         Fault instant and duration [s] (1.0 and 0.083: A&F's 5-cycle case [assumed timing]).
     fault_bus : int
@@ -310,7 +311,7 @@ def build_wscc9_fault(*, Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0,
     trip_line : str
         Line tripped at clearing, ``"5-7"``; ``"none"`` clears without a trip.
     trip_mode : {"full", "AF"}
-        What the trip removes (MODELS.md §3.5 step 6).
+        What the trip removes (docs: models/multimachine#reduction step 6).
     fault_r, fault_x : float
         Fault impedance [pu] (0: bolted).
     noise : float
@@ -337,7 +338,7 @@ def build_wscc9_fault(*, Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0,
 
 
 build_wscc9_fault_noise = variant(build_wscc9_fault, "build_wscc9_fault_noise",
-    """``wscc9-fault`` with uniform noise ±1e-3 rad on every measured δ_i (MODELS.md §4).
+    """``wscc9-fault`` with uniform noise ±1e-3 rad on every measured δ_i (docs: models/scenarios#wscc9-fault).
 
     The parameters of :func:`build_wscc9_fault`, with ``noise = 1e-3`` by default.
     """, noise=1e-3)
@@ -348,7 +349,7 @@ def build_wscc9_classical(*, t_fault: float = 0.0, clear_after: float = 0.083, f
                           fault_x: float = 0.0) -> tuple[Diagram, dict]:
     """The classical WSCC 9-bus model at the power flow's equilibrium through A&F's fault (no control).
 
-    Parameters as :func:`build_wscc9_fault` (MODELS.md §4: fault at t = 0 cleared after 0.083 s, ``full``).
+    Parameters as :func:`build_wscc9_fault` (docs: models/scenarios: fault at t = 0 cleared after 0.083 s, ``full``).
     """
     name = "build_wscc9_classical"
     t_f, t_c = _fault_times(name, t_fault, clear_after)
@@ -422,7 +423,8 @@ def _columns(v: np.ndarray) -> np.ndarray:
 
 
 def _matches(sp: dict, **want) -> bool:
-    """The run's scenario parameters equal the ones MODELS.md's numbers were produced with."""
+    """The run's scenario parameters equal the ones the reference values of docs: models/scenarios were produced
+    with."""
     return all(sp.get(k) == v for k, v in want.items())
 
 
@@ -465,13 +467,15 @@ def _smib_cl_checks(res: SimResult) -> list[Check]:
                    exciter_lag=0.0)
     if ref and sp["Ts"] == 1e-3 and T >= 2.0:
         k = int(np.argmin(d))
-        out += [_band("undershoot min δ", d[k], 0.7225, 0.003, "rad", "MODELS.md §4 smib-cl [ref]: 0.7225 rad"),
-                _band("time of the undershoot", t[k], 0.70, 0.05, "s", "MODELS.md §4 smib-cl [ref]: t ≈ 0.70 s"),
-                _band("settling time (MODELS.md)", ts, 1.0, 0.15, "s",
-                      "MODELS.md §4 smib-cl [ref]: |δ − δ*| < 0.01 rad after ≈ 1.0 s")]
+        out += [_band("undershoot min δ", d[k], 0.7225, 0.003, "rad",
+                      "docs: models/scenarios#smib-cl [ref]: 0.7225 rad"),
+                _band("time of the undershoot", t[k], 0.70, 0.05, "s",
+                      "docs: models/scenarios#smib-cl [ref]: t ≈ 0.70 s"),
+                _band("settling time (reference)", ts, 1.0, 0.15, "s",
+                      "docs: models/scenarios#smib-cl [ref]: |δ − δ*| < 0.01 rad after ≈ 1.0 s")]
         efd = field_voltage(res)
         out.append(Check("E_fd reaches both E_fd* ± 20", float(np.ptp(efd)), lo=2 * 20.0 - 1e-6, hi=2 * 20.0 + 1e-9,
-                         unit="pu", note="MODELS.md §4: E_fd bang-bang between E_fd* ± 20"))
+                         unit="pu", note="docs: models/scenarios: E_fd bang-bang between E_fd* ± 20"))
     if sp["controller"] == "open-loop" and T >= 4.0:
         out.append(Check("open loop settles slower: settling time", ts, lo=3.0, unit="s",
                          note="[ref] 7.1 s: only the dampers and the flux decay damp the kick (HOSM ≈ 1.0 s)"))
@@ -502,13 +506,13 @@ def _smib_fault_checks(res: SimResult) -> list[Check]:
         back = t > t[k]
         kb = int(np.argmin(np.where(back, d, np.inf)))
         Ts = float(sp["Ts"])
-        note = "MODELS.md §4 smib-fault [ref]"
+        note = "docs: models/scenarios#smib-fault [ref]"
         if Ts in (1e-3, 1e-4):
             out += [_band("first swing max δ", d[k], 1.153, 0.01, "rad", f"{note}: 1.153 rad"),
                     _band("time of the first swing", t[k], 1.23, 0.03, "s", f"{note}: t ≈ 1.23 s"),
                     _band("back-swing min δ", d[kb], 0.176, 0.01, "rad", f"{note}: 0.176 rad"),
                     _band("time of the back-swing", t[kb], 1.61, 0.03, "s", f"{note}: t ≈ 1.61 s"),
-                    _band("settling time (MODELS.md)", _settling(t, e), 3.4, 0.25, "s",
+                    _band("settling time (reference)", _settling(t, e), 3.4, 0.25, "s",
                           f"{note}: |δ − δ*| < 0.01 rad after ≈ 3.4 s"),
                     _band("max |ω − ω_s|", np.abs(res[f"{PLANT}.omega"] - 377.0).max(), 4.1, 0.15, "rad/s",
                           f"{note}: ≈ 4.1 rad/s")]
@@ -526,13 +530,13 @@ def _smib_fault_checks(res: SimResult) -> list[Check]:
                              unit="rad", note=f"{note}: settles only to ≈ 1e-2 rad at Ts = 10 ms"))
     if _matches(sp, controller="open-loop", **base) and T >= 2.0:
         out.append(_band("open loop: first swing max δ", d[after].max(), 1.40, 0.02, "rad",
-                         "MODELS.md §4 smib-fault [ref]: 1.40 rad"))
+                         "docs: models/scenarios#smib-fault [ref]: 1.40 rad"))
         if T >= 10.0:
             late = t >= 5.0
             out += [_band("open loop: min δ over 5-10 s", d[late].min(), 0.733, 0.01, "rad",
-                          "MODELS.md §4 [ref]: lightly damped oscillation between 0.73 and 1.05 rad"),
+                          "docs: models/scenarios [ref]: lightly damped oscillation between 0.73 and 1.05 rad"),
                     _band("open loop: max δ over 5-10 s", d[late].max(), 1.047, 0.01, "rad",
-                          "MODELS.md §4 [ref]: lightly damped oscillation between 0.73 and 1.05 rad")]
+                          "docs: models/scenarios [ref]: lightly damped oscillation between 0.73 and 1.05 rad")]
     if sp["controller"] == "avr-pss" and T >= 6.0:
         out.append(Check("AVR+PSS: stable (max δ)", d.max(), hi=math.pi, unit="rad",
                          note="[ref] of this implementation: first swing survives, the stabilizer damps it"))
@@ -551,7 +555,7 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
     base = dict(t_fault=1.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full", fault_r=0.0,
                 fault_x=0.0, equilibrium="chapter", efd_limits=None, exciter_lag=0.0, discretization="euler",
                 L=500.0)
-    note = "MODELS.md §4 wscc9-fault [ref]"
+    note = "docs: models/scenarios#wscc9-fault [ref]"
     hosm_ref = _matches(sp, controller="hosm", **base)
     if hosm_ref and not sp["noise"] and T >= 1.5:  # the first swing peaks at 1.37 s
         k = int(np.argmax(d21))
@@ -586,7 +590,7 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
             out.append(Check("alpha 2: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), lo=SETTLE_TOL,
                              unit="rad", note=f"{note}: alpha 2 not settled in 10 s"))
     if hosm_ref and sp["noise"] == 1e-3 and sp["alpha"] == 5.0 and sp["Ts"] == 1e-3 and T >= 2.0:
-        nn = "MODELS.md §4 wscc9-fault-noise"
+        nn = "docs: models/scenarios#wscc9-fault-noise"
         out.append(Check("noise: peak δ2 − δ1", d21.max(), lo=65.0, hi=78.0, unit="deg",
                          note=f"{nn} [ref]: ≈ 74° (one noise realization; 67.5-73.6° over seeds 0-15 here)"))
         if T >= 8.0:
@@ -645,9 +649,9 @@ def _classical_checks(res: SimResult) -> list[Check]:
     out = []
     if T >= 1.0 and _matches(sp, t_fault=0.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full",
                              fault_r=0.0, fault_x=0.0):
-        note = "MODELS.md §4 wscc9-classical [verified]; ANDES GENCLS 85.527°, 60.735°"
+        note = "docs: models/scenarios#wscc9-classical [verified]; ANDES GENCLS 85.527°, 60.735°"
         out.append(_band("peak δ2 − δ1", np.degrees(d[1] - d[0]).max(), 85.53, 0.05, "deg", f"{note}: 85.53°"))
-        if T >= 4.0:  # δ3 − δ1 peaks in a later swing: MODELS.md's 4 s horizon
+        if T >= 4.0:  # δ3 − δ1 peaks in a later swing: the 4 s horizon of docs: models/scenarios#wscc9-classical
             out.append(_band("peak δ3 − δ1", np.degrees(d[2] - d[0]).max(), 60.73, 0.05, "deg", f"{note}: 60.73°"))
     out.append(_synchronism(res))
     if T >= float(sp["t_fault"]) + float(sp["clear_after"]) + 0.5:

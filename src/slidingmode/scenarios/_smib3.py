@@ -1,4 +1,5 @@
-"""`smib3-cl`: Fig. 18.2's output-feedback loop on the one-axis SMIB design model (MODELS.md §3.2, §4).
+"""`smib3-cl`: Fig. 18.2's output-feedback loop on the one-axis SMIB design model (docs: models/smib#third-order, docs:
+models/scenarios).
 
 Cases (the comparisons of the figure): ``hosm`` the chapter's loop (QC r = 3 +
 RED n = 2, Euler at Ts = 1 ms), ``hosm-fast`` the same at Ts = 0.1 ms (the τ³
@@ -21,7 +22,7 @@ from slidingmode.scenarios._registry import Check, ScenarioSpec, register
 __all__ = ["build_smib3_cl", "SMIB3_CL"]
 
 DELTA_STAR = 0.744  # rad, the chapter's operating point
-KICK = 0.2  # rad, initial rotor-angle offset [assumed, MODELS.md §4 smib-cl]
+KICK = 0.2  # rad, initial rotor-angle offset [assumed, docs: models/scenarios#smib-cl]
 CONTROLLERS = ("hosm", "open-loop")
 
 # signal and block names the checks and the figure read (one place to follow a renaming)
@@ -29,7 +30,7 @@ EXC = "exc"
 CTRL = f"{EXC}.ctrl"  # the controller inside the output-feedback subsystem
 EFD_OPEN = "efd"  # the constant field voltage of the open loop
 
-SETTLE_TOL = 0.01  # rad, |δ − δ*| that counts as settled (MODELS.md §4 smib-cl)
+SETTLE_TOL = 0.01  # rad, |δ − δ*| that counts as settled (docs: models/scenarios#smib-cl)
 SETTLE_BY = 1.5  # s, the loop is settled from here on [ref: ≈ 1.0 s at alpha 20, L 200; ≈ 1.3 s at alpha 10]
 TAU3_MU = 3e4  # rad/s³: last-2-s |δ − δ*| <= μ Ts³ (measured μ ≈ 1.7e4 for Ts = 0.1 … 2 ms; test_scenarios)
 TAU3_FLOOR = 1e-7  # rad: what the plant's RK4 step (h = 1e-4 s) and round-off leave below the τ³ law
@@ -93,7 +94,7 @@ def _efd(res: SimResult) -> np.ndarray:
 
 
 def _checks(res: SimResult) -> list[Check]:
-    """Claims of MODELS.md §4 smib-cl on the one-axis model; every band from the recorded parameters."""
+    """Claims of docs: models/scenarios#smib-cl on the one-axis model; every band from the recorded parameters."""
     t, T = res.time, res.time[-1]
     e = np.abs(res["plant.delta"] - _delta_star(res))
     if res.meta["scenario_params"]["controller"] == "open-loop":

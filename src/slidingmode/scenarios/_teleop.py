@@ -1,4 +1,5 @@
-"""Bilateral teleoperation under constant delay: ``teleop-free``, ``teleop-wall``, ``teleop-pd`` (MODELS.md §3.7, §4).
+"""Bilateral teleoperation under constant delay: ``teleop-free``, ``teleop-wall``, ``teleop-pd`` (docs:
+models/teleoperation#operator, docs: models/scenarios#teleop-free).
 
 The scheme of Fig. 18.9 as three subsystems between the operator and the environment::
 
@@ -8,9 +9,9 @@ The scheme of Fig. 18.9 as three subsystems between the operator and the environ
              impedance (18.30)                        2-SMC impedance (18.36) or PD
 
 Every block runs at the chapter's dt = 1e-4 s; the plants are stepped by semi-implicit Euler at
-their sample period (MODELS.md §4 ``teleop-free``), or integrated by the engine
-(``plant="continuous"``). Metrics are taken after 2 s. The checks' bands are MODELS.md's
-expected values with their tolerance, computed from the parameters the result records.
+their sample period (docs: models/scenarios#teleop-free), or integrated by the engine
+(``plant="continuous"``). Metrics are taken after 2 s. The checks' bands are the expected values of
+docs: models/scenarios#teleop-free with their tolerance, computed from the parameters the result records.
 """
 
 from __future__ import annotations
@@ -52,9 +53,9 @@ __all__ = ["build_teleop", "master_side", "slave_side", "teleop_metrics", "imped
 CONTROLLERS = ("smc", "pd")
 PLANTS = ("semi_implicit", "continuous")
 METRICS_AFTER = 2.0  # s, metrics skip the start-up (observers converging, first message arriving)
-MAX_DELAY = 1.5  # s, the channel's buffer: the delay sweep's range (MODELS.md §4)
+MAX_DELAY = 1.5  # s, the channel's buffer: the delay sweep's range (docs: models/scenarios)
 
-# chapter parameters [ch] (MODELS.md §3.7)
+# chapter parameters [ch] (docs: models/teleoperation#parameters)
 MASTER = MassDamperParams(M=1.9, C=0.9)
 SLAVE = MassDamperParams(M=7.0, C=0.9)
 
@@ -160,7 +161,7 @@ def build_teleop(*, T: float = 0.5, T2: float | None = None, controller: str = "
                  B_e: float = 5.0, Ts: float = 1e-4, h: float = 1e-4, plant: str = "semi_implicit",
                  feedforward: str = "model", switching: str = "fixed", position_noise: float = 0.0,
                  max_delay: float = MAX_DELAY) -> tuple[Diagram, dict]:
-    """The teleoperator of MODELS.md §3.7 with the chapter's parameters (Figs. 18.9-18.11).
+    """The teleoperator of docs: models/teleoperation with the chapter's parameters (Figs. 18.9-18.11).
 
     Parameters
     ----------
@@ -184,7 +185,8 @@ def build_teleop(*, T: float = 0.5, T2: float | None = None, controller: str = "
     h : float
         Plant step of the semi-implicit plants [s] (ignored with ``plant="continuous"``).
     plant : {"semi_implicit", "continuous"}
-        Plants stepped by semi-implicit Euler at ``h`` (MODELS.md), or integrated by the engine.
+        Plants stepped by semi-implicit Euler at ``h`` (docs: models/scenarios#teleop-free), or integrated by the
+        engine.
     feedforward : {"model", "acceleration"}
         The slave's delayed master acceleration (the law variant of
         :class:`~slidingmode.blocks.SlaveImpedanceSMC`): from the delayed 18.31, or the observer's â_m^d.
@@ -194,13 +196,13 @@ def build_teleop(*, T: float = 0.5, T2: float | None = None, controller: str = "
         Bound of uniform noise on both measured positions [m] (0: none).
     max_delay : float
         The longest delay the channel holds [s] (structural: the buffers' length; the default, the
-        sweep range of MODELS.md §4, lets every run of the family share one compiled loop).
+        sweep range of docs: models/scenarios, lets every run of the family share one compiled loop).
 
     Returns
     -------
     (Diagram, dict)
         The closed loop (blocks ``human``, ``master.*``, ``channel.*``, ``slave.*``, ``env``) and its
-        initial states (every state 0, MODELS.md §4: the empty ``{}``).
+        initial states (every state 0, docs: models/scenarios: the empty ``{}``).
 
     Examples
     --------
@@ -286,7 +288,8 @@ def impedance_residual(res: SimResult, *, window: float = 1e-3) -> np.ndarray:
 
 
 def teleop_metrics(res: SimResult, *, after: float = METRICS_AFTER) -> dict[str, np.ndarray]:
-    """MODELS.md §4's teleoperation metrics of a result (floats, or arrays over a batch), after ``after`` s.
+    """The teleoperation metrics of docs: models/scenarios#teleop-free for a result (floats, or arrays over a batch),
+    after ``after`` s.
 
     Keys (SI units; a metric whose signals were not recorded is left out): ``master_rms``,
     ``master_max`` (x_m − x_d), ``slave_rms``, ``slave_max`` (x_s − K_p x_m^d), ``undelayed_rms``
@@ -337,7 +340,8 @@ def teleop_metrics(res: SimResult, *, after: float = METRICS_AFTER) -> dict[str,
 
 
 # --------------------------------------------------------------------------- checks
-FULL_HORIZON = 29.0  # s: the [ref] values of MODELS.md §4 are over 30 s runs; shorter runs get the generic checks
+# s: the [ref] values of docs: models/scenarios are over 30 s runs; shorter runs get the generic checks
+FULL_HORIZON = 29.0
 
 
 def _mm(v: float) -> float:
@@ -345,7 +349,8 @@ def _mm(v: float) -> float:
 
 
 def _checks(res: SimResult) -> list[Check]:
-    """MODELS.md §4's teleoperation claims that apply to this case; bands from the recorded parameters."""
+    """The teleoperation claims of docs: models/scenarios#teleop-free that apply to this case; bands from the recorded
+    parameters."""
     if res.batch_shape:
         return []  # a sweep: its own figure and metrics (teleop_metrics over the batch)
     sp = res.meta.get("scenario_params", {})

@@ -120,7 +120,7 @@ def _delay_checks(res: SimResult) -> list[Check]:
         return [Check("min over T of x_s − K_p x_m^d RMS", rms.min(), lo=15.0, unit="mm",
                       note="the PD slave lags the delayed master at every delay ([ref] 20.4 mm at T = 0.5 s)")]
     return [Check("max over T of x_s − K_p x_m^d RMS", rms.max(), hi=0.9, unit="mm",
-                  note="MODELS.md §4: 0.67 mm at T = 0.1, 0.5, 1.0 s, delay-independent"),
+                  note="docs: models/scenarios: 0.67 mm at T = 0.1, 0.5, 1.0 s, delay-independent"),
             Check("min over T of x_s − K_p x_m^d RMS", rms.min(), lo=0.45, unit="mm", note="same band"),
             Check("spread over T (max/min RMS)", rms.max() / rms.min(), hi=1.6, unit="-",
                   note="delay independence: within the chattering's own spread"),
@@ -129,7 +129,7 @@ def _delay_checks(res: SimResult) -> list[Check]:
 
 
 def _mass_checks(res: SimResult) -> list[Check]:
-    """Claims over the mass sweep: robust to ±20 % (MODELS.md §4 variant), stable from half to twice M_s."""
+    """Claims over the mass sweep: robust to ±20 % (docs: models/scenarios variant), stable from half to twice M_s."""
     if res.time[-1] < 29.0 or not res.batch_shape:
         return []
     m = teleop_metrics(res, after=SWEEP_AFTER)

@@ -1,4 +1,5 @@
-"""Twin-rotor scenarios of section 18.3 (MODELS.md §3.6, §4): the chapter's tracking law and what it needs.
+"""Twin-rotor scenarios of section 18.3 (docs: models/twin-rotor, docs: models/scenarios): the chapter's tracking law
+and what it needs.
 
 - ``tras-seed`` (Figs. 18.7 azimuth, 18.8 pitch): the chapter's parameter set, one super-twisting
   differentiator per measured angle (eq. 18.23) and the r = 2 quasi-continuous law (eq. 18.24 as
@@ -26,10 +27,11 @@ One :class:`~slidingmode.subsystem.Subsystem` per channel, ``pitch`` and ``azimu
 channel's error). The plant is ``plant`` (:class:`~slidingmode.plants.TRAS`, or
 :class:`~slidingmode.plants.TRASSemiImplicit` with ``plant_model="semi-implicit"``).
 
-Metrics (MODELS.md §4 ``tras-seed``): pitch error after 10 s (RMS, max, the chatter's dominant frequency
+Metrics (docs: models/scenarios#tras-seed): pitch error after 10 s (RMS, max, the chatter's dominant frequency
 and half peak-to-peak); azimuth error in the settled windows (10 s after each reference edge until 1 s
 before the next); azimuth settling per edge = first time |e| < 0.04 rad holds for 2 s; saturation = share
-of the run with |u| > 0.999. Checks: MODELS.md §4's [ref] numbers as bands where the run's parameters are
+of the run with |u| > 0.999. Checks: the [ref] numbers of docs: models/scenarios#tras-seed as bands where the run's
+parameters are
 the ones they were produced with; this implementation's numbers, marked as such, for the PID baseline.
 """
 
@@ -76,17 +78,18 @@ PLANT_MODELS = ("continuous", "semi-implicit")
 PLANT = "plant"
 CHANNELS = ("pitch", "azimuth")
 
-#: References (MODELS.md §3.6): θ_ref = 0.1 sin(2π t/60) rad, ψ_ref = 0.4 sq(2π 0.015 t) rad.
+#: References (docs: models/twin-rotor#references): θ_ref = 0.1 sin(2π t/60) rad, ψ_ref = 0.4 sq(2π 0.015 t) rad.
 PITCH_REF = SineParams(amplitude=0.1, frequency=1.0 / 60.0)
 AZIMUTH_REF = SineParams(amplitude=0.4, frequency=0.015)
 #: Initial plant state (θ, Ω_v, ψ, Ω_h, ū_v, ū_h) of the chapter: "starts from a rest point" with 0.01 [ch].
 X0_PLANT = (0.01, 0.01, 0.01, 0.01, 0.0, 0.0)
 
 #: The chapter's STD gains per channel (eq. 18.23), factors of (√L, L): pitch λ_1,2 = 1.1 on the root term and
-#: λ_1,1 = 1.5 on the sign term (Levant's standard pair reversed, MODELS.md §3.6 and §5 item 7), azimuth
+#: λ_1,1 = 1.5 on the sign term (Levant's standard pair reversed, docs: models/twin-rotor#differentiator, docs:
+#: models/limitations#item-7), azimuth
 #: λ_2,2 = 1.81, λ_2,1 = 1.85 [ch].
 STD_LAM = {"pitch": (1.1, 1.5), "azimuth": (1.81, 1.85)}
-#: Order-2 RED gains of the r = 3 alternative (MODELS.md §3.6: Levant's common n = 2 choice).
+#: Order-2 RED gains of the r = 3 alternative (docs: models/twin-rotor#r3: Levant's common n = 2 choice).
 RED_LAM = (3.0, 1.5, 1.1)
 
 
@@ -237,7 +240,8 @@ def build_tras(*, parameters: str = "seed", pairing: str = "seed", controller: s
         Rotor gains [rpm/s] (both sets: 6100, 37000; 1e6 removes the rotor lag).
     plant_model : {"continuous", "semi-implicit"}
         :class:`~slidingmode.plants.TRAS` integrated by the engine's Runge–Kutta method, or
-        :class:`~slidingmode.plants.TRASSemiImplicit` stepping itself at ``h`` (MODELS.md's integration).
+        :class:`~slidingmode.plants.TRASSemiImplicit` stepping itself at ``h`` (the integration of docs:
+        models/twin-rotor#integration).
     h : float
         Step of the semi-implicit plant [s] (an integer multiple of the grid's dt).
 
@@ -289,7 +293,7 @@ build_tras_seed = variant(build_tras, "build_tras_seed",
     """``tras-seed``: :func:`build_tras`, the chapter's set, law and pairing.
 
     Defaults: ``parameters="seed"``, ``pairing="seed"``, ``controller="qc2"``, α = (18.02, 450.02), L = 20,
-    Ts = 1 ms (MODELS.md §4).
+    Ts = 1 ms (docs: models/scenarios).
     """)
 build_tras_inteco = variant(build_tras, "build_tras_inteco",
     """``tras-inteco``: the chapter's law on the identified plant.
@@ -300,7 +304,7 @@ build_tras_inteco_r3 = variant(build_tras, "build_tras_inteco_r3",
     """``tras-inteco-r3``: QC r = 3 + RED n = 2 per angle.
 
     Defaults: ``parameters="inteco"``, ``pairing="physical"``, ``controller="qc3"``, α = (1, 1), L = 20,
-    ``lam = (3, 1.5, 1.1)``, no hover bias, Ts = 1 ms (MODELS.md §3.6).
+    ``lam = (3, 1.5, 1.1)``, no hover bias, Ts = 1 ms (docs: models/twin-rotor#r3).
     """, parameters="inteco", pairing="physical", controller="qc3", alpha_pitch=1.0, alpha_azimuth=1.0)
 
 
@@ -358,7 +362,7 @@ def _applied(res: SimResult, port: str) -> np.ndarray:
 
 def tras_metrics(res: SimResult, *, settle_tol: float = 0.04, settle_hold: float = 2.0, after: float = 10.0,
                  sat_level: float = 0.999) -> dict[str, float]:
-    """MODELS.md §4's metrics of a TRAS run (unbatched): tracking, chatter, settling, saturation.
+    """The metrics of a TRAS run (unbatched; docs: models/scenarios#tras-seed): tracking, chatter, settling, saturation.
 
     Parameters
     ----------
@@ -434,7 +438,8 @@ def tras_metrics(res: SimResult, *, settle_tol: float = 0.04, settle_hold: float
 
 MRAD = 1e-3
 
-#: MODELS.md §4 [ref] rows as bands (value, lo, hi); keys are (scenario kind, Ts). "why" notes the source.
+#: The [ref] rows of docs: models/scenarios as bands (value, lo, hi); keys are (scenario kind, Ts). "why" notes the
+#: source.
 _EXPECTED = {
     ("seed", 1e-3): {"pitch_rms": (1.0, 0.8, 1.25), "pitch_max": (1.8, 1.4, 2.4), "pitch_chatter": (1.0, 0.6, 1.4),
                      "azimuth_rms": (1.2, 0.9, 1.6), "settle": ((4.2, 4.4), 4.0, 4.6)},
@@ -442,7 +447,8 @@ _EXPECTED = {
                      "azimuth_rms": (1.7, 1.2, 2.2), "settle": ((5.9, 6.1), 5.6, 6.4)},
     ("r3", 1e-3): {"pitch_rms": (0.2, 0.12, 0.3), "pitch_max": (0.8, 0.5, 1.2), "azimuth_rms": (0.8, 0.6, 1.0),
                    "settle": ((2.7, 5.0), 2.4, 5.3), "sat": ((0.21, 0.23), 0.18, 0.26)},
-    # 10 ms: the maximum of a chattering error moves with one-ulp differences (MODELS.md's semi-implicit Euler
+    # 10 ms: the maximum of a chattering error moves with one-ulp differences (the semi-implicit Euler of docs:
+    # models/twin-rotor#integration
     # plant: 6.4 mrad; this RK4 plant: 10.6; the semi-implicit twin: 7.8) -> a wide band
     ("r3", 1e-2): {"pitch_rms": (1.3, 1.0, 1.7), "pitch_max": (6.4, 4.0, 15.0), "azimuth_rms": (3.2, 2.5, 4.2),
                    "settle": ((2.5, 4.6), 2.2, 5.4), "sat": ((0.27, 0.36), 0.24, 0.40)},
@@ -460,7 +466,7 @@ def _row(kind: str, Ts: float) -> dict | None:
     return None
 
 
-def _band(name: str, value: float, entry, unit: str, scale: float = 1.0, what: str = "MODELS.md §4") -> Check:
+def _band(name: str, value: float, entry, unit: str, scale: float = 1.0, what: str = "docs: models/scenarios") -> Check:
     ref, lo, hi = entry
     ref_text = "–".join(f"{r:g}" for r in ref) if isinstance(ref, tuple) else f"{ref:g}"
     return Check(name, value / scale, lo=lo, hi=hi, unit=unit, note=f"{what}: {ref_text} {unit}")
@@ -510,12 +516,12 @@ def _seed_checks(res: SimResult) -> list[Check]:
                 _band("azimuth settling, slowest edge", m["settle_max"], row["settle"], "s"),
                 Check("pitch chatter frequency", m["pitch_chatter_hz"], lo=(70.0 if ms == "1 ms" else 11.0),
                       hi=(95.0 if ms == "1 ms" else 14.0), unit="Hz",
-                      note=("MODELS.md §4: ≈ 16.7 Hz; this implementation chatters with a 12-sample period "
+                      note=("docs: models/scenarios: ≈ 16.7 Hz; this implementation chatters with a 12-sample period "
                             "(83.3 Hz = 5 × 16.7 Hz, for RK4, Heun, Euler and the semi-implicit plant alike) "
-                            "[ref: this library]") if ms == "1 ms" else "MODELS.md §4: 12.5 Hz"),
+                            "[ref: this library]") if ms == "1 ms" else "docs: models/scenarios: 12.5 Hz"),
                 Check("saturated share of u_v and u_h (least)", min(m["sat_uv"], m["sat_uh"]), lo=0.9, unit="-",
-                      note="MODELS.md §4: 100 % (bang-bang); measured 92 % pitch (u_h), 99.4 % azimuth at 1 ms, "
-                           "100 % at 10 ms [ref: this library]")]
+                      note="docs: models/scenarios: 100 % (bang-bang); measured 92 % pitch (u_h), 99.4 % azimuth "
+                           "at 1 ms, 100 % at 10 ms [ref: this library]")]
     elif _is_pid_baseline(sp, "seed", "seed"):
         out += _pid_checks(m, "seed")
     return out
@@ -533,25 +539,25 @@ def _inteco_checks(res: SimResult) -> list[Check]:
     lagged = sp["K_v"] == 6100.0 and sp["K_h"] == 37000.0
     if law and lagged:
         out += [Check("pitch limit-cycle frequency", m["pitch_cycle_hz"], lo=0.4, hi=0.62, unit="Hz",
-                      note="MODELS.md §4: ≈ 0.51 Hz"),
+                      note="docs: models/scenarios: ≈ 0.51 Hz"),
                 Check("pitch limit-cycle half amplitude", m["pitch_cycle_amp"], lo=0.34, hi=0.42, unit="rad",
-                      note="MODELS.md §4: 0.37–0.39 rad (half peak-to-peak over t >= 10 s; cycle by cycle the "
-                           "mean peak-to-trough is 2 × 0.325 rad, the cycle is lopsided: +0.08 / −0.57 rad)"),
+                      note="docs: models/scenarios: 0.37–0.39 rad (half peak-to-peak over t >= 10 s; cycle by cycle "
+                           "the mean peak-to-trough is 2 × 0.325 rad, the cycle is lopsided: +0.08 / −0.57 rad)"),
                 Check("pitch RMS error (t >= 10 s)", m["pitch_rms"], lo=0.27, hi=0.37, unit="rad",
-                      note="MODELS.md §4: 0.32 rad"),
+                      note="docs: models/scenarios: 0.32 rad"),
                 Check("azimuth RMS error, settled windows", m["azimuth_rms"], lo=0.035, hi=0.065, unit="rad",
-                      note="MODELS.md §4: 0.048 rad (chatter ±0.1 rad)"),
+                      note="docs: models/scenarios: 0.048 rad (chatter ±0.1 rad)"),
                 Check("azimuth edges settled within 0.04 rad", m["edges_settled"], hi=0.0, unit="-",
-                      note="MODELS.md §4: never stays within 0.04 rad"),
+                      note="docs: models/scenarios: never stays within 0.04 rad"),
                 Check("saturated share of u_v and u_h (least)", min(m["sat_uv"], m["sat_uh"]), lo=0.95, unit="-",
-                      note="MODELS.md §4: 97–100 %")]
+                      note="docs: models/scenarios: 97–100 %")]
     elif law and sp["K_v"] >= 1e6 and sp["K_h"] >= 1e6:
         out += [Check("no rotor lag: pitch RMS error (t >= 10 s)", m["pitch_rms"] / MRAD, lo=0.4, hi=0.8,
-                      unit="mrad", note="MODELS.md §4: 0.6 mrad (K_v = K_h = 1e6)"),
+                      unit="mrad", note="docs: models/scenarios: 0.6 mrad (K_v = K_h = 1e6)"),
                 Check("no rotor lag: azimuth settling, fastest edge", m["settle_min"], lo=0.7, hi=1.6, unit="s",
-                      note="MODELS.md §4: 0.9–1.4 s"),
+                      note="docs: models/scenarios: 0.9–1.4 s"),
                 Check("no rotor lag: azimuth settling, slowest edge", m["settle_max"], lo=0.7, hi=1.6, unit="s",
-                      note="MODELS.md §4: 0.9–1.4 s")]
+                      note="docs: models/scenarios: 0.9–1.4 s")]
     elif _is_pid_baseline(sp, "inteco", "physical"):
         out += _pid_checks(m, "inteco")
     return out
@@ -570,7 +576,8 @@ def _r3_checks(res: SimResult) -> list[Check]:
     if row is not None:
         out += [_band("pitch RMS error (t >= 10 s)", m["pitch_rms"], row["pitch_rms"], "mrad", MRAD),
                 _band("pitch max error (t >= 10 s)", m["pitch_max"], row["pitch_max"], "mrad", MRAD,
-                      what="MODELS.md §4 (semi-implicit Euler plant)" if _near(sp["Ts"], 1e-2) else "MODELS.md §4"),
+                      what=("docs: models/scenarios (semi-implicit Euler plant)" if _near(sp["Ts"], 1e-2)
+                            else "docs: models/scenarios")),
                 _band("azimuth RMS error, settled windows", m["azimuth_rms"], row["azimuth_rms"], "mrad", MRAD),
                 _band("azimuth settling, fastest edge", m["settle_min"], row["settle"], "s"),
                 _band("azimuth settling, slowest edge", m["settle_max"], row["settle"], "s"),
@@ -594,7 +601,8 @@ def _is_pid_baseline(sp: dict, parameters: str, pairing: str) -> bool:
 
 
 def _pid_checks(m: dict, parameters: str) -> list[Check]:
-    """The PID baseline's bands (no MODELS.md row exists: this library's own measurement, a regression anchor)."""
+    """The PID baseline's bands (docs: models/scenarios has no row for it: this library's own measurement, a regression
+    anchor)."""
     row = _PID_EXPECTED[parameters]
     what = f"[ref: this library] TRAS_PID_TUNED at 10 ms on the {parameters} set"
     return [_band("PID: pitch RMS error (t >= 10 s)", m["pitch_rms"], row["pitch_rms"], "mrad", MRAD, what=what),

@@ -27,7 +27,6 @@ extensions = [
     "myst_parser",
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
-    "sphinx.ext.doctest",
     "sphinx.ext.mathjax",
     "sphinx-mathjax-offline",  # MathJax 3 files in _static/mathjax (no CDN)
     "numpydoc",
@@ -68,11 +67,8 @@ html_static_path = ["_static"]
 html_css_files = ["slidingmode.css"]
 html_show_sourcelink = False
 
-doctest_global_setup = """
-import os
-os.environ.setdefault("MPLBACKEND", "Agg")
-import numpy as np
-"""
+# The guide's ```pycon blocks are run as doctests by tests/test_docs.py (not by the docs build, which never
+# simulates).
 
 import smdocs  # noqa: E402
 

@@ -63,6 +63,9 @@ html_theme_options = {
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version"],
 }
+# The model pages carry long equations, and single pages have no siblings to list: no left sidebar there (the
+# navbar and the page's own table of contents on the right remain).
+html_sidebars = {"models/*": [], "index": [], "_generated/parameters": [], "reference/*": []}
 html_static_path = ["_static"]
 html_css_files = ["slidingmode.css"]
 html_show_sourcelink = False

@@ -219,8 +219,8 @@ def write_parameters(path: Path) -> int:
             qual = f"{home}.{cls.__name__}"
             lines += [f"(param-{cls.__name__.lower()})=", f"### {cls.__name__}", ""]
             summary = _first_paragraph(cls.__doc__)
-            if summary:
-                lines += [_md_link(summary), ""]
+            if summary and not summary.startswith(f"{cls.__name__}("):  # not dataclass's generated signature
+                lines += [_md_link(_md_escape_roles(summary)), ""]
             ref = f"{{class}}`~{qual}`" if home != cls.__module__ else f"`{qual}`"
             used = users.get(cls, [])
             lines += [f"Class {ref}" + (f"; parameters of {', '.join(f'{{class}}`~{u}`' for u in used)}." if used
@@ -333,9 +333,12 @@ def _scenario_page(spec, folder: Path, quick_dir: Path) -> str:
     if purpose:
         lines += ["## Purpose", "", _md_link(_md_escape_roles(purpose)), ""]
     lines += ["## Reproduce", "", "```bash",
-              f"slidingmode run {spec.id}            # full grid, every case; figure and metrics in out/",
-              f"slidingmode run {spec.id} --quick    # the quick grid (CI); results in out/quick/",
-              f"slidingmode show {spec.id}           # cases, grids and every parameter that --set accepts",
+              "# every case on the full grid: the figure and the metrics (JSON) in out/",
+              f"slidingmode run {spec.id}",
+              "# the quick grid (as CI runs it): results in out/quick/",
+              f"slidingmode run {spec.id} --quick",
+              "# the cases, grids and every parameter that --set accepts",
+              f"slidingmode show {spec.id}",
               "```", ""]
     fig = quick_dir / f"{stem}.png"
     if fig.exists():

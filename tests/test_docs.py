@@ -194,6 +194,19 @@ def test_built_pages_render_their_maths_offline():
 
 
 @pytest.mark.skipif(not (BUILT / "index.html").exists(), reason="docs not built")
+@pytest.mark.skipif(CHROMIUM is None, reason="needs Debian's chromium")
+def test_built_model_pages_have_no_maths_errors():
+    """MathJax shows a formula it cannot typeset as a red error box (``mjx-merror``), which no build warning
+    catches (e.g. ``\\tag`` inside Sphinx's ``split`` wrapper): every model page must have none."""
+    bad = {}
+    for page in sorted((BUILT / "models").glob("*.html")):
+        dom = _dom(page)
+        if "<mjx-merror" in dom:
+            bad[page.name] = re.findall(r'data-mjx-error="([^"]*)"', dom)[:3]
+    assert not bad, bad
+
+
+@pytest.mark.skipif(not (BUILT / "index.html").exists(), reason="docs not built")
 def test_built_gallery_figures_exist():
     """Every figure a gallery page shows is a file beside it (the quick run's PNGs, when they were there)."""
     pages = sorted((BUILT / "_generated" / "gallery").glob("*.html"))

@@ -169,7 +169,7 @@ def super_twisting_gains(C: float) -> SuperTwistingGains:
 
     For ``σ̇ = h + u`` with ``|ḣ| <= C`` (g = 1) [Levant, Automatica 34(3), 1998; IJC 76(9/10),
     2003; docs: models/controllers#super-twisting]. The same pair, with C = f⁺, is the super-twisting observer's rule of
-    thumb ``λ = 1.5 √f⁺``, ``α = 1.1 f⁺`` (§2.6).
+    thumb ``λ = 1.5 √f⁺``, ``α = 1.1 f⁺`` (docs: models/observers#super-twisting).
 
     Examples
     --------

@@ -307,7 +307,7 @@ def theory_ratio(error: Any, L: Any, tau: Any, p: Any) -> np.ndarray:
     """Theory-scaled error ``error / (L tau^p)`` (broadcast), e.g. Levant's constants μ_i.
 
     For an order-n differentiator ``|z_i - f^(i)| <= μ_i L tau^(n-i+1)`` (docs: models/differentiators#accuracy); for
-    the r-sliding QC loop ``sup|σ^(i)| <= μ_i tau^(r-i)`` (L = 1, §2.4).
+    the r-sliding QC loop ``sup|σ^(i)| <= μ_i tau^(r-i)`` (L = 1, docs: models/controllers#sampling-accuracy).
 
     Examples
     --------

@@ -102,7 +102,8 @@ class SuperTwistingObserver(DiscreteBlock):
 
 @paramclass
 class StepByStepObserverParams:
-    """Parameters of :class:`StepByStepObserver`; defaults are the chapter's (§3.7, eq. (18.38)).
+    """Parameters of :class:`StepByStepObserver`; defaults are the chapter's (eq. (18.38); docs:
+    models/teleoperation#observer).
 
     ``E1``, ``E2`` are used with ``switching="fixed"``, ``eps1``, ``eps2`` with ``"auto"``.
 

@@ -1,4 +1,4 @@
-"""Single machine infinite bus, one-axis (3rd order) model: the design model of §3.2.
+"""Single machine infinite bus, one-axis (3rd order) model: the design model (docs: models/smib#third-order).
 
 docs: models/smib#third-order (eqs. 18.3–18.5, corrected). State ``(δ, ω, E'_q)``, input
 ``E_fd``; Thevenin network ``V_th∠θ_th`` behind ``R_th + jX_th``. The network

@@ -2,7 +2,7 @@
 and WSCC 9-bus, faults, excitation control.
 
 - ``smib-cl`` (Fig. 18.2): 6th-order SMIB, output-feedback QC r = 3 + RED n = 2 on δ, from δ* + 0.2 rad;
-- ``smib-fault`` (Fig. 18.3): the same from the equilibrium through the §3.3 three-phase fault;
+- ``smib-fault`` (Fig. 18.3): the same from the equilibrium through the three-phase fault of docs: models/smib#fault;
 - ``wscc9-fault`` (Fig. 18.5): the one-axis WSCC system, one output-feedback excitation loop per
   machine (decentralized), bolted fault at bus 7 cleared by tripping line 5-7;
 - ``wscc9-fault-noise``: the same with uniform noise on every measured rotor angle;
@@ -596,7 +596,7 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
         if T >= 8.0:
             out.append(Check("noise: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), hi=0.05, unit="rad",
                              note=f"{nn}: <= 0.035 rad for its realization; 0.017-0.047 over seeds 0-15 here "
-                                  "(the §2.2 noise law, ≈ 35-50 ε)"))
+                                  "(the noise law of docs: models/differentiators#accuracy, ≈ 35-50 ε)"))
     if _matches(sp, controller="open-loop", **{k: v for k, v in base.items() if k not in ("discretization", "L")}):
         if T >= 1.2:
             kc = int(np.searchsorted(t, t_c - 1e-9))

@@ -66,6 +66,8 @@ def test_every_citation_names_a_page_and_section_that_exist():
     bad = []
     for path in _source_files():
         for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if re.search(r"\bdocs:\s*$", line):
+                bad.append(f"{path.relative_to(ROOT)}:{i}: a citation split across lines (keep 'docs: models/…' whole)")
             for m in CITATION.finditer(line):
                 page, section = m.groups()
                 if page not in targets or (section and f"{page}-{section}" not in targets[page]):

@@ -3,8 +3,8 @@
 The uncertain system is written as the differential inclusion (18.9),
 ``σ^(r) ∈ [-C, C] + [K_m, K_M] u`` with ``0 < K_m <= ∂σ^(r)/∂u <= K_M`` and
 ``|σ^(r)|_(u=0)| <= C`` (18.8). Every returned value carries the condition it comes from
-as text, so that a design report can quote it (docs: models/controllers#quasi-continuous, docs:
-models/controllers#super-twisting).
+as text, so that a design report can quote it (docs: models/controllers#quasi-continuous,
+docs: models/controllers#super-twisting).
 """
 
 from __future__ import annotations

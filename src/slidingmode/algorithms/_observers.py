@@ -6,8 +6,8 @@ Super-twisting observer (STO) [Davila, Fridman & Levant, IEEE TAC 50(11), 2005]:
 
 with the nominal F̂ (0 if unknown) and ``|F - F̂| <= f⁺``; rule of thumb α ≈ 1.1 f⁺,
 λ ≈ 1.5 √f⁺. Kernel layout: ``x = (x̂1, x̂2)``, ``u = (x1,)`` or ``(x1, F̂)``,
-named parameters ``p.alpha`` (α), ``p.lam`` (λ), ``y = (x̂1, x̂2)`` from the *post-update* state (docs:
-models/conventions: after
+named parameters ``p.alpha`` (α), ``p.lam`` (λ), ``y = (x̂1, x̂2)`` from the *post-update* state
+(docs: models/conventions: after
 reading y_k the ``euler`` state is labelled t_(k+1), the ``implicit`` one t_k). The
 ``implicit`` step is the implicit STD of docs: models/discretizations#implicit-std with ``z_1 = x̂2 + τ F̂``.
 
@@ -75,8 +75,8 @@ def sto_update_euler(x, u, p, tau, y):
 
 @njit(cache=True, error_model="numpy")
 def sto_update_implicit(x, u, p, tau, y):
-    """Engine kernel: super-twisting observer, implicit Euler in closed form (docs:
-    models/discretizations#implicit-std).
+    """Engine kernel: super-twisting observer, implicit Euler in closed form
+    (docs: models/discretizations#implicit-std).
 
     Examples
     --------

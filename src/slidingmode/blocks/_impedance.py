@@ -101,8 +101,8 @@ class SlaveImpedanceSMCParams:
 
 
 class SlaveImpedanceSMC(DiscreteBlock):
-    """Slave second-order sliding-mode impedance control, eqs. (18.32)-(18.36) as corrected (docs:
-    models/teleoperation#slave).
+    """Slave second-order sliding-mode impedance control, eqs. (18.32)-(18.36) as corrected
+    (docs: models/teleoperation#slave).
 
     With ``x̃ = x_s − K_p x_m^d`` (and its estimated derivatives), the law (18.36) makes
     ``M_s Ω̇ = −K_g Ω`` for the extended error Ω (18.35); on Ω ≡ 0 the impedance error
@@ -170,8 +170,8 @@ class SlavePDParams:
 
 
 class SlavePD(DiscreteBlock):
-    """Baseline slave: ``u_s = k_p (K_p x_m^d − x_s) + k_d (K_p v̂_m^d − v̂_s) + C_s v̂_s`` (docs:
-    models/teleoperation#pd).
+    """Baseline slave: ``u_s = k_p (K_p x_m^d − x_s) + k_d (K_p v̂_m^d − v̂_s) + C_s v̂_s``
+    (docs: models/teleoperation#pd).
 
     Ports: inputs ``x`` (measured x_s [m]), ``v`` (v̂_s [m/s]), ``x_m_d`` [m], ``v_m_d`` [m/s]
     (from the channel); output ``u`` (u_s [N]). No state.

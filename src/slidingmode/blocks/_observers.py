@@ -41,8 +41,8 @@ class SuperTwistingObserverParams:
 
     @classmethod
     def from_bound(cls, f_plus: float) -> SuperTwistingObserverParams:
-        """Rule of thumb ``alpha = 1.1 f⁺``, ``lam = 1.5 √f⁺`` for ``|F - F̂| <= f⁺`` (docs:
-        models/observers#super-twisting)."""
+        """Rule of thumb ``alpha = 1.1 f⁺``, ``lam = 1.5 √f⁺`` for ``|F - F̂| <= f⁺``
+        (docs: models/observers#super-twisting)."""
         f_plus = positive("f_plus", f_plus, "[x1]/s^2", owner=f"{cls.__name__}.from_bound")
         return cls(alpha=1.1 * f_plus, lam=1.5 * np.sqrt(f_plus))
 
@@ -102,8 +102,8 @@ class SuperTwistingObserver(DiscreteBlock):
 
 @paramclass
 class StepByStepObserverParams:
-    """Parameters of :class:`StepByStepObserver`; defaults are the chapter's (eq. (18.38); docs:
-    models/teleoperation#observer).
+    """Parameters of :class:`StepByStepObserver`; defaults are the chapter's (eq. (18.38);
+    docs: models/teleoperation#observer).
 
     ``E1``, ``E2`` are used with ``switching="fixed"``, ``eps1``, ``eps2`` with ``"auto"``.
 

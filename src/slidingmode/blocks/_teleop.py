@@ -1,5 +1,5 @@
-"""A communication channel of named signals with constant delays each way (eq. (18.27), docs:
-models/teleoperation#channel).
+"""A communication channel of named signals with constant delays each way (eq. (18.27),
+docs: models/teleoperation#channel).
 
 Two :class:`~slidingmode.blocks.Delay` lines in a :class:`~slidingmode.subsystem.Subsystem`: the
 master → slave line delays its messages by ``T1``, the slave → master line by ``T2``. Every

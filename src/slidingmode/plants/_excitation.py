@@ -1,5 +1,5 @@
-"""Excitation equipment as explicit blocks: field ceiling, exciter lag, static AVR with a PSS (docs:
-models/limitations#item-2).
+"""Excitation equipment as explicit blocks: field ceiling, exciter lag, static AVR with a PSS
+(docs: models/limitations#item-2).
 
 The chapter's excitation laws are bang-bang in E_fd (±20 pu about E_fd* on
 the SMIB), which no exciter follows. These blocks put the physical limits in

@@ -1,5 +1,5 @@
-"""Multi-machine power systems on a reduced network: one-axis (eq. 18.17, corrected) and classical, docs:
-models/multimachine#one-axis.
+"""Multi-machine power systems on a reduced network: one-axis (eq. 18.17, corrected) and classical,
+docs: models/multimachine#one-axis.
 
 n machines on the network reduced to their internal nodes (loads constant
 impedances), Y_red = G + jB held as matrix parameters ``p.G[i, j]``,

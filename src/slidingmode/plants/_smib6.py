@@ -126,8 +126,8 @@ def smib6_deriv(t, x, u, p, dx):
 
 @njit(cache=True, error_model="numpy")
 def smib6_output(t, x, u, p, y):
-    """Outputs (δ, ω, T_e, V_t); V_d, V_q of the terminal behind the Thevenin network (docs:
-    models/smib#sixth-order)."""
+    """Outputs (δ, ω, T_e, V_t); V_d, V_q of the terminal behind the Thevenin network
+    (docs: models/smib#sixth-order)."""
     delta, eqp, edp, psi1d, psi2q = x[0], x[2], x[3], x[4], x[5]
     i_d, i_q = _smib6_currents(delta, eqp, edp, psi1d, psi2q, p)
     vd = p.V_th * math.sin(delta - p.theta_th) + p.R_th * i_d - p.X_th * i_q

@@ -272,8 +272,8 @@ def environment_output(t, u, p, y):
 
 
 class Environment(StaticBlock):
-    """The slave's environment: free space (``f_e = 0``) or a unilateral wall [assumed, docs:
-    models/teleoperation#operator].
+    """The slave's environment: free space (``f_e = 0``) or a unilateral wall [assumed,
+    docs: models/teleoperation#operator].
 
     ``wall``: ``f_e = max(0, K_e (x_s − x_w) + B_e ẋ_s)`` while ``x_s > x_w``, else 0 — a
     spring-damper that pushes and never pulls (the ``max``: a damper leaving the wall faster than

@@ -251,8 +251,8 @@ def _buses(numbers: list[float]) -> str:
 # -- the machines on the reduced network (plain NumPy; the plants' kernels compute the same in loops) ------------
 
 def machine_currents(Y: np.ndarray, delta: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(I_d, I_q)`` of each machine for internal EMFs E_i∠δ_i on the reduced network Y (docs:
-    models/multimachine#one-axis).
+    """``(I_d, I_q)`` of each machine for internal EMFs E_i∠δ_i on the reduced network Y
+    (docs: models/multimachine#one-axis).
 
     I = Y (E e^{jδ}); I_q,i = Re(I_i e^{−jδ_i}), I_d,i = −Im(I_i e^{−jδ_i}) (Sauer–Pai frame at δ − π/2).
     """
@@ -282,8 +282,8 @@ def one_axis_equilibrium(Y: np.ndarray, delta: np.ndarray, Eq: np.ndarray, X_d: 
                          X_dp: np.ndarray) -> dict[str, np.ndarray]:
     """P_m, E_fd* and the currents that make (δ*, ω_s, E'_q*) an equilibrium of eq. (18.17) on ``Y``.
 
-    P_m,i := E'_q,i I_q,i(x*) and E_fd,i* := E'_q,i + (X_d,i − X'_d,i) I_d,i(x*) (docs:
-    models/multimachine#equilibrium).
+    P_m,i := E'_q,i I_q,i(x*) and E_fd,i* := E'_q,i + (X_d,i − X'_d,i) I_d,i(x*)
+    (docs: models/multimachine#equilibrium).
 
     Examples
     --------

@@ -1,5 +1,5 @@
-"""`smib3-cl`: Fig. 18.2's output-feedback loop on the one-axis SMIB design model (docs: models/smib#third-order, docs:
-models/scenarios).
+"""`smib3-cl`: Fig. 18.2's output-feedback loop on the one-axis SMIB design model (docs: models/smib#third-order,
+docs: models/scenarios).
 
 Cases (the comparisons of the figure): ``hosm`` the chapter's loop (QC r = 3 +
 RED n = 2, Euler at Ts = 1 ms), ``hosm-fast`` the same at Ts = 0.1 ms (the τ³

@@ -1,5 +1,5 @@
-"""Bilateral teleoperation under constant delay: ``teleop-free``, ``teleop-wall``, ``teleop-pd`` (docs:
-models/teleoperation#operator, docs: models/scenarios#teleop-free).
+"""Bilateral teleoperation under constant delay: ``teleop-free``, ``teleop-wall``, ``teleop-pd``
+(docs: models/teleoperation#operator, docs: models/scenarios#teleop-free).
 
 The scheme of Fig. 18.9 as three subsystems between the operator and the environment::
 

@@ -85,8 +85,8 @@ AZIMUTH_REF = SineParams(amplitude=0.4, frequency=0.015)
 X0_PLANT = (0.01, 0.01, 0.01, 0.01, 0.0, 0.0)
 
 #: The chapter's STD gains per channel (eq. 18.23), factors of (√L, L): pitch λ_1,2 = 1.1 on the root term and
-#: λ_1,1 = 1.5 on the sign term (Levant's standard pair reversed, docs: models/twin-rotor#differentiator, docs:
-#: models/limitations#item-7), azimuth
+#: λ_1,1 = 1.5 on the sign term (Levant's standard pair reversed, docs: models/twin-rotor#differentiator,
+#: docs: models/limitations#item-7), azimuth
 #: λ_2,2 = 1.81, λ_2,1 = 1.85 [ch].
 STD_LAM = {"pitch": (1.1, 1.5), "azimuth": (1.81, 1.85)}
 #: Order-2 RED gains of the r = 3 alternative (docs: models/twin-rotor#r3: Levant's common n = 2 choice).
@@ -240,8 +240,8 @@ def build_tras(*, parameters: str = "seed", pairing: str = "seed", controller: s
         Rotor gains [rpm/s] (both sets: 6100, 37000; 1e6 removes the rotor lag).
     plant_model : {"continuous", "semi-implicit"}
         :class:`~slidingmode.plants.TRAS` integrated by the engine's Runge–Kutta method, or
-        :class:`~slidingmode.plants.TRASSemiImplicit` stepping itself at ``h`` (the integration of docs:
-        models/twin-rotor#integration).
+        :class:`~slidingmode.plants.TRASSemiImplicit` stepping itself at ``h`` (the integration of
+        docs: models/twin-rotor#integration).
     h : float
         Step of the semi-implicit plant [s] (an integer multiple of the grid's dt).
 
@@ -447,8 +447,8 @@ _EXPECTED = {
                      "azimuth_rms": (1.7, 1.2, 2.2), "settle": ((5.9, 6.1), 5.6, 6.4)},
     ("r3", 1e-3): {"pitch_rms": (0.2, 0.12, 0.3), "pitch_max": (0.8, 0.5, 1.2), "azimuth_rms": (0.8, 0.6, 1.0),
                    "settle": ((2.7, 5.0), 2.4, 5.3), "sat": ((0.21, 0.23), 0.18, 0.26)},
-    # 10 ms: the maximum of a chattering error moves with one-ulp differences (the semi-implicit Euler of docs:
-    # models/twin-rotor#integration
+    # 10 ms: the maximum of a chattering error moves with one-ulp differences (the semi-implicit Euler of
+    # docs: models/twin-rotor#integration
     # plant: 6.4 mrad; this RK4 plant: 10.6; the semi-implicit twin: 7.8) -> a wide band
     ("r3", 1e-2): {"pitch_rms": (1.3, 1.0, 1.7), "pitch_max": (6.4, 4.0, 15.0), "azimuth_rms": (3.2, 2.5, 4.2),
                    "settle": ((2.5, 4.6), 2.2, 5.4), "sat": ((0.27, 0.36), 0.24, 0.40)},

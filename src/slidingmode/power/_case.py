@@ -1,4 +1,4 @@
-"""Network data: a MATPOWER-format case plus a machine table (MODELS.md §3.5).
+"""Network data: a MATPOWER-format case plus a machine table (docs: models/multimachine#wscc9).
 
 The network is held in the field's lingua franca, the MATPOWER case format
 (version 2: ``bus``, ``branch`` and ``gen`` arrays with MATPOWER's columns, as
@@ -11,7 +11,7 @@ Built-in cases, shipped with the package as ``slidingmode/data/<name>.json``
 (MATPOWER arrays plus a ``machines`` table and the ``sources`` of every item):
 
 - ``"wscc9"``: Anderson & Fouad's WSCC 3-machine 9-bus system in their
-  numbering (MODELS.md §3.5);
+  numbering (docs: models/multimachine#wscc9);
 - ``"ieee39"``: the IEEE 39-bus (New England) 10-machine system **as the
   open-source simulator ANDES 2.0.0 bundles it** (``ieee39_full.xlsx``), kept
   as it is: 12 off-nominal transformer taps, shunts of 100 and 200 Mvar at

@@ -49,8 +49,6 @@ def test_src_never_cites_the_unpublished_specification():
     assert not hits, "cite the docs pages (docs: models/<page>#<section>) instead of MODELS.md:\n" + "\n".join(hits)
 
 
-@pytest.mark.xfail(strict=True, reason="README.md is merged by another engineer; issue 22 gives the paragraph that "
-                                       "replaces its MODELS.md references. Remove this mark once they are gone.")
 def test_readme_never_cites_the_unpublished_specification():
     hits = _hits(ROOT / "README.md")
     assert not hits, "\n".join(hits)

@@ -403,7 +403,8 @@ def generate(quick_dir: str | Path = "out/quick") -> None:
 API_MODULES = ("slidingmode", "slidingmode.diagram", "slidingmode.subsystem", "slidingmode.engine",
                "slidingmode.results", "slidingmode.params", "slidingmode.blocks", "slidingmode.plants",
                "slidingmode.algorithms", "slidingmode.power", "slidingmode.design", "slidingmode.analysis",
-               "slidingmode.scenarios", "slidingmode.sweep", "slidingmode.plotting", "slidingmode.report")
+               "slidingmode.scenarios", "slidingmode.sweep", "slidingmode.plotting", "slidingmode.report",
+               "slidingmode.codegen")
 
 
 def write_api(folder: Path) -> list[str]:

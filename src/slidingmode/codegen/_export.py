@@ -33,10 +33,12 @@ from slidingmode.codegen._translate import REAL, Array, Const, Record, Translati
 from slidingmode.diagram import Diagram
 from slidingmode.subsystem import Subsystem
 
-__all__ = ["Part", "Model", "model_of", "write_sources", "MANDATORY_FLAGS", "WARNING_FLAGS"]
+__all__ = ["Part", "Model", "model_of", "write_sources", "MANDATORY_FLAGS", "OPT_FLAGS", "WARNING_FLAGS"]
 
 #: flags without which the host build is not bit-exact (no fused multiply-add contraction)
 MANDATORY_FLAGS = ("-std=c99", "-ffp-contract=off")
+#: the default optimisation: -fno-math-errno drops sqrt's errno branch (no value changes; Numba sets no errno)
+OPT_FLAGS = ("-O2", "-fno-math-errno")
 #: the warning set every export compiles cleanly under (the tests add -Werror)
 WARNING_FLAGS = ("-Wall", "-Wextra", "-Wconversion", "-Wdouble-promotion", "-pedantic")
 
@@ -449,7 +451,7 @@ def _makefile(n: str) -> str:
 # zero tests the sliding-mode laws are made of.
 CC ?= cc
 MANDATORY = {flags}
-CFLAGS ?= -O2 {warn}
+CFLAGS ?= {" ".join(OPT_FLAGS)} {warn}
 override CFLAGS += $(MANDATORY)
 
 all: {n}_test

@@ -15,7 +15,7 @@ import numpy as np
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import BlockKind, DiscreteBlock
-from slidingmode.codegen._export import MANDATORY_FLAGS, WARNING_FLAGS, Model, write_sources
+from slidingmode.codegen._export import MANDATORY_FLAGS, OPT_FLAGS, WARNING_FLAGS, Model, write_sources
 
 __all__ = ["golden_inputs", "reference", "compiler", "HostBuild", "build", "SILBlock"]
 
@@ -163,11 +163,11 @@ class HostBuild:
     model : Model
     real : {"double", "float"}
     flags : sequence of str
-        Extra compiler flags (default ``-O2``); :data:`MANDATORY_FLAGS` and the warnings, as errors, are
-        always added.
+        Optimisation flags (default :data:`OPT_FLAGS`); :data:`MANDATORY_FLAGS` and the warnings, as errors,
+        are always added.
     """
 
-    def __init__(self, model: Model, real: str = "double", flags: tuple[str, ...] = ("-O2",),
+    def __init__(self, model: Model, real: str = "double", flags: tuple[str, ...] = OPT_FLAGS,
                  workdir: Path | None = None) -> None:
         self.model, self.real = model, real
         texts, self.unit = write_sources(model, real)
@@ -214,7 +214,7 @@ class HostBuild:
         return f
 
 
-def build(model: Model, real: str = "double", flags: tuple[str, ...] = ("-O2",)) -> HostBuild:
+def build(model: Model, real: str = "double", flags: tuple[str, ...] = OPT_FLAGS) -> HostBuild:
     """:class:`HostBuild` of ``model`` (compiled with ``-Werror`` under the export's warning set)."""
     return HostBuild(model, real, flags)
 
@@ -227,7 +227,7 @@ def measure(model: Model, real: str) -> dict[str, Any]:
             Path(tmp, fname).write_text(text)
         n = model.name
         obj = Path(tmp, f"{n}.o")
-        cmd = [_need_compiler(), "-O2", *MANDATORY_FLAGS, "-fstack-usage", "-c", "-o", str(obj),
+        cmd = [_need_compiler(), *OPT_FLAGS, *MANDATORY_FLAGS, "-fstack-usage", "-c", "-o", str(obj),
                str(Path(tmp, f"{n}.c"))]
         subprocess.run(cmd, check=True, capture_output=True)
         sizes = subprocess.run(["size", "-A", str(obj)], capture_output=True, text=True).stdout
@@ -239,7 +239,7 @@ def measure(model: Model, real: str) -> dict[str, Any]:
             where, nbytes, _ = line.rsplit("\t", 2)
             frames[where.rsplit(":", 1)[-1]] = int(nbytes)
     step = frames.get(f"{n}_step", max(frames.values(), default=0))
-    return {"host": f"{os.uname().machine}, {Path(_need_compiler()).name} -O2", "code_bytes": code,
+    return {"host": f"{os.uname().machine}, {Path(_need_compiler()).name} {' '.join(OPT_FLAGS)}", "code_bytes": code,
             "stack_bytes_step": step, "stack_bytes_max_frame": max(frames.values(), default=0),
             "stack_note": "the step function's frame with its static callees inlined at -O2 (gcc -fstack-usage)"}
 

@@ -259,3 +259,19 @@ def test_smib3_legend_names_the_values_the_run_used():
 
     labels = [t.get_text() for t in res.figure().findobj(Text) if "α =" in t.get_text()]
     assert any("α = 8" in t for t in labels) and not any("α = 20" in t for t in labels), labels
+
+
+def test_a_check_the_run_cannot_make_is_listed_with_why(capsys):
+    """Issue 19: the quick grid leaves out the open loop's 'keeps swinging' check and says so (summary, CLI)."""
+    from slidingmode.cli import main
+    from slidingmode.scenarios import run_scenario
+
+    res = run_scenario("smib3-cl", cases=["open-loop", "hosm"], quick=True)
+    skipped = res.summary()["cases"]
+    assert list(skipped["open-loop"]["skipped"]) == ["open loop keeps swinging: last 2 s max |δ − δ*|"]
+    assert "needs T >= 4 s" in skipped["open-loop"]["skipped"]["open loop keeps swinging: last 2 s max |δ − δ*|"]
+    assert "last 2 s max |δ − δ*|" in skipped["hosm"]["skipped"] and skipped["hosm"]["checks"]
+    assert not set(skipped["hosm"]["skipped"]) & set(skipped["hosm"]["checks"])
+    main(["run", "smib3-cl", "--quick", "--case", "open-loop", "--out", str(__import__("tempfile").mkdtemp())])
+    out = capsys.readouterr().out
+    assert "left out: needs T >= 4 s" in out

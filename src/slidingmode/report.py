@@ -254,6 +254,12 @@ def metrics_rows(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+def skipped_rows(summary: Mapping[str, Any]) -> list[dict[str, str]]:
+    """One row per (case, check left out): case, check, why."""
+    return [{"case": case, "check": name, "why": why} for case, c in summary["cases"].items()
+            for name, why in c.get("skipped", {}).items()]
+
+
 def fmt_value(v: float | None) -> str:
     """A metric for tables: 4 significant digits, ``nan`` for a missing value."""
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
@@ -272,6 +278,7 @@ def metrics_table(summary: Mapping[str, Any]) -> str:
             rows.append((case, "run status", bad[0], "ok", "", "FAIL"))
         elif not c["checks"]:
             rows.append((case, "(no check applies on this grid)", "", "", "", ""))
+    rows += [(r["case"], r["check"], "", "", "", f"left out: {r['why']}") for r in skipped_rows(summary)]
     widths = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
     lines = ["  ".join(str(x).ljust(w) for x, w in zip(r, widths)).rstrip() for r in (head, *rows)]
     return "\n".join(lines)
@@ -337,13 +344,17 @@ recorded every {{ e.grid.decimation }} steps.{% endif %} Run time {{ "%.2f"|form
 {% for src in e.figures %}
 <figure><img src="{{ src }}" alt="figure of {{ e.id }}"><figcaption class="meta">{{ src }}</figcaption></figure>
 {% endfor %}
-{% if e.rows %}
+{% if e.rows or e.skipped %}
 <table class="metrics">
 <tr><th>case</th><th>metric</th><th>value</th><th>expected band</th><th>unit</th><th>result</th><th>band from</th></tr>
 {% for r in e.rows %}
 <tr><td class="case">{{ r.case }}</td><td>{{ r.check }}</td><td class="num">{{ r.value_text }}</td><td>{{ r.band }}</td>
 <td>{{ r.unit }}</td><td class="{{ 'pass' if r.passed else 'fail' }}">{{ "pass" if r.passed else "FAIL" }}</td>
 <td class="note">{{ r.note }}</td></tr>
+{% endfor %}
+{% for r in e.skipped %}
+<tr><td class="case">{{ r.case }}</td><td>{{ r.check }}</td><td class="num"></td><td></td><td></td>
+<td class="skipped">left out</td><td class="note">{{ r.why }}</td></tr>
 {% endfor %}
 </table>
 {% endif %}
@@ -369,13 +380,14 @@ def _entry_context(e: ReportEntry) -> dict[str, Any]:
     ctx = {"id": spec.id, "anchor": spec.id.replace("@", "_"), "title": spec.title, "figure": spec.figure,
            "equations": list(spec.equations), "cases": list(spec.cases), "error": e.error, "passed": e.passed,
            "figures": [], "rows": [], "cases_detail": [], "grid": None, "wall_time": 0.0, "figure_time": 0.0,
-           "n_checks": 0, "n_passed": 0}
+           "n_checks": 0, "n_passed": 0, "skipped": []}
     if s is None:
         return ctx
     rows = metrics_rows(s)
     for r in rows:
         r["value_text"] = fmt_value(r["value"])
-    ctx.update(figures=list(s.get("figures", [])), rows=rows, grid=s.get("grid"), wall_time=s["wall_time_s"],
+    ctx.update(figures=list(s.get("figures", [])), rows=rows, skipped=skipped_rows(s), grid=s.get("grid"),
+               wall_time=s["wall_time_s"],
                figure_time=s.get("figure_time_s", 0.0),
                n_checks=len(rows), n_passed=sum(bool(r["passed"]) for r in rows))
     for name, c in s["cases"].items():

@@ -18,9 +18,12 @@ from slidingmode.scenarios._registry import (
     PreparedScenario,
     ScenarioResult,
     ScenarioSpec,
+    Skip,
     build_defaults,
     case_checks,
+    evaluate_checks,
     get_scenario,
+    horizon,
     list_scenarios,
     prepare_scenario,
     register,
@@ -39,7 +42,8 @@ from slidingmode.scenarios._tras import (
 )
 from slidingmode.scenarios._warmup import WarmEntry, default_workers, warmup
 
-__all__ = ["ScenarioSpec", "ScenarioResult", "Check", "register", "get_scenario", "list_scenarios", "run_scenario",
+__all__ = ["ScenarioSpec", "ScenarioResult", "Check", "Skip", "horizon", "evaluate_checks",
+           "register", "get_scenario", "list_scenarios", "run_scenario",
            "prepare_scenario", "PreparedScenario", "split_overrides", "case_checks", "build_defaults", "Panel",
            "compare_cases", "build_smib3_cl", "warmup", "WarmEntry", "default_workers"]
 __all__ += ["build_smib_cl", "build_smib_fault", "build_wscc9_fault", "build_wscc9_fault_noise",

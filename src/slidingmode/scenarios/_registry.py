@@ -35,7 +35,8 @@ from slidingmode.params import is_boolean
 from slidingmode.results import SimResult
 
 __all__ = ["Check", "ScenarioSpec", "ScenarioResult", "PreparedScenario", "register", "get_scenario",
-           "list_scenarios", "run_scenario", "prepare_scenario", "split_overrides", "case_checks", "build_defaults"]
+           "list_scenarios", "run_scenario", "prepare_scenario", "split_overrides", "case_checks", "evaluate_checks",
+           "build_defaults", "Skip", "horizon"]
 
 _CASE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
 
@@ -106,6 +107,27 @@ class Check:
         return {"value": self.value, "lo": self.lo if math.isfinite(self.lo) else None,
                 "hi": self.hi if math.isfinite(self.hi) else None, "unit": self.unit,
                 "band": self.band, "passed": self.passed, "note": self.note}
+
+
+@dataclasses.dataclass(frozen=True)
+class Skip:
+    """A check of a scenario that does not apply to this run, and why (a short horizon, other parameters).
+
+    A scenario's checks function yields it in place of the :class:`Check`, so that the run says which checks
+    were left out instead of dropping them silently.
+
+    >>> Skip("settling time", "needs T >= 4 s; this run has T = 2 s").why
+    'needs T >= 4 s; this run has T = 2 s'
+    """
+
+    name: str
+    why: str
+
+
+def horizon(res: SimResult, name: str, T_min: float) -> Skip | None:
+    """``None`` when the run reaches ``T_min`` [s], else the :class:`Skip` of check ``name`` saying so."""
+    T = float(res.time[-1])
+    return None if T >= T_min else Skip(name, f"needs T >= {T_min:g} s; this run ends at T = {T:g} s")
 
 
 def build_defaults(build: Callable[..., Any]) -> dict[str, Any]:
@@ -277,6 +299,8 @@ class ScenarioResult:
         Seconds per case (simulation and checks; compilation included where it happened).
     overrides : dict of str to dict
         Per case, the diagram parameters set by dotted path (empty: as built).
+    skipped : dict of str to dict of str to str
+        Per case, the checks left out of this run and why (:class:`Skip`).
     """
 
     spec: ScenarioSpec
@@ -287,6 +311,7 @@ class ScenarioResult:
     wall_time: float
     case_wall_times: Mapping[str, float]
     overrides: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
+    skipped: Mapping[str, Mapping[str, str]] = dataclasses.field(default_factory=dict)
 
     @property
     def id(self) -> str:
@@ -344,6 +369,7 @@ class ScenarioResult:
                           "overrides": {k: _plain(v) for k, v in self.overrides.get(c, {}).items()},
                           "status": [str(s) for s in np.atleast_1d(r.status)],
                           "checks": {n: ch.to_dict() for n, ch in self.checks[c].items()},
+                          "skipped": dict(self.skipped.get(c, {})),
                           "wall_time_s": round(self.case_wall_times[c], 3)}
                       for c, r in self.results.items()},
         }
@@ -495,7 +521,7 @@ class PreparedScenario:
         """
         t_start = time.perf_counter()
         spec = self.spec
-        results, checks, walls = {}, {}, {}
+        results, checks, skipped, walls = {}, {}, {}, {}
         for c, (diagram, x0, dparams) in self.diagrams.items():
             if progress is not None:
                 progress(c)
@@ -508,22 +534,34 @@ class PreparedScenario:
             res.meta["scenario_overrides"] = {k: _plain(v) for k, v in self.overrides[c].items()}
             if spec.references is not None:
                 res.meta["references"] = {k: _plain(v) for k, v in spec.references(res).items()}
-            results[c], checks[c], walls[c] = res, case_checks(spec, res), time.perf_counter() - t0
+            checks[c], skipped[c] = evaluate_checks(spec, res)
+            results[c], walls[c] = res, time.perf_counter() - t0
         return ScenarioResult(spec, bool(self.quick), results, dict(self.params), checks,
                               self.prepare_time + time.perf_counter() - t_start, walls,
-                              overrides={c: dict(v) for c, v in self.overrides.items()})
+                              overrides={c: dict(v) for c, v in self.overrides.items()}, skipped=skipped)
+
+
+def evaluate_checks(spec: ScenarioSpec, res: SimResult) -> tuple[dict[str, Check], dict[str, str]]:
+    """The checks of ``spec`` on one (unbatched) case result by name, and the checks left out with why."""
+    found: dict[str, Check] = {}
+    skipped: dict[str, str] = {}
+    for chk in spec.checks(res):
+        if chk is None:  # horizon(...) of a run long enough
+            continue
+        if not isinstance(chk, (Check, Skip)):
+            raise TypeError(f"scenario {spec.id}: checks must yield Check or Skip objects, got {chk!r}")
+        if chk.name in found or chk.name in skipped:
+            raise ValueError(f"scenario {spec.id}: two checks are named {chk.name!r}")
+        if isinstance(chk, Skip):
+            skipped[chk.name] = chk.why
+        else:
+            found[chk.name] = chk
+    return found, skipped
 
 
 def case_checks(spec: ScenarioSpec, res: SimResult) -> dict[str, Check]:
-    """The checks of ``spec`` on one (unbatched) case result, keyed by name (duplicates refused)."""
-    found: dict[str, Check] = {}
-    for chk in spec.checks(res):
-        if not isinstance(chk, Check):
-            raise TypeError(f"scenario {spec.id}: checks must yield Check objects, got {chk!r}")
-        if chk.name in found:
-            raise ValueError(f"scenario {spec.id}: two checks are named {chk.name!r}")
-        found[chk.name] = chk
-    return found
+    """The checks of ``spec`` that apply to one (unbatched) case result, keyed by name (duplicates refused)."""
+    return evaluate_checks(spec, res)[0]
 
 
 def prepare_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None = None, *,

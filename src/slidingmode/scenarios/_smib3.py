@@ -17,7 +17,7 @@ from slidingmode.engine import Grid, SimConfig
 from slidingmode.plants import SMIB3, SMIB3Params, smib3_equilibrium
 from slidingmode.results import SimResult
 from slidingmode.scenarios._figures import Panel, compare_cases
-from slidingmode.scenarios._registry import Check, ScenarioSpec, register
+from slidingmode.scenarios._registry import Check, ScenarioSpec, Skip, horizon, register
 
 __all__ = ["build_smib3_cl", "SMIB3_CL"]
 
@@ -99,20 +99,26 @@ def _checks(res: SimResult) -> list[Check]:
     t, T = res.time, res.time[-1]
     e = np.abs(res["plant.delta"] - _delta_star(res))
     if res.meta["scenario_params"]["controller"] == "open-loop":
-        if T < 4.0:
-            return []
-        return [Check("open loop keeps swinging: last 2 s max |δ − δ*|", np.max(e[t >= T - 2.0]), lo=SETTLE_TOL,
-                      unit="rad", note="above the settling tolerance: without control the kick is not damped")]
+        name = "open loop keeps swinging: last 2 s max |δ − δ*|"
+        return [horizon(res, name, 4.0) or Check(name, np.max(e[t >= T - 2.0]), lo=SETTLE_TOL, unit="rad",
+                                                 note="above the settling tolerance: without control the kick is "
+                                                      "not damped")]
     alpha = _scalar(res.params[0][f"{CTRL}.alpha"])
     Ts = res.meta["sample_periods"][CTRL]
     out = [Check("peak-to-peak E_fd", np.ptp(res[f"{CTRL}.u"]), hi=2.0 * alpha + 1e-9, unit="pu",
                  note=f"bang-bang within E_fd* ± alpha: 2 alpha = {2 * alpha:g}")]
-    if T >= SETTLE_BY + 0.25:
-        out.append(Check(f"max |δ − δ*| for t >= {SETTLE_BY:g} s", np.max(e[t >= SETTLE_BY]), hi=SETTLE_TOL,
-                         unit="rad", note="settled: finite-time convergence of the r = 3 sliding mode"))
-    if T >= 4.0 and res.meta["scenario_params"]["discretization"] in ("euler", "taylor"):
-        out.append(Check("last 2 s max |δ − δ*|", np.max(e[t >= T - 2.0]), hi=TAU3_MU * Ts**3 + TAU3_FLOOR,
-                         unit="rad", note=f"τ³ law of r = 3: μ Ts³ + floor with μ = {TAU3_MU:g}, Ts = {Ts:g} s"))
+    name = f"max |δ − δ*| for t >= {SETTLE_BY:g} s"
+    out.append(horizon(res, name, SETTLE_BY + 0.25) or Check(
+        name, np.max(e[t >= SETTLE_BY]), hi=SETTLE_TOL, unit="rad",
+        note="settled: finite-time convergence of the r = 3 sliding mode"))
+    name = "last 2 s max |δ − δ*|"
+    if res.meta["discretizations"][DIFF] not in ("euler", "taylor"):
+        out.append(Skip(name, f"the τ³ law is for the explicit differentiators; this run's is "
+                              f"{res.meta['discretizations'][DIFF]!r}"))
+    else:
+        out.append(horizon(res, name, 4.0) or Check(
+            name, np.max(e[t >= T - 2.0]), hi=TAU3_MU * Ts**3 + TAU3_FLOOR, unit="rad",
+            note=f"τ³ law of r = 3: μ Ts³ + floor with μ = {TAU3_MU:g}, Ts = {Ts:g} s"))
     return out
 
 

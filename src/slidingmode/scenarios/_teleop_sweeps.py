@@ -16,7 +16,7 @@ import numpy as np
 from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig, simulate
 from slidingmode.results import SimResult
-from slidingmode.scenarios._registry import Check, ScenarioSpec, register
+from slidingmode.scenarios._registry import Check, ScenarioSpec, horizon, register
 from slidingmode.scenarios._teleop import (
     BOUNDS,
     MAX_DELAY,
@@ -112,8 +112,10 @@ def mass_sweep(masses: Sequence[float] = SLAVE_MASSES, *, grid: Grid = Grid(dt=1
 # --------------------------------------------------------------------------- checks and figures
 def _delay_checks(res: SimResult) -> list[Check]:
     """Claims over the whole delay sweep: the 2-SMC error does not depend on T; the PD lags at every T."""
-    if res.time[-1] < 29.0 or not res.batch_shape:
+    if not res.batch_shape:
         return []
+    if res.time[-1] < 29.0:
+        return [horizon(res, "the delay sweep's RMS claims (over T of x_s − K_p x_m^d, u_s)", 29.0)]
     m, ctrl = teleop_metrics(res, after=SWEEP_AFTER), res.meta["scenario_params"]["controller"]
     rms = 1e3 * np.asarray(m["slave_rms"])
     if ctrl == "pd":
@@ -130,8 +132,10 @@ def _delay_checks(res: SimResult) -> list[Check]:
 
 def _mass_checks(res: SimResult) -> list[Check]:
     """Claims over the mass sweep: robust to ±20 % (docs: models/scenarios variant), stable from half to twice M_s."""
-    if res.time[-1] < 29.0 or not res.batch_shape:
+    if not res.batch_shape:
         return []
+    if res.time[-1] < 29.0:
+        return [horizon(res, "the mass sweep's robustness claims", 29.0)]
     m = teleop_metrics(res, after=SWEEP_AFTER)
     rms = 1e3 * np.asarray(m["slave_rms"])
     ratio = run_values(res, "slave.plant.M") / run_values(res, "slave.ctrl.M_s")

@@ -65,7 +65,7 @@ from slidingmode.plants import TRAS, TRASParams, TRASSemiImplicit, tras_params, 
 from slidingmode.results import SimResult
 from slidingmode.scenarios._common import variant
 from slidingmode.scenarios._figures import Panel, compare_cases
-from slidingmode.scenarios._registry import Check, ScenarioSpec, register
+from slidingmode.scenarios._registry import Check, ScenarioSpec, horizon, register
 from slidingmode.subsystem import Subsystem
 
 __all__ = ["build_tras", "build_tras_seed", "build_tras_inteco", "build_tras_inteco_r3", "tras_metrics",
@@ -501,7 +501,7 @@ def _seed_checks(res: SimResult) -> list[Check]:
     out = _law_checks(res)
     T = float(res.time[-1])
     if T < 40.0:
-        return out
+        return out + [horizon(res, "the rig's reference values (RMS errors, chatter, saturation share)", 40.0)]
     chapter = (sp["parameters"] == "seed" and sp["pairing"] == "seed" and sp["controller"] == "qc2"
                and sp["alpha_pitch"] == 18.02 and sp["alpha_azimuth"] == 450.02 and sp["L"] == 20.0
                and sp["hover_bias"] == 0.0 and sp["K_v"] == 6100.0 and sp["K_h"] == 37000.0)

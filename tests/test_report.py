@@ -86,6 +86,8 @@ def test_report_holds_every_figure_and_each_metric_beside_its_band(report):
         assert s["figures"] and all(f in page.images for f in s["figures"])
         expected = [[case, name, c["band"], c["unit"], "pass" if c["passed"] else "FAIL"]
                     for case, cs in s["cases"].items() for name, c in cs["checks"].items()]
+        expected += [[case, name, "", "", "left out"]  # the checks the quick grid cannot make, with why
+                     for case, cs in s["cases"].items() for name in cs["skipped"]]
         got = [[r[0], r[1], r[3], r[4], r[5]] for r in page.rows[sid]]
         assert got == expected and expected
         assert s["wall_time_s"] > 0 and all(cs["params"] for cs in s["cases"].values())

@@ -167,7 +167,7 @@ def test_checks_follow_a_changed_default():
 
 def test_checks_are_uniquely_named_check_objects():
     bad = dataclasses.replace(SMIB, id="t-bad@v1", checks=lambda r: [True])
-    with pytest.raises(TypeError, match="checks must yield Check objects, got True"):
+    with pytest.raises(TypeError, match="checks must yield Check or Skip objects, got True"):
         run_scenario(bad, cases=["open-loop"], quick=True)
     dup = dataclasses.replace(SMIB, id="t-dup@v1", checks=lambda r: [Check("a", 0.0), Check("a", 1.0)])
     with pytest.raises(ValueError, match="two checks are named 'a'"):

@@ -178,7 +178,9 @@ class HostBuild:
             (self.dir / fname).write_text(text)
         (self.dir / f"{n}_host.c").write_text(_SHIM.format(n=n, N=n.upper()))
         lib = self.dir / f"lib{n}.so"
-        cmd = [_need_compiler(), *flags, *MANDATORY_FLAGS, *WARNING_FLAGS, "-Werror", "-fPIC", "-shared",
+        # -fno-semantic-interposition: in a shared library the exported step may still be inlined into the loop
+        cmd = [_need_compiler(), *flags, *MANDATORY_FLAGS, *WARNING_FLAGS, "-Werror", "-fPIC",
+               "-fno-semantic-interposition", "-shared",
                "-o", str(lib), str(self.dir / f"{n}_host.c"), "-lm"]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode:

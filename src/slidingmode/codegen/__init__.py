@@ -130,8 +130,7 @@ def export(item: Any, outdir: str | Path, *, real: str = "double", name: str | N
     else:
         report["verification"] = {"result": "not checked (no C compiler)"}
     out = Path(outdir)
-    files = write_files(model, out, real, (U, Y), tolerance)
+    files = write_files(model, out, texts, real, (U, Y), tolerance)
     (out / "report.json").write_text(dumps(report))
     files["report.json"] = out / "report.json"
-    del texts
     return Export(model.name, files, report)

@@ -381,10 +381,10 @@ def report_of(model: Model, unit: Unit, real: str) -> dict[str, Any]:
             "operations_note": "operations as written in the C source (a loop body counts once)"}
 
 
-def write_files(model: Model, outdir: Path, real: str, golden: tuple[np.ndarray, np.ndarray],
-                tolerance: float | None) -> dict[str, Path]:
-    """Write the sources, ``NAME_test.c`` (golden vectors) and the ``Makefile`` into ``outdir``."""
-    texts, unit = write_sources(model, real)
+def write_files(model: Model, outdir: Path, texts: dict[str, str], real: str,
+                golden: tuple[np.ndarray, np.ndarray], tolerance: float | None) -> dict[str, Path]:
+    """Write ``texts`` (of :func:`write_sources`), ``NAME_test.c`` (golden vectors) and the ``Makefile``."""
+    texts = dict(texts)
     n = model.name
     texts[f"{n}_test.c"] = _test_harness(model, real, *golden, tolerance)
     texts["Makefile"] = _makefile(n)

@@ -285,25 +285,10 @@ _HELPERS = {
 {
     return a < 0 ? -a : a;
 }""",
-    "max": """static real sm_max(real a, real b)
-{
-    /* Python's max(a, b): b only when b > a */
-    return b > a ? b : a;
-}""",
-    "min": """static real sm_min(real a, real b)
-{
-    /* Python's min(a, b): b only when b < a */
-    return b < a ? b : a;
-}""",
-    "imax": """static int64_t sm_imax(int64_t a, int64_t b)
-{
-    return b > a ? b : a;
-}""",
-    "imin": """static int64_t sm_imin(int64_t a, int64_t b)
-{
-    return b < a ? b : a;
-}""",
 }
+# Python's min(a, b)/max(a, b): b only when b < a (b > a), so a NaN in b is never taken
+_HELPERS.update({f"{p}{name}": f"static {t} sm_{p}{name}({t} a, {t} b)\n{{\n    return b {op} a ? b : a;\n}}"
+                 for p, t in (("", "real"), ("i", "int64_t")) for name, op in (("max", ">"), ("min", "<"))})
 
 
 def _who(fn: Callable) -> str:

@@ -444,6 +444,28 @@ def test_batched_event_values_count_in_the_batch_and_are_recorded():
                 events=[Event("e", at=0.1, set={"s.limit": -1.0})])
 
 
+def test_with_values_replaces_what_an_event_sets_batched_or_not():
+    """``"event.set.block.field"``: the same runs as a diagram built with those event values (issue 21 part 5)."""
+    def loop(k):
+        return Diagram([Constant("c", ConstantParams(value=[1.0])), Gain("g"), Integrator("x")],
+                       connect={"g.u": "c.y", "x.u": "g.y"}, events=[Event("kick", at=0.5, set={"g.k": k})])
+
+    grid = Grid(dt=0.01, T=1.0)
+    base = loop(2.0)
+    moved = simulate(base, {"x": [0.0]}, grid=grid,
+                     params=base.params.with_values({"kick.set.g.k": [3.0, 4.0], "kick.at": [0.3, 0.6]}))
+    built = simulate(loop([3.0, 4.0]), {"x": [0.0]}, grid=grid,
+                     params=loop([3.0, 4.0]).params.with_values({"kick.at": [0.3, 0.6]}))
+    np.testing.assert_array_equal(moved["x.y"], built["x.y"])
+    np.testing.assert_allclose(moved["x.y"][:, -1], [0.3 + 0.7 * 3.0, 0.6 + 0.4 * 4.0], atol=1e-12)
+    assert [p["kick.set.g.k"] for p in moved.params] == [3.0, 4.0]
+    with pytest.raises(KeyError, match=r"event 'kick' sets \['g.k'\], not 'c.value': with_values replaces what an "
+                                       r"event sets"):
+        base.params.with_values({"kick.set.c.value": [2.0]})
+    with pytest.raises(ValueError, match=r"Event 'kick': GainParams.*parameter 'kick.set.g.k'"):
+        base.params.with_values({"kick.set.g.k": [[1.0, 2.0]]})
+
+
 @pytest.mark.parametrize("method, order", [(name, tab.order) for name, tab in sorted(TABLEAUX.items())
                                            if tab.stages > 1])
 def test_stage_order_holds_through_static_feedback(method, order):

@@ -121,7 +121,8 @@ class DiagramParams:
         hit = split_path(key, self._base) or split_path(key, self._event_times)
         if hit is not None and hit[1]:
             if hit[0] in self._event_times and hit[1] != "at":
-                raise KeyError(f"event {hit[0]!r} has one parameter, 'at' (its time), not {hit[1]!r}")
+                raise KeyError(f"event {hit[0]!r} has one parameter, 'at' (its time), not {hit[1]!r}; the values "
+                               f"it sets are '{hit[0]}.set.<block>.<field>'")
             return hit
         owner = key.rsplit(".", 1)[0]
         if owner in self._groups:
@@ -183,15 +184,34 @@ class DiagramParams:
     def with_values(self, values: Mapping[str, Any]) -> DiagramParams:
         """New parameters with ``{"block.field": value}`` replaced (value may be batched).
 
+        ``"event.at"`` moves an event; ``"event.set.block.field"`` replaces a value the event already
+        sets (as :class:`SimResult` records it), e.g. one faulted network per batch run.
+
         Examples
         --------
         >>> from slidingmode.blocks import Gain
         >>> P = Diagram([Gain("g")], connect={"g.u": "g.y"}, check=False).params
         >>> P.with_values({"g.k": [1.0, 2.0, 3.0]}).batch_size
         3
+        >>> d = Diagram([Gain("g")], connect={"g.u": "g.y"}, events=[Event("e", at=1.0, set={"g.k": 2.0})],
+        ...             check=False)
+        >>> d.params.with_values({"e.set.g.k": [3.0, 4.0]}).batch_size
+        2
         """
         over = dict(self._over)
+        sets = {e: dict(v) for e, v in self._sets.items()}
         for key, value in values.items():
+            ev = self._event_set_key(key)
+            if ev is not None:
+                target = key[len(ev) + len(".set."):]
+                bname, fname, meta = self._meta(target)
+                owner = f"Event '{ev}': {type(self._base[bname]).__name__}"
+                try:
+                    batched = np.ndim(value) == meta["ndim"] + 1
+                    sets[ev][target] = check_value(owner, fname, meta, value, batched=batched)
+                except (ValueError, TypeError) as err:
+                    raise type(err)(f"{err} (parameter {key!r})") from None
+                continue
             bname, fname, meta = self._meta(key)
             batched = np.ndim(value) == meta["ndim"] + 1
             owner = type(self._base[bname]).__name__ if bname in self._base else f"Event {bname}"
@@ -202,10 +222,23 @@ class DiagramParams:
                     dataclasses.replace(self._base[bname], **{fname: over[key]})
             except (ValueError, TypeError) as err:
                 raise type(err)(f"{err} (parameter {key!r})") from None
-        new = DiagramParams(self._base, self._event_times, over, self._sets, groups=self._groups,
-                            origin=self._origin)
+        new = DiagramParams(self._base, self._event_times, over, sets, groups=self._groups, origin=self._origin)
         new.batch_size  # noqa: B018 - raises on inconsistent batch lengths
         return new
+
+    def _event_set_key(self, key: str) -> str | None:
+        """The event of an ``"event.set.block.field"`` key (None for other keys); raises for a value it
+        does not set."""
+        if not isinstance(key, str):
+            return None
+        for ev in self._event_times:
+            if key.startswith(f"{ev}.set."):
+                target = key[len(ev) + len(".set."):]
+                if target not in self._sets.get(ev, {}):
+                    raise KeyError(f"event {ev!r} sets {sorted(self._sets.get(ev, {}))}, not {target!r}: "
+                                   f"with_values replaces what an event sets, it adds nothing (parameter {key!r})")
+                return ev
+        return None
 
     def run(self, i: int | None) -> tuple[dict[str, Any], dict[str, float], dict[str, dict[str, Any]]]:
         """Block parameter objects, event times and event values of batch run ``i`` (None: unbatched)."""

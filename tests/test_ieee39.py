@@ -166,3 +166,96 @@ def test_one_axis_model_is_at_rest_and_its_modes_are_lightly_damped(ieee39):
     assert osc.size == 9
     np.testing.assert_allclose(osc.imag / (2 * np.pi), MODES_HZ, atol=2e-3)  # measured within 1e-3 Hz
     assert np.all(osc.real < 0) and np.all(osc.real > -0.2)  # measured -0.011 .. -0.083 1/s
+
+
+# -- issue 21 part 3: one network-generic builder ------------------------------------------------------------------
+
+def test_the_network_scenarios_are_instances_of_one_builder():
+    import inspect
+
+    from slidingmode.scenarios import (
+        build_ieee39_classical,
+        build_ieee39_fault,
+        build_network_fault,
+        build_wscc9_classical,
+        build_wscc9_fault,
+        build_wscc9_fault_noise,
+    )
+
+    base = inspect.signature(build_network_fault).parameters
+    assert "_name" not in base and {"case", "model", "controller", "fault_bus", "trip_line", "noise"} <= set(base)
+    for b in (build_wscc9_fault, build_wscc9_fault_noise, build_wscc9_classical, build_ieee39_fault,
+              build_ieee39_classical):
+        assert list(inspect.signature(b).parameters) == list(base)
+    sig = inspect.signature(build_ieee39_fault).parameters
+    assert (sig["case"].default, sig["fault_bus"].default, sig["trip_line"].default) == ("ieee39", 16, "16-17")
+    # an instance is the generic builder with its defaults: the same diagram, state and networks
+    for inst, kw in ((build_wscc9_fault, dict(case="wscc9", equilibrium="chapter")),
+                     (build_ieee39_classical, dict(case="ieee39", model="classical", controller="open-loop",
+                                                   fault_bus=16, trip_line="16-17", t_fault=0.0, clear_after=0.1))):
+        (d1, x1), (d2, x2) = inst(), build_network_fault(**kw)
+        assert sorted(d1.blocks) == sorted(d2.blocks)
+        np.testing.assert_array_equal(x1["plant"], x2["plant"])
+        for e1, e2 in zip(d1.events, d2.events):
+            assert e1.at == e2.at
+            np.testing.assert_array_equal(e1.set["plant.G"], e2.set["plant.G"])
+
+
+def test_the_39_bus_builder_starts_from_its_own_equilibrium_with_one_loop_per_machine(ieee39):
+    from slidingmode.scenarios import build_ieee39_fault
+
+    case, pf = ieee39
+    d, x0 = build_ieee39_fault()
+    assert sorted(d.subsystems) == sorted(f"exc{i}" for i in range(1, 11))
+    plant = d.blocks["plant"]
+    dx = np.zeros(x0["plant"].size)
+    efd = np.array([d.blocks[f"exc{i}.ctrl"].params.u_ff for i in range(1, 11)])
+    plant.deriv(0.0, x0["plant"], efd, plant.kernel_params(), dx)
+    assert np.max(np.abs(dx)) < 1e-12
+    np.testing.assert_allclose(x0["plant"][:10], np.angle(internal_emfs(pf)), atol=1e-12)
+
+
+def test_network_builder_refusals_name_the_parameter():
+    from slidingmode.scenarios import build_ieee39_fault, build_network_fault
+
+    with pytest.raises(ValueError, match=r"build_ieee39_fault: trip_line='2-30' islands the network: parts .*\{30\}"
+                                         r".*generators at buses .*30"):
+        build_ieee39_fault(trip_line="2-30")
+    with pytest.raises(ValueError, match=r"build_network_fault: case='ieee14' must be one of the shipped cases"):
+        build_network_fault(case="ieee14")
+    with pytest.raises(ValueError, match=r"build_ieee39_fault: .*no bus 40; buses are"):
+        build_ieee39_fault(fault_bus=40)
+    with pytest.raises(ValueError, match=r"build_ieee39_fault: fault_bus=16.0 must be a bus number \(int\) of case "
+                                         r"'ieee39', 1..39"):
+        build_ieee39_fault(fault_bus=16.0)
+    with pytest.raises(ValueError, match=r"model='classical' has no excitation input: it takes controller="
+                                         r"'open-loop'"):
+        build_network_fault(model="classical")
+    with pytest.raises(ValueError, match=r"build_ieee39_fault: equilibrium='chapter' is the WSCC 9-bus chapter's EP1"):
+        build_ieee39_fault(equilibrium="chapter")
+    with pytest.raises(ValueError, match=r"build_ieee39_fault: model='two-axis' must be one of \['one-axis', "
+                                         r"'classical'\]"):
+        build_ieee39_fault(model="two-axis")
+
+
+def test_the_39_bus_figure_shows_ten_machines_per_case_with_the_fault_marked():
+    import matplotlib.pyplot as plt
+
+    from slidingmode.scenarios import run_scenario
+
+    sr = run_scenario("ieee39-classical", quick=True)
+    fig = sr.figure()
+    try:
+        ax = fig.axes[0]
+        assert ax.get_ylabel() == "δ_i − δ_COI [deg]" and fig.axes[1].get_ylabel() == "f_i − f_0 [Hz]"
+        assert len([ln for ln in ax.lines if ln.get_label().startswith("G")]) == 10
+        marks = [ln.get_xdata()[0] for ln in ax.lines if ln.get_linestyle() == ":"]
+        assert marks == pytest.approx([0.0, 0.1])
+        labels = [t.get_text() for t in fig.legends[0].get_texts()]
+        assert labels == [f"G{i}" for i in range(1, 11)]
+        res = sr["open-loop"]
+        H = np.asarray(res.params[0]["plant.H"])
+        drawn = np.array([ln.get_ydata() for ln in ax.lines[:10]])
+        np.testing.assert_allclose(H @ drawn, 0.0, atol=1e-8)  # centre-of-inertia frame, in degrees
+    finally:
+        plt.close(fig)

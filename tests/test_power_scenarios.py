@@ -22,7 +22,8 @@ from slidingmode.scenarios import (
     run_scenario,
 )
 
-POWER = ["smib-cl", "smib-fault", "wscc9-fault", "wscc9-fault-noise", "wscc9-classical"]
+POWER = ["smib-cl", "smib-fault", "wscc9-fault", "wscc9-fault-noise", "wscc9-classical", "ieee39-fault",
+         "ieee39-classical"]
 
 
 # -- MODELS.md §4 bands on the full grids ------------------------------------------------------------------------
@@ -44,6 +45,15 @@ REQUIRED = {
                     "avr-pss": {"AVR+PSS: max rotor-angle separation"}},
     "wscc9-fault-noise": {"hosm": {"noise: peak δ2 − δ1", "noise: last 2 s max |δ_i − δ_i*|"}},
     "wscc9-classical": {"open-loop": {"peak δ2 − δ1", "peak δ3 − δ1", "post-fault energy balance (range)"}},
+    # the 39-bus scenarios: physics and the project's own reference values (issue 21 part 3)
+    "ieee39-fault": {"hosm": {"max rotor-angle separation", "first-swing max separation", "max |E_fd − E_fd*|",
+                              "HOSM: last 2 s max |δ_i − δ_i*|",
+                              "HOSM: residual swing, separation's peak-to-peak over the last 2 s"},
+                     "open-loop": {"open loop: pole slip (separation > 180°) at"},
+                     "avr-pss": {"max rotor-angle separation", "E_fd within the exciter ceiling: max",
+                                 "AVR+PSS damping: separation's peak-to-peak over the last 2 s"}},
+    "ieee39-classical": {"open-loop": {"cross-check: max |δ − δ_SciPy|", "first-swing max separation",
+                                       "post-fault energy balance (range)"}},
 }
 
 

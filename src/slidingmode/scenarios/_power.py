@@ -23,6 +23,7 @@ set; MODELS.md §4's [ref] numbers only where the run's parameters are the ones 
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 
 import numpy as np
@@ -44,21 +45,23 @@ from slidingmode.plants import (
     smib6_equilibrium,
 )
 from slidingmode.power import (
+    SHIPPED_CASES,
     angle_references,
     fault_sequence,
     load_case,
+    power_flow,
+    reduced_admittance,
     relative_angles,
     rotor_angle_separation,
     smib_thevenin,
 )
 from slidingmode.results import SimResult
-from slidingmode.scenarios._common import variant
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
 from slidingmode.scenarios._smib3 import machine_bounds
 
-__all__ = ["build_smib_cl", "build_smib_fault", "build_wscc9_fault", "build_wscc9_fault_noise",
+__all__ = ["build_smib_cl", "build_smib_fault", "build_network_fault", "build_wscc9_fault", "build_wscc9_fault_noise",
            "build_wscc9_classical", "SMIB_CL", "SMIB_FAULT", "WSCC9_FAULT", "WSCC9_FAULT_NOISE", "WSCC9_CLASSICAL",
            "CONTROLLERS", "FAULT_EVENT", "CLEAR_EVENT", "DELTA_SIGNAL", "exc_name", "field_voltage"]
 
@@ -263,27 +266,35 @@ def build_smib_fault(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0,
                  efd_limits=efd_limits, exciter_lag=exciter_lag, events_of=events)
 
 
-# -- WSCC 9-bus ----------------------------------------------------------------------------------------------------
+# -- multi-machine networks: one builder, the case a parameter ----------------------------------------------------
 
-@functools.lru_cache(maxsize=16)
-def _wscc9_sequence(fault_bus: int, trip_line: str, trip_mode: str, fault_r: float, fault_x: float):
-    case = load_case("wscc9")
+MODELS = ("one-axis", "classical")
+EQUILIBRIA = ("power-flow", "chapter")
+
+
+@functools.lru_cache(maxsize=32)
+def _network_sequence(case_name: str, fault_bus: int, trip_line: str, trip_mode: str, fault_r: float,
+                      fault_x: float):
+    """The case and its prefault/fault/postfault reduced networks (cached: the CCT search rebuilds often)."""
+    case = load_case(case_name)
     trip = None if trip_line == "none" else trip_line
     return case, fault_sequence(case, fault_bus=fault_bus, trip_line=trip, trip_mode=trip_mode,
                                 fault_impedance=complex(fault_r, fault_x))
 
 
 @functools.lru_cache(maxsize=8)
-def _tuned_wscc9(equilibrium: str):
-    case, seq = _wscc9_sequence(7, "5-7", "full", 0.0, 0.0)
-    plant, x, efd = _wscc9_plant(case, seq, equilibrium)
+def _tuned_network(case_name: str, equilibrium: str):
+    """The AVR + PSS tuned at the case's operating point (the prefault network: the same for every fault)."""
+    case = load_case(case_name)
+    pf = power_flow(case)
+    plant, x, efd = _one_axis_plant(case, reduced_admittance(pf), pf, equilibrium)
     return tune_avr_pss(plant, x, efd, power="Pe", omega_s=plant.params.omega_s, H=plant.params.H)
 
 
-def _wscc9_plant(case, seq, equilibrium: str):
+def _one_axis_plant(case, prefault, pf, equilibrium: str):
     if equilibrium == "chapter":
-        return one_axis_model(case, seq.prefault, delta=WSCC9_EP1["delta"], Eq=WSCC9_EP1["Eq"])
-    return one_axis_model(case, seq.prefault, pf=seq.pf)
+        return one_axis_model(case, prefault, delta=WSCC9_EP1["delta"], Eq=WSCC9_EP1["Eq"])
+    return one_axis_model(case, prefault, pf=pf)
 
 
 def _network_events(seq, t_f: float, t_c: float) -> list[Event]:
@@ -297,88 +308,145 @@ def _check_angle_reference(name: str, reference, n: int) -> None:
                          "(the figure's rotor angles: centre of inertia, a machine, or the synchronous frame)")
 
 
-def _wscc9_network_args(name: str, fault_bus, trip_line, trip_mode, fault_r, fault_x):
+def _network_args(name: str, case_name, fault_bus, trip_line, trip_mode, fault_r, fault_x):
+    if not isinstance(case_name, str) or case_name not in SHIPPED_CASES:
+        raise ValueError(f"{name}: case={case_name!r} must be one of the shipped cases {list(SHIPPED_CASES)}")
     if not isinstance(fault_bus, int) or isinstance(fault_bus, bool):
-        case = load_case("wscc9")
+        case = load_case(case_name)
         raise ValueError(f"{name}: fault_bus={fault_bus!r} must be a bus number (int) of case {case.name!r}, "
                          f"{case.bus_range}")
     if not isinstance(trip_line, str):
         raise ValueError(f"{name}: trip_line={trip_line!r} must be a string like '5-7' or 'none'")
-    return (fault_bus, trip_line, trip_mode, _check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"),
+    return (case_name, fault_bus, trip_line, trip_mode, _check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"),
             _check_number(name, "fault_x", fault_x, unit="pu"))
 
 
-def build_wscc9_fault(*, Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0, discretization: str = "euler",
-                      controller: str = "hosm", t_fault: float = 1.0, clear_after: float = 0.083,
-                      fault_bus: int = 7, trip_line: str = "5-7", trip_mode: str = "full", fault_r: float = 0.0,
-                      fault_x: float = 0.0, noise: float = 0.0, equilibrium: str = "chapter",
-                      efd_limits: tuple | None = None, exciter_lag: float = 0.0,
-                      angle_reference: str = "coi") -> tuple[Diagram, dict]:
-    """Fig. 18.5: the one-axis WSCC 9-bus system (eq. 18.17) through a fault, decentralized excitation control.
+def _build_network_fault(*, case: str = "wscc9", model: str = "one-axis", controller: str = "hosm",
+                        Ts: float = 1e-3, alpha: float = 5.0, L: float = 500.0, discretization: str = "euler",
+                        t_fault: float = 1.0, clear_after: float = 0.083, fault_bus: int = 7,
+                        trip_line: str = "5-7", trip_mode: str = "full", fault_r: float = 0.0, fault_x: float = 0.0,
+                        noise: float = 0.0, equilibrium: str = "power-flow", efd_limits: tuple | None = None,
+                        exciter_lag: float = 0.0, angle_reference: str = "coi",
+                        _name: str = "build_network_fault") -> tuple[Diagram, dict]:
+    """A multi-machine network through a three-phase fault cleared by a line trip, under a chosen excitation.
+
+    The one builder behind ``wscc9-fault``, ``wscc9-fault-noise``, ``wscc9-classical``, ``ieee39-fault`` and
+    ``ieee39-classical``: every network-specific choice is a parameter.
 
     Parameters
     ----------
-    Ts, alpha, L, discretization, controller, efd_limits, exciter_lag
-        As :func:`build_smib_cl`; MODELS.md §4: Ts = 1 ms, α = 5 pu [assumed], L = 500 [ch].
+    case : str
+        A shipped case (:data:`slidingmode.power.SHIPPED_CASES`: ``"wscc9"``, ``"ieee39"``).
+    model : {"one-axis", "classical"}
+        Eq. (18.17) per machine (flux decay, E_fd an input) or the classical model (constant E' behind X'_d,
+        no excitation input: only ``controller="open-loop"``).
+    controller : {"hosm", "open-loop", "avr-pss"}
+        Per machine: the decentralized output-feedback loop (RED n = 2 + QC r = 3 on σ_i = δ_i − δ_i*),
+        constant E_fd = E_fd*, or the static exciter + PSS tuned at the case's operating point.
+    Ts, alpha, L, discretization, efd_limits, exciter_lag
+        As :func:`build_smib_cl` (the HOSM loop's sample period [s], magnitude [pu], differentiator bound
+        [rad/s³] and scheme; an exciter ceiling (E_min, E_max) [pu]; exciter time constant [s]).
     t_fault, clear_after : float
-        Fault instant and duration [s] (1.0 and 0.083: A&F's 5-cycle case [assumed timing]).
+        Fault instant and duration [s].
     fault_bus : int
-        Faulted bus (A&F numbering; 7).
+        Faulted bus (the case's numbering).
     trip_line : str
-        Line tripped at clearing, ``"5-7"``; ``"none"`` clears without a trip.
+        Line tripped at clearing (``"5-7"``); ``"none"`` clears without a trip. A trip that islands the
+        network is refused here, naming the parts (:func:`slidingmode.power.fault_sequence`).
     trip_mode : {"full", "AF"}
-        What the trip removes (MODELS.md §3.5 step 6).
+        What the trip removes: the series branch and both charging halves, or the series branch only.
     fault_r, fault_x : float
         Fault impedance [pu] (0: bolted).
     noise : float
-        Bound of i.i.d. uniform noise on each measured δ_i [rad], sampled every Ts (0: none).
-    equilibrium : {"chapter", "power-flow"}
-        The chapter's rounded EP1 (P_m and E_fd* made exact for it) or the power flow's full precision.
+        Bound of i.i.d. uniform noise on each measured δ_i [rad], sampled every Ts (HOSM only; 0: none).
+    equilibrium : {"power-flow", "chapter"}
+        The case's power-flow equilibrium, or (``wscc9`` one-axis only) the chapter's rounded EP1 with P_m and
+        E_fd* made exact for it.
     angle_reference : str
         What the figure draws the rotor angles against (:func:`slidingmode.power.relative_angles`):
-        ``"coi"`` (centre of inertia, default), ``"G1"`` .. ``"G3"`` or ``"absolute"``. Only the figure
-        reads it; the checks name their own reference (δ2 − δ1; the separation max δ − min δ needs none).
+        ``"coi"`` (centre of inertia), ``"G1"`` .. ``"G<n>"`` or ``"absolute"``. Only the figure reads it.
 
-    The reduced networks of the three stages come from :func:`slidingmode.power.fault_sequence`; the
-    events ``fault`` and ``clear`` switch ``plant.G`` and ``plant.B``.
+    The reduced networks of the three stages come from :func:`slidingmode.power.fault_sequence`; the events
+    ``fault`` and ``clear`` switch ``plant.G`` and ``plant.B`` (what
+    :func:`slidingmode.analysis.critical_clearing_time` and :func:`slidingmode.analysis.screen` move).
+    docs: models/power.
     """
-    name = "build_wscc9_fault"
+    name = _name
+    if model not in MODELS:
+        raise ValueError(f"{name}: model={model!r} must be one of {list(MODELS)}")
+    if equilibrium not in EQUILIBRIA:
+        raise ValueError(f"{name}: equilibrium={equilibrium!r} must be 'chapter' or 'power-flow'")
     _common(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller, noise=noise,
             exciter_lag=exciter_lag)
-    if equilibrium not in ("chapter", "power-flow"):
-        raise ValueError(f"{name}: equilibrium={equilibrium!r} must be 'chapter' or 'power-flow'")
+    if model == "classical" and (controller != "open-loop" or equilibrium != "power-flow"):
+        raise ValueError(f"{name}: model='classical' has no excitation input: it takes controller='open-loop' and "
+                         f"equilibrium='power-flow' only, got controller={controller!r}, "
+                         f"equilibrium={equilibrium!r}")
+    if equilibrium == "chapter" and case != "wscc9":
+        raise ValueError(f"{name}: equilibrium='chapter' is the WSCC 9-bus chapter's EP1; case {case!r} takes "
+                         "equilibrium='power-flow'")
     t_f, t_c = _fault_times(name, t_fault, clear_after)
-    case, seq = _wscc9_sequence(*_wscc9_network_args(name, fault_bus, trip_line, trip_mode, fault_r, fault_x))
-    _check_angle_reference(name, angle_reference, case.n_machines)
-    plant, x, efd = _wscc9_plant(case, seq, equilibrium)
-    tuning = _tuned_wscc9(equilibrium) if controller == "avr-pss" else None
+    try:
+        net, seq = _network_sequence(*_network_args(name, case, fault_bus, trip_line, trip_mode, fault_r, fault_x))
+    except ValueError as err:
+        msg = str(err)
+        raise ValueError(msg if msg.startswith(name) else f"{name}: {msg}") from None
+    _check_angle_reference(name, angle_reference, net.n_machines)
+    events = _network_events(seq, t_f, t_c)
+    if model == "classical":
+        plant, x = classical_model(net, seq.prefault, pf=seq.pf)
+        return Diagram([plant], connect={}, events=events), {PLANT: x}
+    plant, x, efd = _one_axis_plant(net, seq.prefault, seq.pf, equilibrium)
+    tuning = _tuned_network(case, equilibrium) if controller == "avr-pss" else None
     blocks, connect, x0 = _excitation(plant, x, efd, x[:plant.n], controller=controller, Ts=Ts, alpha=alpha, L=L,
                                       discretization=discretization, noise=noise, efd_limits=efd_limits,
                                       exciter_lag=exciter_lag, tuning=tuning)
-    return Diagram(blocks, connect=connect, events=_network_events(seq, t_f, t_c)), x0
+    return Diagram(blocks, connect=connect, events=events), x0
 
 
-build_wscc9_fault_noise = variant(build_wscc9_fault, "build_wscc9_fault_noise",
+def _instance(name: str, doc: str, **defaults):
+    """:func:`build_network_fault` under ``name`` with a network's defaults (its errors name ``name``).
+
+    As :func:`~slidingmode.scenarios._common.variant`: the signature states the defaults a direct call uses.
+    """
+    sig = inspect.signature(_build_network_fault)
+    params = [q.replace(default=defaults.get(q.name, q.default)) for q in sig.parameters.values() if q.name != "_name"]
+
+    @functools.wraps(_build_network_fault)
+    def wrapper(**kw):
+        return _build_network_fault(**{**defaults, **kw, "_name": name})
+
+    wrapper.__signature__ = sig.replace(parameters=params)
+    wrapper.__doc__ = doc
+    wrapper.__name__ = wrapper.__qualname__ = name
+    return wrapper
+
+
+build_network_fault = _instance("build_network_fault", _build_network_fault.__doc__)
+
+build_wscc9_fault = _instance("build_wscc9_fault",
+    """Fig. 18.5: the one-axis WSCC 9-bus system (eq. 18.17) through a fault, decentralized excitation control.
+
+    :func:`build_network_fault` with ``case="wscc9"`` and the chapter's choices: MODELS.md §4: Ts = 1 ms,
+    α = 5 pu [assumed], L = 500 [ch]; bolted fault at bus 7 (A&F numbering) at t = 1 s, cleared after 0.083 s
+    (A&F's 5-cycle case [assumed timing]) by tripping line 5-7 (``trip_mode="full"``, MODELS.md §3.5 step 6);
+    ``equilibrium="chapter"``: the chapter's rounded EP1 (P_m and E_fd* made exact for it), ``"power-flow"``
+    the power flow's full precision. ``angle_reference`` (default ``"coi"``) is read by the figure only; the
+    checks name their own reference (δ2 − δ1; the separation max δ − min δ needs none).
+    """, case="wscc9", equilibrium="chapter")
+
+build_wscc9_fault_noise = _instance("build_wscc9_fault_noise",
     """``wscc9-fault`` with uniform noise ±1e-3 rad on every measured δ_i (MODELS.md §4).
 
-    The parameters of :func:`build_wscc9_fault`, with ``noise = 1e-3`` by default.
-    """, noise=1e-3)
+    The parameters of :func:`build_wscc9_fault` (:func:`build_network_fault`), with ``noise = 1e-3``.
+    """, case="wscc9", equilibrium="chapter", noise=1e-3)
 
-
-def build_wscc9_classical(*, t_fault: float = 0.0, clear_after: float = 0.083, fault_bus: int = 7,
-                          trip_line: str = "5-7", trip_mode: str = "full", fault_r: float = 0.0,
-                          fault_x: float = 0.0, angle_reference: str = "coi") -> tuple[Diagram, dict]:
+build_wscc9_classical = _instance("build_wscc9_classical",
     """The classical WSCC 9-bus model at the power flow's equilibrium through A&F's fault (no control).
 
-    Parameters as :func:`build_wscc9_fault` (MODELS.md §4: fault at t = 0 cleared after 0.083 s, ``full``).
-    """
-    name = "build_wscc9_classical"
-    t_f, t_c = _fault_times(name, t_fault, clear_after)
-    case, seq = _wscc9_sequence(*_wscc9_network_args(name, fault_bus, trip_line, trip_mode, fault_r, fault_x))
-    _check_angle_reference(name, angle_reference, case.n_machines)
-    plant, x = classical_model(case, seq.prefault, pf=seq.pf)
-    return Diagram([plant], connect={}, events=_network_events(seq, t_f, t_c)), {PLANT: x}
-
+    :func:`build_network_fault` with ``model="classical"`` (MODELS.md §4: fault at bus 7 at t = 0 cleared
+    after 0.083 s by tripping 5-7, ``full``).
+    """, case="wscc9", model="classical", controller="open-loop", t_fault=0.0)
 
 # -- metrics -------------------------------------------------------------------------------------------------------
 

@@ -1,4 +1,4 @@
-"""Command-line interface: ``slidingmode list | show | run | reproduce | sweep | warmup``.
+"""Command-line interface: ``slidingmode list | show | run | reproduce | sweep | screen | warmup | export``.
 
 Exit codes: 0 everything ran and every check passed; 1 it ran and a check
 failed (or a run diverged); 2 a user mistake (unknown scenario or case, bad
@@ -467,6 +467,54 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK if n_ok == plan.n_runs and bool(ds["passed"].values.all()) else EXIT_FAILED
 
 
+# -- screen ------------------------------------------------------------------------------------------------------
+
+def _cmd_screen(args: argparse.Namespace) -> int:
+    from slidingmode import sweep as sw
+    from slidingmode.analysis import _screen as scr
+
+    try:
+        overrides = parse_assignments(args.set)
+        if args.scheduler and args.workers:
+            raise UsageError("give either --scheduler or --workers, not both")
+        conts = "lines" if not args.contingencies else [c.strip() for c in args.contingencies.split(",") if c.strip()]
+        spec = scr._spec(args.name)
+        controls = args.control or None
+        if controls:
+            for c in controls:
+                if c not in spec.cases:
+                    raise UsageError(f"--control {c!r} is no case of {spec.id}; its cases are {list(spec.cases)}")
+        client, cluster = sw.connect(scheduler=args.scheduler, workers=args.workers)
+    except (KeyError, ValueError, TypeError, ImportError, OSError) as err:
+        raise UsageError(_msg(err)) from None
+    try:
+        with progress_bar(None, f"screen {spec.id}", unit="round") as bar:
+            def progress(control, k, runs):
+                bar.update(1)
+                bar.set_postfix_str(f"{control}: round {k}, {runs} runs")
+            try:
+                ds = scr.screen(args.name, conts, control=controls if controls and len(controls) > 1 else
+                                (controls[0] if controls else None), tol=args.tol, horizon=args.horizon,
+                                params=overrides, client=client, store=args.out, resume=args.resume,
+                                progress=progress)
+            except (KeyError, ValueError, TypeError) as err:
+                raise UsageError(_msg(err)) from None
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    import matplotlib
+
+    matplotlib.use("Agg")
+    fig = scr.screening_figure(ds)
+    fig.savefig(os.path.join(args.out, "screen.png"), dpi=120)
+    print(scr.describe(ds))
+    print(f"store {args.out}: result.nc, screen.png ({ds.attrs['runs_now']} runs computed now, "
+          f"{ds.attrs['wall_s']:.1f} s)")
+    return EXIT_OK
+
+
 # -- main --------------------------------------------------------------------------------------------------------
 
 def _positive_float(text: str) -> float:
@@ -503,7 +551,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slidingmode", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
                      parents=[common])
     parser.add_argument("--version", action="version", version=f"slidingmode {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{list,show,run,reproduce,sweep,warmup,export}")
+    sub = parser.add_subparsers(dest="command", required=True,
+                                metavar="{list,show,run,reproduce,sweep,screen,warmup,export}")
 
     sub.add_parser("list", parents=[common], help="the registered scenarios: id, figure, cases, what it shows") \
         .set_defaults(func=_cmd_list)
@@ -586,6 +635,25 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=_positive_int, metavar="K", help="start a local Dask cluster of K processes")
     sw.add_argument("--resume", action="store_true", help="continue an interrupted sweep: run only missing chunks")
     sw.set_defaults(func=_cmd_sweep)
+
+    sc = sub.add_parser("screen", parents=[common],
+                        help="critical clearing time of every line fault of a network scenario, into a store")
+    sc.add_argument("name", help="a network fault scenario (ieee39-fault, ieee39-classical, wscc9-classical, ...) "
+                                 "or a shipped case (ieee39, wscc9)")
+    sc.add_argument("--control", action="append", metavar="C",
+                    help="the case (controller) to screen: open-loop, hosm, avr-pss, ... (repeatable: side by "
+                         "side; default: the scenario's first)")
+    sc.add_argument("--contingencies", metavar="LIST",
+                    help="comma-separated LINE@BUS or LINE (both ends); default: every line, both ends")
+    sc.add_argument("--tol", type=_positive_float, default=1e-4, metavar="S", help="bracket width [s] (1e-4)")
+    sc.add_argument("--horizon", type=_positive_float, default=5.0, metavar="S",
+                    help="seconds after the fault within which instability must show (5)")
+    sc.add_argument("--set", action="append", metavar="KEY=VALUE", help="build-parameter overrides, as for run")
+    sc.add_argument("--out", required=True, metavar="DIR", help="the store folder (index.json + one file per round)")
+    sc.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
+    sc.add_argument("--workers", type=_positive_int, metavar="K", help="start a local Dask cluster of K processes")
+    sc.add_argument("--resume", action="store_true", help="continue an interrupted screening from its store")
+    sc.set_defaults(func=_cmd_screen)
     return parser
 
 

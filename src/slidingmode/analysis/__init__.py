@@ -16,9 +16,11 @@ from slidingmode.analysis._metrics import (
     theory_ratio,
     total_variation,
 )
+from slidingmode.analysis._screen import Contingency, ScreenError, contingencies_of, screen, screening_figure
 
 __all__ = [
     "total_variation", "high_frequency_amplitude", "rms_error", "max_error", "settling_time",
     "reaching_time", "control_effort", "theory_ratio", "loglog_fit", "LogLogFit",
 ]
 __all__ += ["critical_clearing_time", "CCTResult"]
+__all__ += ["screen", "screening_figure", "contingencies_of", "Contingency", "ScreenError"]

@@ -1,0 +1,626 @@
+"""Contingency screening: the critical clearing time of every line fault of a network, in batched rounds.
+
+A contingency is a bolted three-phase fault at one end of a line, cleared by opening that line. Its critical
+clearing time (CCT) is found by bisection on the fault duration, as
+:func:`~slidingmode.analysis.critical_clearing_time` decides stability (unstable: the largest rotor-angle
+separation max_i δ_i − min_i δ_i exceeds ``limit_deg`` within ``horizon`` seconds of the fault, or the run
+diverges; durations on the scenario's grid; stability assumed monotone in the duration). What screening adds:
+every contingency of a bisection round is one run of ONE engine batch (the faulted and post-fault networks
+and the clearing instant are batched parameters of one compiled diagram, ``"fault.set.plant.G"``, ...,
+``"clear.at"``), so a round costs one batched call for the whole network, locally or split over the workers
+of a Dask cluster (``client=``). Contingencies whose trip islands the network are listed, not bisected.
+
+Each round's verdicts are written to the store (``store=``, one JSON file per round, renamed into place) as
+soon as they are known, so an interrupted screening resumes where it stopped (``resume=True``) and a worker
+lost mid-round only has its batch rerun (the runs are deterministic).
+
+The result is an ``xarray.Dataset`` over ``contingency`` (and ``control`` when several are screened): the CCT,
+the bracket, the unstable machine group, the runs; :func:`screening_figure` draws the CCT per line with the
+controls side by side. docs: models/power.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import math
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slidingmode.engine import Grid, SimConfig, simulate
+from slidingmode.power import SHIPPED_CASES, PowerCase, fault_sequence, load_case, power_flow
+from slidingmode.power._case import BR_STATUS, F_BUS, T_BUS
+from slidingmode.scenarios import ScenarioSpec, get_scenario
+
+__all__ = ["screen", "screening_figure", "describe", "Contingency", "contingencies_of", "ScreenError",
+           "SCREEN_FORMAT"]
+
+SCREEN_FORMAT = "slidingmode-screen/1"
+FAULT, CLEAR = "fault", "clear"
+PLANT = "plant"
+NETWORK_KEYS = ("case", "fault_bus", "trip_line", "t_fault", "clear_after")
+
+
+class ScreenError(ValueError):
+    """A screening set up wrongly (unknown contingency, a store of another screening)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Contingency:
+    """A bolted three-phase fault at bus ``bus``, cleared by opening branch ``row`` (``line``, ``"16-17"``)."""
+
+    line: str
+    row: int
+    bus: int
+
+    @property
+    def name(self) -> str:
+        """``"16-17@16"``: the line and the faulted end."""
+        return f"{self.line}@{self.bus}"
+
+
+def _line(case: PowerCase, k: int) -> str:
+    return f"{case.branch[k, F_BUS]:g}-{case.branch[k, T_BUS]:g}"
+
+
+def contingencies_of(case: PowerCase, which: str | Sequence[Any] = "lines") -> list[Contingency]:
+    """The contingencies of ``case``: ``"lines"`` (every in-service branch, a fault at each end) or a list.
+
+    List items: ``"16-17@16"`` (line and faulted end), ``"16-17"`` (both ends), ``(bus, line)`` pairs or
+    branch rows (both ends).
+
+    >>> [c.name for c in contingencies_of(load_case("wscc9"), ["5-7@7", "4-5"])]
+    ['5-7@7', '4-5@4', '4-5@5']
+    """
+    on = np.flatnonzero(case.branch[:, BR_STATUS] > 0)
+    if isinstance(which, str):
+        if which != "lines":
+            raise ScreenError(f"screen: contingencies={which!r} must be 'lines' or a list of contingencies "
+                              "('16-17@16', '16-17', (bus, line) or a branch row)")
+        items: list[Any] = [int(k) for k in on]
+    else:
+        items = list(which)
+        if not items:
+            raise ScreenError("screen: contingencies=[] names no contingency")
+    out: list[Contingency] = []
+    for item in items:
+        bus = None
+        if isinstance(item, str) and "@" in item:
+            line, _, b = item.partition("@")
+            try:
+                bus = int(float(b))
+            except ValueError:
+                raise ScreenError(f"screen: contingency {item!r}: the faulted end {b!r} is no bus number") from None
+            item = line
+        elif isinstance(item, tuple) and len(item) == 2 and not isinstance(item[0], str):
+            bus, item = int(item[0]), item[1]
+        try:
+            k = case.branch_position(item)
+        except ValueError as err:
+            raise ScreenError(f"screen: contingency {item!r}: {err}") from None
+        ends = [int(case.branch[k, F_BUS]), int(case.branch[k, T_BUS])]
+        if bus is not None and bus not in ends:
+            raise ScreenError(f"screen: contingency {item!r}@{bus}: bus {bus} is no end of line {_line(case, k)} "
+                              f"(its ends are {ends[0]} and {ends[1]})")
+        for b in ends if bus is None else [bus]:
+            c = Contingency(_line(case, k), k, b)
+            if c not in out:
+                out.append(c)
+    return out
+
+
+# -- the scenario a screening runs ----------------------------------------------------------------------------
+
+@functools.lru_cache(maxsize=8)
+def _case_spec(case_name: str) -> ScenarioSpec:
+    """An (unregistered) network scenario of a shipped case: the generic builder, its cases the controls."""
+    from slidingmode.scenarios._power import _instance
+    from slidingmode.scenarios._power_tuning import EXCITER_CEILING
+
+    build = _instance(f"build_{case_name}_screen", f"The one-axis {case_name} network for screening.",
+                      case=case_name, equilibrium="power-flow")
+    return ScenarioSpec(id=f"{case_name}-screen@v1", title=f"{case_name} contingency screening", figure="-",
+                        equations=("18.17",), build=build,
+                        cases={"open-loop": {"controller": "open-loop"}, "hosm": {},
+                               "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING},
+                               "classical": {"model": "classical", "controller": "open-loop"}},
+                        draw=lambda r: None, checks=lambda r: [], grid=Grid(dt=1e-4, T=5.0),
+                        quick_grid=Grid(dt=1e-4, T=1.0))
+
+
+def _spec(source: str | ScenarioSpec) -> ScenarioSpec:
+    if isinstance(source, ScenarioSpec):
+        return source
+    if not isinstance(source, str):
+        raise TypeError(f"screen: scenario_or_case={source!r} must be a scenario id (a network fault scenario, "
+                        f"'ieee39-fault') or a shipped case name {list(SHIPPED_CASES)}")
+    if source in SHIPPED_CASES:
+        return _case_spec(source)
+    return get_scenario(source)
+
+
+@functools.lru_cache(maxsize=16)
+def _base(source: str, control: str, params_json: str):
+    """The scenario's diagram for one control, once per process: ``(spec, build params, diagram, x0)``."""
+    spec = _spec(source)
+    bp = spec.case_params(control, json.loads(params_json))
+    diagram, x0 = spec.build(**{**bp, "clear_after": 0.0})
+    return spec, bp, diagram, x0
+
+
+@dataclasses.dataclass(frozen=True)
+class BatchTask:
+    """One engine batch of a round (what a Dask task carries): the runs' networks, clearing steps and grid."""
+
+    source: str
+    control: str
+    params_json: str
+    dt: float
+    n_steps: int
+    t_fault: float
+    steps: np.ndarray  # (B,) fault durations in grid steps
+    fault: np.ndarray  # (B, n, n) complex
+    post: np.ndarray  # (B, n, n) complex
+    limit: float = math.pi  # rad
+    threads: int | None = None
+
+
+def run_batch(task: BatchTask) -> dict[str, np.ndarray]:
+    """Simulate one batch: per run the largest separation after the fault [rad], ok, and the leading group."""
+    _, _, diagram, x0 = _base(task.source, task.control, task.params_json)
+    signal = f"{PLANT}.delta"
+    dt = task.dt
+    dec = max(1, round(1e-3 / dt))
+    config = SimConfig(integrator="rk4", record=[signal], decimation=dec, threads=task.threads)
+    at = np.round(task.t_fault / dt) * dt + task.steps * dt
+    P = diagram.params.with_values({
+        f"{FAULT}.set.{PLANT}.G": task.fault.real, f"{FAULT}.set.{PLANT}.B": task.fault.imag,
+        f"{CLEAR}.set.{PLANT}.G": task.post.real, f"{CLEAR}.set.{PLANT}.B": task.post.imag, f"{CLEAR}.at": at})
+    res = simulate(diagram, x0, grid=Grid(dt=dt, T=task.n_steps * dt), params=P, config=config)
+    d = np.asarray(res[signal])  # (B, t, n)
+    after = res.time >= task.t_fault - 1e-12
+    d = d[:, after]
+    sep = d.max(axis=-1) - d.min(axis=-1)
+    ok = np.asarray(res.status).reshape(-1) == "ok"
+    peak = np.where(np.isfinite(sep), sep, np.inf).max(axis=1)
+    groups = [_leading_group(d[i], sep[i], task.limit) for i in range(len(peak))]
+    return {"sep": peak, "ok": ok, "group": np.array(groups)}
+
+
+def _leading_group(d: np.ndarray, sep: np.ndarray, limit: float = math.pi) -> str:
+    """The machines that separate: at the first sample over ``limit``, those above the widest angle gap."""
+    over = np.flatnonzero(~(sep <= limit))
+    if over.size == 0:
+        return ""
+    x = d[over[0]]
+    if not np.all(np.isfinite(x)):
+        return "diverged"
+    order = np.argsort(x)
+    gap = int(np.argmax(np.diff(x[order])))
+    return ",".join(f"G{i + 1}" for i in sorted(order[gap + 1:].tolist()))
+
+
+# -- the store ----------------------------------------------------------------------------------------------------
+
+class _Store:
+    """``index.json`` (the screening's fingerprint) and ``rounds/<control>-NNNN.json`` (each round's verdicts)."""
+
+    def __init__(self, path: str | Path | None, fingerprint: dict, resume: bool) -> None:
+        self.path = None if path is None else Path(path)
+        self.fp = fingerprint
+        if self.path is None:
+            return
+        index = self.path / "index.json"
+        if index.exists():
+            try:
+                old = json.loads(index.read_text())
+            except (OSError, ValueError) as err:
+                raise ScreenError(f"store {self.path}: unreadable index.json ({err})") from None
+            if not resume:
+                raise ScreenError(f"store {self.path} already holds a screening; pass --resume (resume=True) to "
+                                  "continue it or choose another --out")
+            if old.get("format") != SCREEN_FORMAT or old.get("plan") != fingerprint:
+                diff = sorted(k for k in set(fingerprint) | set(old.get("plan", {}))
+                              if fingerprint.get(k) != old.get("plan", {}).get(k))
+                raise ScreenError(f"store {self.path} holds a different screening (differs in {diff}); resume with "
+                                  "the same arguments or choose another --out")
+            return
+        if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
+            raise ScreenError(f"--out {self.path} exists and is not a screening store (no index.json); choose "
+                              "another --out")
+        (self.path / "rounds").mkdir(parents=True, exist_ok=True)
+        self._atomic(index, {"format": SCREEN_FORMAT, "plan": fingerprint,
+                             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+
+    @staticmethod
+    def _atomic(path: Path, obj: Any) -> None:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(obj, indent=1))
+        os.replace(tmp, path)
+
+    def rounds(self, control: str) -> list[list[dict]]:
+        if self.path is None:
+            return []
+        files = sorted((self.path / "rounds").glob(f"{control}-*.json"))
+        return [json.loads(f.read_text()) for f in files]
+
+    def write_round(self, control: str, k: int, verdicts: list[dict]) -> None:
+        if self.path is not None:
+            self._atomic(self.path / "rounds" / f"{control}-{k:04d}.json", verdicts)
+
+
+# -- the search ---------------------------------------------------------------------------------------------------
+
+def _check_positive(name: str, v: Any) -> float:
+    if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+        raise ScreenError(f"screen: {name}={v!r} must be a finite number > 0")
+    return float(v)
+
+
+def _workers(client) -> int:
+    try:
+        return max(1, len(client.scheduler_info()["workers"]))
+    except Exception:  # noqa: BLE001 - an unusual client: one batch
+        return 1
+
+
+def _run_round(tasks: list[BatchTask], client) -> list[dict[str, np.ndarray]]:
+    if client is None:
+        return [run_batch(t) for t in tasks]
+    futures = [client.submit(run_batch, t, pure=False) for t in tasks]
+    out = client.gather(futures)
+    for f in futures:
+        f.release()
+    return out
+
+
+def _screen_control(source: str, control: str, params: dict, conts: list[Contingency], case: PowerCase, *,
+                    tol: float, horizon: float, lo: float, hi: float, limit: float, per_round: int, client,
+                    store: _Store, threads: int | None, progress, coarse_dt: float | None) -> dict[str, Any]:
+    spec, bp, diagram, _ = _base(source, control, json.dumps(params, sort_keys=True))
+    dt = spec.grid.dt
+    if tol < dt * (1 - 1e-9):
+        raise ScreenError(f"screen: tol={tol!r} s is below the grid step dt={dt!r} s of {spec.id} (clearing "
+                          "instants lie on the grid)")
+    t_f = float(bp["t_fault"])
+    pf = power_flow(case)
+    islands = {i: case.islands([c.row]) for i, c in enumerate(conts)}
+    active = [i for i, parts in islands.items() if len(parts) == 1]
+    nets = {i: fault_sequence(pf, fault_bus=conts[i].bus, trip_line=conts[i].row, trip_mode=bp["trip_mode"])
+            for i in active}
+    stats = {"rounds": 0, "wall": 0.0, "runs_now": 0}
+
+    def search(h: float, stage: str, tol_h: float, guess: dict[int, tuple[int | None, int | None]] | None):
+        """Bisection on the grid h; ``guess``: per contingency a bracket (in steps of h) taken as provisional."""
+        n_steps = math.ceil((t_f + horizon) / h - 1e-9)
+        tried: dict[int, dict[int, tuple[bool, float, str]]] = {i: {} for i in active}
+        past_rounds = store.rounds(f"{control}{stage}")
+        for past in past_rounds:  # resume: replay what the store holds
+            for v in past:
+                tried[int(v["c"])][int(v["step"])] = (bool(v["stable"]), float(v["sep"]), str(v["group"]))
+        assumed = {i: {} for i in active}  # provisional verdicts from the coarse stage (verified before they count)
+        for i, (a, b) in (guess or {}).items():
+            if a is not None:
+                assumed[i][a] = True
+            if b is not None:
+                assumed[i][b] = False
+        lo_s, hi_s = round(lo / h), round(hi / h)
+        k_round = len(past_rounds)
+
+        def verdicts(i: int) -> dict[int, bool]:
+            return {**{s: v for s, v in assumed[i].items() if s not in tried[i]},
+                    **{s: v[0] for s, v in tried[i].items()}}
+
+        def bracket(i: int) -> tuple[int | None, int | None]:
+            t = verdicts(i)
+            uns = [s for s, st in t.items() if not st]
+            u = min(uns) if uns else None
+            sts = [s for s, st in t.items() if st and (u is None or s < u)]
+            return (max(sts) if sts else None), u
+
+        def on_grid(v) -> np.ndarray:  # critical_clearing_time's rounding of durations onto the grid, exactly
+            return np.unique(np.round(np.asarray(v, dtype=float) / h).astype(np.int64))
+
+        first = on_grid(np.linspace(lo_s, hi_s, max(2, per_round)) * h)
+
+        def wanted(i: int) -> list[int]:
+            if not verdicts(i):
+                return [int(s) for s in first]
+            s_, u = bracket(i)
+            if s_ is None or u is None:  # a provisional end proved wrong: the search interval's end decides
+                need = [e for e in ((lo_s,) if s_ is None else ()) + ((hi_s,) if u is None else ())
+                        if e not in tried[i]]
+                unverified = [e for e in (s_, u) if e is not None and e not in tried[i]]
+                return need + unverified
+            if (u - s_) * h <= tol_h * (1 + 1e-9) or u - s_ <= 1:
+                return [e for e in (s_, u) if e not in tried[i]]  # the answer's ends are simulated, not assumed
+            inner = on_grid((s_ + (u - s_) * np.arange(1, per_round + 1) / (per_round + 1)) * h)
+            return [int(s) for s in inner if s_ < s < u and int(s) not in tried[i]]
+
+        while True:
+            todo = [(i, s) for i in active for s in wanted(i)]
+            if not todo:
+                break
+            t0 = time.perf_counter()
+            n_batches = 1 if client is None else min(len(todo), _workers(client))
+            parts = np.array_split(np.arange(len(todo)), n_batches)
+            tasks = []
+            for part in parts:
+                rows = [todo[j] for j in part]
+                tasks.append(BatchTask(source, control, json.dumps(params, sort_keys=True), h, n_steps, t_f,
+                                       np.array([s for _, s in rows], dtype=np.int64),
+                                       np.array([nets[i].fault for i, _ in rows]),
+                                       np.array([nets[i].postfault for i, _ in rows]), limit, threads))
+            outs = _run_round(tasks, client)
+            found = []
+            for part, out in zip(parts, outs):
+                for j, sep, ok, grp in zip(part.tolist(), out["sep"].tolist(), out["ok"].tolist(),
+                                           out["group"].tolist()):
+                    i, s = todo[j]
+                    stable = bool(ok and math.isfinite(sep) and sep <= limit)
+                    tried[i][s] = (stable, float(sep), "" if stable else str(grp))
+                    found.append({"c": i, "step": s, "stable": stable, "group": "" if stable else str(grp),
+                                  "sep": float(sep) if math.isfinite(sep) else 1e300})
+            store.write_round(f"{control}{stage}", k_round, found)
+            k_round += 1
+            stats["rounds"] += 1
+            stats["runs_now"] += len(todo)
+            stats["wall"] += time.perf_counter() - t0
+            if progress is not None:
+                progress(control + stage, stats["rounds"], len(todo))
+        return tried, bracket
+
+    guess = None
+    if coarse_dt is not None:
+        ratio = coarse_dt / dt
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 2:
+            raise ScreenError(f"screen: coarse_dt={coarse_dt!r} s must be an integer multiple >= 2 of the grid step "
+                              f"dt={dt!r} s of {spec.id}")
+        if abs(t_f / coarse_dt - round(t_f / coarse_dt)) > 1e-9:
+            raise ScreenError(f"screen: coarse_dt={coarse_dt!r} s must divide the fault instant t_fault={t_f!r} s")
+        _, coarse = search(coarse_dt, "-coarse", coarse_dt, None)
+        m = round(ratio)
+        guess = {}
+        for i in active:
+            a, b = coarse(i)
+            guess[i] = (None if a is None else a * m, None if b is None else b * m)
+    tried, bracket = search(dt, "", tol, guess)
+    rounds, wall, runs_now = stats["rounds"], stats["wall"], stats["runs_now"]
+    n = len(conts)
+    cct, lo_b, hi_b = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    group, status, runs = np.full(n, "", dtype=object), np.full(n, "", dtype=object), np.zeros(n, dtype=int)
+    sep_at = np.full(n, np.nan)
+    for i in range(n):
+        if i not in tried:
+            status[i] = "islands: " + " | ".join("{" + ", ".join(f"{b:g}" for b in p) + "}" for p in islands[i])
+            continue
+        s_, u = bracket(i)
+        runs[i] = len(tried[i])
+        lo_b[i] = s_ * dt if s_ is not None else np.nan
+        hi_b[i] = u * dt if u is not None else np.inf
+        cct[i] = lo_b[i]
+        if u is not None:
+            group[i] = tried[i][u][2]
+        if s_ is not None:
+            sep_at[i] = math.degrees(tried[i][s_][1])
+        status[i] = ("unstable at lo" if s_ is None else "stable at hi" if u is None else "ok")
+        above = [s for s, (st, _, _) in tried[i].items() if st and u is not None and s > u]
+        if above:  # a stable duration above an unstable one: the region is not an interval (a later swing)
+            status[i] += f" (non-monotone: stable again at {max(above) * dt:.4g} s)"
+    return {"cct": cct, "stable_max": lo_b, "unstable_min": hi_b, "group": group, "status": status, "runs": runs,
+            "sep_deg": sep_at, "rounds": rounds, "wall_s": wall, "runs_now": runs_now, "dt": dt, "spec": spec.id,
+            "t_fault": t_f}
+
+
+def screen(scenario_or_case: str | ScenarioSpec, contingencies: str | Sequence[Any] = "lines", *,
+           control: str | Sequence[str] | None = None, tol: float = 1e-4, horizon: float = 5.0, lo: float = 0.0,
+           hi: float = 1.0, limit_deg: float = 180.0, params: dict[str, Any] | None = None, per_round: int = 1,
+           client=None, store: str | Path | None = None, resume: bool = False, threads: int | None = None,
+           coarse_dt: float | None = None, progress=None):
+    """Critical clearing time of every contingency of a network, all contingencies of a round in one batch.
+
+    Parameters
+    ----------
+    scenario_or_case : str or ScenarioSpec
+        A network fault scenario (``"ieee39-fault"``, ``"ieee39-classical"``, ``"wscc9-fault"``, ...; one built
+        on :func:`~slidingmode.scenarios.build_network_fault`) or a shipped case name (``"ieee39"``: the
+        one-axis model at its power-flow equilibrium, controls ``"open-loop"``, ``"hosm"``, ``"avr-pss"``,
+        ``"classical"``).
+    contingencies : "lines" or list
+        ``"lines"``: a fault at each end of every in-service line (:func:`contingencies_of`).
+    control : str or sequence of str, optional
+        The scenario case(s) to screen (default: its first); several add a ``control`` dimension.
+    tol : float
+        Bracket width to reach [s]; at least the scenario's grid step.
+    horizon : float
+        Seconds after the fault within which instability must show [s].
+    lo, hi : float
+        The fault durations searched [s], ``0 <= lo < hi <= horizon``.
+    limit_deg : float
+        Rotor-angle separation [deg] that counts as loss of synchronism.
+    params : dict, optional
+        Build-parameter overrides (not the fault's place: the contingencies set it).
+    per_round : int
+        Durations per contingency per round (1: bisection, the fewest runs; more: fewer rounds). The
+        durations probed are those :func:`critical_clearing_time` probes with the same ``per_round``
+        (``linspace(lo, hi, max(2, per_round))``, then ``per_round`` equally spaced inside the bracket), so the
+        two agree also where stability is not monotone in the duration (a later swing can make a duration
+        unstable below a stable one: the status then says "non-monotone").
+    client : dask.distributed.Client, optional
+        Split each round's batch over the cluster's workers (one batch per worker).
+    store : path, optional
+        A folder to keep each round's verdicts in (resumable with ``resume=True``).
+    threads : int, optional
+        Numba threads per batch.
+    coarse_dt : float, optional
+        First bracket every CCT on this coarser grid (an integer multiple of the scenario's step; the fault
+        instant on it), then bisect on the scenario's grid from there. The coarse verdicts only guide: the
+        bracket's two ends are always simulated on the scenario's grid (a coarse end found wrong sends the
+        search back to ``lo`` or ``hi``). Fewer fine runs (about log2(coarse_dt / tol) + 1 per contingency
+        instead of log2((hi − lo) / tol) + 2); where stability is not monotone the two searches may find
+        different boundaries, as two ``per_round`` do.
+    progress : callable, optional
+        ``progress(control, round, runs)`` after each round.
+
+    Returns
+    -------
+    xarray.Dataset
+        Over ``contingency`` (names ``"16-17@16"``): ``cct``, ``stable_max`` and ``unstable_min`` (the bracket)
+        [s], ``group`` (the machines that separate at the shortest unstable duration), ``status`` (``ok``,
+        ``islands: ...`` (not bisected), ``unstable at lo``, ``stable at hi``), ``runs``, ``sep_deg`` (largest
+        separation of the longest stable duration), ``line``, ``fault_bus``; attributes: criterion, rounds,
+        wall time.
+
+    Examples
+    --------
+    >>> ds = screen("wscc9-classical", ["5-7@7"], tol=1e-3)
+    >>> 0.15 < float(ds["cct"][0]) < 0.17, float(ds["unstable_min"][0] - ds["stable_max"][0]) <= 1e-3 + 1e-12
+    (True, True)
+    """
+    t_start = time.perf_counter()
+    spec = _spec(scenario_or_case)
+    defaults = spec.defaults
+    missing = [k for k in NETWORK_KEYS if k not in defaults]
+    if missing:
+        raise ScreenError(f"screen: scenario {spec.id} is no network fault scenario (its build takes no "
+                          f"{missing}); screen a scenario built on build_network_fault or a case "
+                          f"{list(SHIPPED_CASES)}")
+    source = scenario_or_case if isinstance(scenario_or_case, str) else spec.id
+    controls = [next(iter(spec.cases))] if control is None else [control] if isinstance(control, str) else list(control)
+    for c in controls:
+        if c not in spec.cases:
+            raise ScreenError(f"screen: control={c!r} is no case of {spec.id}; its cases are {list(spec.cases)}")
+    params = dict(params or {})
+    clash = sorted(set(params) & {"fault_bus", "trip_line", "clear_after", "case"})
+    if clash:
+        raise ScreenError(f"screen: params {clash} are set by the contingencies; leave them out")
+    tol, horizon, limit = (_check_positive(k, v) for k, v in (("tol", tol), ("horizon", horizon),
+                                                              ("limit_deg", limit_deg)))
+    if not (isinstance(lo, (int, float)) and isinstance(hi, (int, float)) and 0.0 <= lo < hi <= horizon):
+        raise ScreenError(f"screen: need 0 <= lo < hi <= horizon, got lo={lo!r}, hi={hi!r}, horizon={horizon!r} [s]")
+    if not isinstance(per_round, int) or isinstance(per_round, bool) or per_round < 1:
+        raise ScreenError(f"screen: per_round={per_round!r} must be an integer >= 1")
+    case = load_case(spec.case_params(controls[0], params)["case"])
+    conts = contingencies_of(case, contingencies)
+    fp = {"scenario": spec.id, "controls": controls, "contingencies": [c.name for c in conts], "tol": tol,
+          "horizon": horizon, "lo": float(lo), "hi": float(hi), "limit_deg": limit, "per_round": per_round,
+          "coarse_dt": coarse_dt,
+          "params": json.loads(json.dumps(params, sort_keys=True, default=str))}
+    st = _Store(store, fp, resume)
+    per = [_screen_control(source, c, params, conts, case, tol=tol, horizon=horizon, lo=lo, hi=hi,
+                           limit=math.radians(limit), per_round=per_round, client=client, store=st, threads=threads,
+                           progress=progress, coarse_dt=coarse_dt) for c in controls]
+    ds = _dataset(per, controls, conts, control is not None and not isinstance(control, str), fp)
+    ds.attrs.update(criterion=f"unstable: max rotor-angle separation > {limit:g}° within {horizon:g} s after the "
+                              f"fault (or a diverged run); durations on the grid dt = {per[0]['dt']:g} s",
+                    wall_s=time.perf_counter() - t_start, fingerprint=hashlib.sha256(
+                        json.dumps(fp, sort_keys=True).encode()).hexdigest()[:16])
+    if st.path is not None:
+        tmp = st.path / f".result.nc.{os.getpid()}.tmp"
+        ds.to_netcdf(tmp, engine="scipy")
+        os.replace(tmp, st.path / "result.nc")
+    return ds
+
+
+def _dataset(per: list[dict], controls: list[str], conts: list[Contingency], stacked: bool, fp: dict):
+    try:
+        import xarray as xr
+    except ImportError:
+        raise ImportError("screening results are xarray Datasets: pip install 'slidingmode[io]'") from None
+    names = [c.name for c in conts]
+    keys = ("cct", "stable_max", "unstable_min", "group", "status", "runs", "sep_deg")
+    units = {"cct": "s", "stable_max": "s", "unstable_min": "s", "sep_deg": "deg"}
+    docs = {"cct": "critical clearing time: the longest fault duration found stable",
+            "stable_max": "bracket: longest stable duration", "unstable_min": "bracket: shortest unstable duration",
+            "group": "machines that separate (above the widest angle gap) at the shortest unstable duration",
+            "status": "ok | islands: <parts> (not bisected) | unstable at lo | stable at hi [ (non-monotone: ...)]",
+            "runs": "simulations of this contingency", "sep_deg": "largest separation at the longest stable duration"}
+
+    def var(k, v):
+        v = np.asarray(v, dtype=str) if k in ("group", "status") else np.asarray(v)
+        return v, {"units": units.get(k, ""), "long_name": docs[k]}
+
+    coords = {"contingency": names, "line": ("contingency", [c.line for c in conts]),
+              "fault_bus": ("contingency", np.array([c.bus for c in conts]))}
+    if stacked:
+        data = {}
+        for k in keys:
+            v, a = var(k, np.stack([np.asarray(p[k]) for p in per]))
+            data[k] = (("control", "contingency"), v, a)
+        coords["control"] = controls
+        ds = xr.Dataset(data, coords=coords)
+        ds["rounds"] = ("control", np.array([p["rounds"] for p in per]))
+        ds["search_wall_s"] = ("control", np.array([p["wall_s"] for p in per]))
+    else:
+        p = per[0]
+        ds = xr.Dataset({k: (("contingency",), *var(k, p[k])) for k in keys}, coords=coords)
+        ds.attrs.update(control=controls[0], rounds=p["rounds"], search_wall_s=p["wall_s"])
+    ds.attrs.update(scenario=per[0]["spec"], dt=per[0]["dt"], t_fault=per[0]["t_fault"], tol=fp["tol"],
+                    horizon=fp["horizon"], runs_now=int(sum(p["runs_now"] for p in per)))
+    return ds
+
+
+def describe(ds) -> str:
+    """The screening as a text table: per contingency the CCT [ms] (per control), the bracket and the group."""
+    controls = list(ds["control"].values) if "control" in ds.dims else [ds.attrs.get("control", "")]
+    cct = np.atleast_2d(ds["cct"].values)
+    hi = np.atleast_2d(ds["unstable_min"].values)
+    grp = np.atleast_2d(ds["group"].values)
+    status = np.atleast_2d(ds["status"].values)
+    head = f"{'contingency':<14}" + "".join(f"{str(c) + ' CCT [ms]':>20}" for c in controls) + "  separating group"
+    lines = [f"{ds.attrs.get('scenario', '')}: {ds.attrs.get('criterion', '')}", head]
+    for j, name in enumerate(ds["contingency"].values):
+        if str(status[0, j]).startswith("islands"):
+            lines.append(f"{name:<14}" + "".join(f"{'island':>20}" for _ in controls) + f"  {status[0, j]}")
+            continue
+        cells = []
+        for k in range(len(controls)):
+            if not np.isfinite(cct[k, j]):
+                cells.append(f"{'< lo':>20}")
+            elif np.isinf(hi[k, j]):
+                cells.append(f"{'>= ' + format(1e3 * cct[k, j], '.1f'):>20}")
+            else:
+                cells.append(f"{1e3 * cct[k, j]:>11.1f} ({1e3 * (hi[k, j] - cct[k, j]):.1f})".rjust(20))
+        lines.append(f"{name:<14}" + "".join(cells) + f"  {' / '.join(str(g) for g in grp[:, j])}")
+    return "\n".join(lines)
+
+
+def screening_figure(ds, *, title: str | None = None):
+    """CCT per contingency, the controls side by side (bars; islanding contingencies marked, not drawn)."""
+    import matplotlib.pyplot as plt
+
+    controls = list(ds["control"].values) if "control" in ds.dims else [ds.attrs.get("control", "")]
+    cct = np.atleast_2d(ds["cct"].values)
+    hi = np.atleast_2d(ds["unstable_min"].values)
+    status = np.atleast_2d(ds["status"].values)
+    names = list(ds["contingency"].values)
+    n = len(names)
+    fig, ax = plt.subplots(figsize=(min(18.0, max(7.0, 0.16 * n * len(controls) + 2.0)), 4.6))
+    width = 0.8 / len(controls)
+    colours = {"open-loop": "0.5", "classical": "0.35", "hosm": "tab:blue", "avr-pss": "tab:purple"}
+    x = np.arange(n)
+    for k, c in enumerate(controls):
+        v = np.where(np.isfinite(cct[k]), cct[k], 0.0)
+        ax.bar(x + (k - (len(controls) - 1) / 2) * width, v * 1e3, width, label=str(c), color=colours.get(str(c)))
+        above = np.isinf(hi[k]) & np.isfinite(cct[k])
+        if above.any():
+            ax.plot(x[above] + (k - (len(controls) - 1) / 2) * width, v[above] * 1e3, "^", color="k", ms=4)
+    isl = np.array([str(s).startswith("islands") for s in status[0]])
+    for j in np.flatnonzero(isl):
+        ax.text(x[j], 2.0, "island", rotation=90, ha="center", va="bottom", fontsize=6, color="tab:red")
+    ax.set_xticks(x, names, rotation=90, fontsize=6)
+    ax.set_ylabel("critical clearing time [ms]")
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=8, frameon=False, ncol=len(controls))
+    ax.set_xlim(-0.7, n - 0.3)
+    ax.set_title(title or f"{ds.attrs.get('scenario', '')}: CCT per contingency LINE@BUS (bolted fault at BUS, "
+                          f"LINE opened; ▲ stable up to the search's hi)\n{ds.attrs.get('criterion', '')}", fontsize=8)
+    fig.tight_layout()
+    return fig

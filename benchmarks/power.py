@@ -28,10 +28,22 @@ B. The critical clearing time of ``wscc9-classical`` (classical model, fault at 
 C. The CCT table of the report: ``smib-fault`` and ``wscc9-fault`` for the open loop, the tuned
    AVR + PSS and the chapter's HOSM, and ``wscc9-classical``, each to 1e-4 s.
 
+D. Contingency screening of the 39-bus system (``slidingmode.analysis.screen``, issue 21 part 6):
+   ``ieee39-classical`` (classical model, D = 0, open loop, t_fault = 0), a bolted fault at each end of every
+   line cleared by opening it (92 contingencies, 22 of which island a machine and are listed, not
+   bisected: 70 bisected), CCT to 1e-4 s on dt = 1e-4 s, unstable: separation > 180 deg within 5 s.
+   (local) every contingency of a round in one batch: plain bisection from [0, 1] s, and with a coarse
+   first bracket on dt = 1 ms (``coarse_dt=1e-3``; the final bracket's ends always simulated at 1e-4 s);
+   (dask) the coarse-then-fine screening on a local 2-worker cluster (one thread each);
+   (one at a time) the estimate runs x seconds per run: the plain screening's runs, each a single
+   unbatched ``simulate`` of one contingency (median of 3 measured single runs);
+   (HOSM, ``--hosm``) ``ieee39-fault``'s HOSM case (one-axis, t_fault = 1 s, horizon 5 s), coarse then fine.
+   Warm caches: each configuration first screens one contingency to tol 1e-2 (compiles both grids).
+
 Timing: ``time.thread_time`` for single-threaded parts (the machine may be shared); wall clock for
 the CCT (parallel); engine and floor alternated A B A B, medians of 5 (3 with ``--quick``).
 
-Run: python benchmarks/power.py [--quick] [--no-table]
+Run: python benchmarks/power.py [--quick] [--no-table] [--screen-only] [--no-dask] [--hosm]
 """
 
 from __future__ import annotations
@@ -272,13 +284,85 @@ def cct_table() -> list[tuple[str, str, object]]:
     return rows
 
 
+def _timed_screen(name: str, **kw) -> tuple[float, object]:
+    from slidingmode.analysis import screen
+
+    screen(name, ["16-17@16"], tol=1e-2, **{k: v for k, v in kw.items() if k != "contingencies"})  # compile / load
+    t0 = time.perf_counter()
+    ds = screen(name, tol=1e-4, **kw)
+    return time.perf_counter() - t0, ds
+
+
+def bench_screen(dask: bool, hosm: bool) -> dict:
+    from slidingmode.scenarios import build_ieee39_classical
+
+    out = {}
+    out["plain_s"], plain = _timed_screen("ieee39-classical")
+    out["coarse_s"], coarse = _timed_screen("ieee39-classical", coarse_dt=1e-3)
+    out["plain_runs"], out["coarse_fine_runs"] = int(plain["runs"].sum()), int(coarse["runs"].sum())
+    out["coarse_all_runs"], out["plain_rounds"], out["coarse_rounds"] = (coarse.attrs["runs_now"],
+                                                                         plain.attrs["rounds"], coarse.attrs["rounds"])
+    out["bisected"] = int((plain["runs"].values > 0).sum())
+    out["same_cct"] = int(np.sum(np.isclose(plain["cct"].values, coarse["cct"].values, atol=1e-4 + 1e-12)
+                                 | np.isnan(plain["cct"].values)))
+    d, x0 = build_ieee39_classical(clear_after=0.2)
+    cfg = SimConfig(integrator="rk4", record=["plant.delta"], decimation=10)
+    grid = Grid(dt=1e-4, T=5.0)
+    simulate(d, x0, grid=grid, config=cfg)
+    singles = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        simulate(d, x0, grid=grid, config=cfg)
+        singles.append(time.perf_counter() - t0)
+    out["single_s"] = statistics.median(singles)
+    out["one_at_a_time_s"] = out["plain_runs"] * out["single_s"]
+    if dask:
+        from dask.distributed import Client, LocalCluster
+
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
+                Client(cl) as client:
+            out["dask_s"], dds = _timed_screen("ieee39-classical", coarse_dt=1e-3, client=client)
+            out["dask_equal"] = bool(np.array_equal(dds["cct"].values, coarse["cct"].values, equal_nan=True))
+    if hosm:
+        out["hosm_s"], hds = _timed_screen("ieee39-fault", control="hosm", coarse_dt=1e-3)
+        out["hosm_fine_runs"], out["hosm_all_runs"] = int(hds["runs"].sum()), hds.attrs["runs_now"]
+        out["hosm_ds"] = hds
+    out["coarse_ds"], out["plain_ds"] = coarse, plain
+    return out
+
+
+def print_screen(s: dict) -> None:
+    print(f"D. 39-bus classical screening, {s['bisected']} contingencies bisected to 1e-4 s (dt = 1e-4 s, 5 s horizon)")
+    print(f"   local, plain bisection:        {s['plain_s']:7.1f} s wall  ({s['plain_runs']} runs, "
+          f"{s['plain_rounds']} batched rounds)")
+    print(f"   local, 1 ms bracket first:     {s['coarse_s']:7.1f} s wall  ({s['coarse_fine_runs']} runs at 1e-4 s + "
+          f"{s['coarse_all_runs'] - s['coarse_fine_runs']} at 1e-3 s, {s['coarse_rounds']} rounds; CCT equal to the "
+          f"plain one within 1e-4 s for {s['same_cct']} of {len(s['plain_ds']['cct'])})")
+    if "dask_s" in s:
+        print(f"   Dask, 2 workers, 1 ms first:   {s['dask_s']:7.1f} s wall  (CCTs equal to the local: "
+              f"{s['dask_equal']})")
+    print(f"   one at a time (estimate):      {s['one_at_a_time_s']:7.1f} s = {s['plain_runs']} runs x "
+          f"{s['single_s']:.3f} s per single run")
+    print("   target: <= 30 s warm on 2 cores")
+    if "hosm_s" in s:
+        print(f"   HOSM (ieee39-fault), 1 ms first: {s['hosm_s']:7.1f} s wall ({s['hosm_fine_runs']} runs at 1e-4 s + "
+              f"{s['hosm_all_runs'] - s['hosm_fine_runs']} at 1e-3 s); target <= 120 s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-table", action="store_true", help="skip the CCT table (C)")
+    ap.add_argument("--screen-only", action="store_true", help="only the 39-bus screening (D)")
+    ap.add_argument("--no-dask", action="store_true", help="D without the 2-worker Dask cluster")
+    ap.add_argument("--hosm", action="store_true", help="D also for ieee39-fault's HOSM case (minutes)")
     args = ap.parse_args()
     reps = 3 if args.quick else 5
     print(f"threads: {numba.config.NUMBA_NUM_THREADS}")
+    if args.screen_only:
+        s = bench_screen(not args.no_dask, args.hosm)
+        print_screen(s)
+        return
     e = bench_engine(reps)
     print(f"A. wscc9-fault HOSM, RK4 dt = 1e-4 s, {e['steps']} steps (engine and floor bit-identical)")
     print(f"   engine  {e['engine_ns']:8.1f} ns/step   (whole simulate {e['simulate_ms']:.1f} ms)")
@@ -295,6 +379,7 @@ def main() -> None:
         for scen, case, r in cct_table():
             print(f"   {scen:18s} {case:10s} {r.cct:9.4f}  ({r.bracket[0]:.4f}, {r.bracket[1]:.4f})  {r.runs:4d}  "
                   f"{r.wall_s:7.2f}")
+    print_screen(bench_screen(not args.no_dask, args.hosm))
 
 
 if __name__ == "__main__":

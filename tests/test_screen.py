@@ -201,3 +201,25 @@ def test_a_coarse_first_bracket_ends_on_durations_simulated_on_the_fine_grid(wsc
             assert (np.ptp(res["plant.delta"], axis=1).max() <= np.pi) == want, (ds["contingency"].values[j], dur)
     with pytest.raises(ScreenError, match=r"coarse_dt=0.00015 s must be an integer multiple >= 2 of the grid step"):
         screen("wscc9-classical", ["5-7@7"], coarse_dt=1.5e-4)
+
+
+def test_a_scan_below_the_cct_finds_the_window_of_instability_that_bisection_steps_over():
+    """wscc9 4-6@6 is unstable at 0.4468-0.448 s (a later swing) and stable again at 0.449-0.4494 s."""
+    from slidingmode import simulate
+    from slidingmode.engine import Grid, SimConfig
+    from slidingmode.scenarios import build_wscc9_classical
+
+    def stable(duration):
+        d, x0 = build_wscc9_classical(fault_bus=6, trip_line="4-6", clear_after=duration)
+        res = simulate(d, x0, grid=Grid(dt=1e-4, T=5.0), config=SimConfig(record=["plant.delta"], decimation=10))
+        return bool(np.ptp(res["plant.delta"], axis=1).max() <= np.pi)
+
+    assert [stable(x) for x in (0.4467, 0.4468, 0.448, 0.449, 0.4494, 0.4495)] == [True, False, False, True, True,
+                                                                                  False]
+    plain = screen("wscc9-classical", ["4-6@6"], tol=TOL)
+    assert float(plain["cct"][0]) == pytest.approx(0.4494) and plain["status"].values[0] == "ok"
+    scanned = screen("wscc9-classical", ["4-6@6"], tol=TOL, scan=8)
+    assert float(scanned["cct"][0]) == pytest.approx(0.4467)
+    assert str(scanned["status"].values[0]).startswith("ok (non-monotone: stable again at 0.449")
+    with pytest.raises(ScreenError, match=r"scan=-1 must be an integer >= 0"):
+        screen("wscc9-classical", ["4-6@6"], scan=-1)

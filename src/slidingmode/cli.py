@@ -496,6 +496,7 @@ def _cmd_screen(args: argparse.Namespace) -> int:
                 ds = scr.screen(args.name, conts, control=controls if controls and len(controls) > 1 else
                                 (controls[0] if controls else None), tol=args.tol, horizon=args.horizon,
                                 params=overrides, client=client, store=args.out, resume=args.resume,
+                                coarse_dt=args.coarse_dt, scan=args.scan, per_round=args.per_round,
                                 progress=progress)
             except (KeyError, ValueError, TypeError) as err:
                 raise UsageError(_msg(err)) from None
@@ -648,6 +649,14 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--tol", type=_positive_float, default=1e-4, metavar="S", help="bracket width [s] (1e-4)")
     sc.add_argument("--horizon", type=_positive_float, default=5.0, metavar="S",
                     help="seconds after the fault within which instability must show (5)")
+    sc.add_argument("--coarse-dt", type=_positive_float, metavar="S",
+                    help="bracket every CCT on this coarser grid first (e.g. 1e-3); the answer's ends are always "
+                         "simulated on the scenario's grid")
+    sc.add_argument("--scan", type=_nonneg_int, default=0, metavar="K",
+                    help="after each bisection probe K durations below the CCT (denser near it) for instability "
+                         "windows, and search on below any (default 0)")
+    sc.add_argument("--per-round", type=_positive_int, default=1, metavar="K",
+                    help="durations per contingency per round (1: bisection, the fewest runs)")
     sc.add_argument("--set", action="append", metavar="KEY=VALUE", help="build-parameter overrides, as for run")
     sc.add_argument("--out", required=True, metavar="DIR", help="the store folder (index.json + one file per round)")
     sc.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")

@@ -283,7 +283,8 @@ def _run_round(tasks: list[BatchTask], client) -> list[dict[str, np.ndarray]]:
 
 def _screen_control(source: str, control: str, params: dict, conts: list[Contingency], case: PowerCase, *,
                     tol: float, horizon: float, lo: float, hi: float, limit: float, per_round: int, client,
-                    store: _Store, threads: int | None, progress, coarse_dt: float | None) -> dict[str, Any]:
+                    store: _Store, threads: int | None, progress, coarse_dt: float | None,
+                    scan: int) -> dict[str, Any]:
     spec, bp, diagram, _ = _base(source, control, json.dumps(params, sort_keys=True))
     dt = spec.grid.dt
     if tol < dt * (1 - 1e-9):
@@ -297,8 +298,11 @@ def _screen_control(source: str, control: str, params: dict, conts: list[Conting
             for i in active}
     stats = {"rounds": 0, "wall": 0.0, "runs_now": 0}
 
-    def search(h: float, stage: str, tol_h: float, guess: dict[int, tuple[int | None, int | None]] | None):
-        """Bisection on the grid h; ``guess``: per contingency a bracket (in steps of h) taken as provisional."""
+    def search(h: float, stage: str, tol_h: float, guess: dict[int, tuple[int | None, int | None]] | None,
+               scan_k: int = 0):
+        """Bisection on the grid h; ``guess``: per contingency a bracket (in steps of h) taken as provisional;
+        ``scan_k``: at convergence, probe CCT − h·2^k, k < scan_k, and search on below any unstable one."""
+        scanned: dict[int, int] = {}
         n_steps = math.ceil((t_f + horizon) / h - 1e-9)
         tried: dict[int, dict[int, tuple[bool, float, str]]] = {i: {} for i in active}
         past_rounds = store.rounds(f"{control}{stage}")
@@ -340,7 +344,13 @@ def _screen_control(source: str, control: str, params: dict, conts: list[Conting
                 unverified = [e for e in (s_, u) if e is not None and e not in tried[i]]
                 return need + unverified
             if (u - s_) * h <= tol_h * (1 + 1e-9) or u - s_ <= 1:
-                return [e for e in (s_, u) if e not in tried[i]]  # the answer's ends are simulated, not assumed
+                ends = [e for e in (s_, u) if e not in tried[i]]  # the answer's ends are simulated, not assumed
+                if ends or not scan_k or scanned.get(i) == s_:
+                    return ends
+                scanned[i] = s_  # one scan below each CCT found (a scan that moves it scans again below)
+                pts = s_ - 2 ** np.arange(scan_k)  # denser near the CCT, where windows of instability sit
+                pts = np.unique(np.maximum(pts, lo_s + 1))
+                return [int(p) for p in pts if lo_s < p < s_ and int(p) not in tried[i]]
             inner = on_grid((s_ + (u - s_) * np.arange(1, per_round + 1) / (per_round + 1)) * h)
             return [int(s) for s in inner if s_ < s < u and int(s) not in tried[i]]
 
@@ -377,7 +387,7 @@ def _screen_control(source: str, control: str, params: dict, conts: list[Conting
                 progress(control + stage, stats["rounds"], len(todo))
         return tried, bracket
 
-    guess = None
+    guess, coarse_tried, m = None, {}, 1
     if coarse_dt is not None:
         ratio = coarse_dt / dt
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 2:
@@ -385,13 +395,13 @@ def _screen_control(source: str, control: str, params: dict, conts: list[Conting
                               f"dt={dt!r} s of {spec.id}")
         if abs(t_f / coarse_dt - round(t_f / coarse_dt)) > 1e-9:
             raise ScreenError(f"screen: coarse_dt={coarse_dt!r} s must divide the fault instant t_fault={t_f!r} s")
-        _, coarse = search(coarse_dt, "-coarse", coarse_dt, None)
+        coarse_tried, coarse = search(coarse_dt, "-coarse", coarse_dt, None, scan)
         m = round(ratio)
         guess = {}
         for i in active:
             a, b = coarse(i)
             guess[i] = (None if a is None else a * m, None if b is None else b * m)
-    tried, bracket = search(dt, "", tol, guess)
+    tried, bracket = search(dt, "", tol, guess, 0 if coarse_dt is not None else scan)
     rounds, wall, runs_now = stats["rounds"], stats["wall"], stats["runs_now"]
     n = len(conts)
     cct, lo_b, hi_b = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
@@ -412,6 +422,8 @@ def _screen_control(source: str, control: str, params: dict, conts: list[Conting
             sep_at[i] = math.degrees(tried[i][s_][1])
         status[i] = ("unstable at lo" if s_ is None else "stable at hi" if u is None else "ok")
         above = [s for s, (st, _, _) in tried[i].items() if st and u is not None and s > u]
+        above += [s * m for s, (st, _, _) in coarse_tried.get(i, {}).items()  # beyond the coarse grid's own error
+                  if st and u is not None and s * m > u + m]
         if above:  # a stable duration above an unstable one: the region is not an interval (a later swing)
             status[i] += f" (non-monotone: stable again at {max(above) * dt:.4g} s)"
     return {"cct": cct, "stable_max": lo_b, "unstable_min": hi_b, "group": group, "status": status, "runs": runs,
@@ -423,7 +435,7 @@ def screen(scenario_or_case: str | ScenarioSpec, contingencies: str | Sequence[A
            control: str | Sequence[str] | None = None, tol: float = 1e-4, horizon: float = 5.0, lo: float = 0.0,
            hi: float = 1.0, limit_deg: float = 180.0, params: dict[str, Any] | None = None, per_round: int = 1,
            client=None, store: str | Path | None = None, resume: bool = False, threads: int | None = None,
-           coarse_dt: float | None = None, progress=None):
+           coarse_dt: float | None = None, scan: int = 0, progress=None):
     """Critical clearing time of every contingency of a network, all contingencies of a round in one batch.
 
     Parameters
@@ -466,6 +478,13 @@ def screen(scenario_or_case: str | ScenarioSpec, contingencies: str | Sequence[A
         search back to ``lo`` or ``hi``). Fewer fine runs (about log2(coarse_dt / tol) + 1 per contingency
         instead of log2((hi − lo) / tol) + 2); where stability is not monotone the two searches may find
         different boundaries, as two ``per_round`` do.
+    scan : int
+        Once a contingency's bisection converges, probe the ``scan`` durations CCT − h·2^k, k = 0 .. scan − 1
+        (h the grid step; the coarse grid with ``coarse_dt``; above ``lo``) and, should one be unstable, search
+        on below it (and scan again below the new CCT). An instability window below the bisection's boundary
+        (stability not monotone in the duration: a later swing) is then found when it is wider than the
+        scan's spacing there, which grows away from the CCT. 0: no scan, the probes of
+        :func:`critical_clearing_time`.
     progress : callable, optional
         ``progress(control, round, runs)`` after each round.
 
@@ -507,16 +526,18 @@ def screen(scenario_or_case: str | ScenarioSpec, contingencies: str | Sequence[A
         raise ScreenError(f"screen: need 0 <= lo < hi <= horizon, got lo={lo!r}, hi={hi!r}, horizon={horizon!r} [s]")
     if not isinstance(per_round, int) or isinstance(per_round, bool) or per_round < 1:
         raise ScreenError(f"screen: per_round={per_round!r} must be an integer >= 1")
+    if not isinstance(scan, int) or isinstance(scan, bool) or scan < 0:
+        raise ScreenError(f"screen: scan={scan!r} must be an integer >= 0 (durations probed below each CCT)")
     case = load_case(spec.case_params(controls[0], params)["case"])
     conts = contingencies_of(case, contingencies)
     fp = {"scenario": spec.id, "controls": controls, "contingencies": [c.name for c in conts], "tol": tol,
           "horizon": horizon, "lo": float(lo), "hi": float(hi), "limit_deg": limit, "per_round": per_round,
-          "coarse_dt": coarse_dt,
+          "coarse_dt": coarse_dt, "scan": scan,
           "params": json.loads(json.dumps(params, sort_keys=True, default=str))}
     st = _Store(store, fp, resume)
     per = [_screen_control(source, c, params, conts, case, tol=tol, horizon=horizon, lo=lo, hi=hi,
                            limit=math.radians(limit), per_round=per_round, client=client, store=st, threads=threads,
-                           progress=progress, coarse_dt=coarse_dt) for c in controls]
+                           progress=progress, coarse_dt=coarse_dt, scan=scan) for c in controls]
     ds = _dataset(per, controls, conts, control is not None and not isinstance(control, str), fp)
     ds.attrs.update(criterion=f"unstable: max rotor-angle separation > {limit:g}° within {horizon:g} s after the "
                               f"fault (or a diverged run); durations on the grid dt = {per[0]['dt']:g} s",

@@ -57,6 +57,7 @@ from slidingmode.power import (
 )
 from slidingmode.results import SimResult
 from slidingmode.scenarios._figures import Panel, compare_cases
+from slidingmode.scenarios._power_figures import event_times
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
 from slidingmode.scenarios._smib3 import machine_bounds
@@ -755,7 +756,9 @@ def _labels(results):
     labels, styles = {}, {}
     for case, res in results.items():
         sp = res.meta["scenario_params"]
-        if sp.get("controller") == "open-loop":
+        if sp.get("model") == "classical":
+            labels[case], styles[case] = f"{case} (classical model, constant E')", {"color": "0.45", "lw": 0.9}
+        elif sp.get("controller") == "open-loop":
             labels[case], styles[case] = f"{case} (E_fd = E_fd*)", {"color": "0.45", "lw": 0.9}
         elif sp.get("controller") == "avr-pss":
             labels[case], styles[case] = f"{case} (static exciter + PSS, tuned)", {"color": "tab:purple", "lw": 0.9}
@@ -788,9 +791,9 @@ def _angle_reference(results) -> str:
 
 
 def _relative_label(sym: str, ref: str) -> str:
-    """``δ_i − δ_COI``, ``δ_i − δ_2`` or, against the synchronous frame, ``δ_i`` and ``ω_i − ω_s``."""
+    """``δ_i − δ_COI``, ``f_i − f_2`` or, against the synchronous frame, ``δ_i`` and ``f_i − f_0``."""
     if ref == "absolute":
-        return "δ_i" if sym == "δ" else "ω_i − ω_s"
+        return "δ_i" if sym == "δ" else f"{sym}_i − {sym}_{'s' if sym == 'ω' else '0'}"
     return f"{sym}_i − {sym}_{'COI' if ref == 'coi' else ref[1:]}"
 
 
@@ -818,7 +821,7 @@ def _draw_multi(spec):
         classical = f"{PLANT}.x.Eq1" not in first
         ref = _angle_reference(results)
         rows = [(f"{_relative_label('δ', ref)} [rad]", lambda r, i: _relative(r, "delta")[i]),
-                (f"{_relative_label('ω', ref)} [rad/s]", lambda r, i: _relative(r, "omega")[i])]
+                (f"{_relative_label('f', ref)} [Hz]", lambda r, i: _relative(r, "omega")[i] / (2 * math.pi))]
         if not classical:
             rows += [("E'_q,i [pu]", lambda r, i: r[f"{PLANT}.x.Eq{i + 1}"]),
                      ("E_fd,i [pu]", lambda r, i: _columns(field_voltage(r))[:, i])]
@@ -838,6 +841,11 @@ def _draw_multi(spec):
                     hi = max(float(np.max(v)) for v in bounded)
                     pad = 0.1 * (hi - lo) + 1e-9
                     ax.set_ylim(lo - pad, hi + pad)
+                for k, (ev, t_ev) in enumerate(event_times(first).items()):  # fault and clearing instants
+                    ax.axvline(t_ev, color="0.3", ls=":", lw=0.9)
+                    if r_i == 0:
+                        ax.annotate(ev, (t_ev, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -10 - 9 * k),
+                                    textcoords="offset points", fontsize=7, color="0.3")
                 ax.grid(alpha=0.3)
                 if i == 0:
                     ax.set_ylabel(label, fontsize=9)

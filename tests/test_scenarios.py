@@ -38,7 +38,9 @@ def test_registry_lookup():
 
 # The reference interpreter runs every step in Python (about 1 min per quick TRAS scenario): the TRAS loops
 # have no event and their checks no horizon, so the two backends are compared over the first 0.3 s only
-REFERENCE_T = {"tras-seed@v1": 0.3, "tras-inteco@v1": 0.3, "tras-inteco-r3@v1": 0.3}
+REFERENCE_T = {"tras-seed@v1": 0.3, "tras-inteco@v1": 0.3, "tras-inteco-r3@v1": 0.3,
+               # ten machines and ten HOSM loops: through the fault (1 s) and its clearing (1.1 s) only
+               "ieee39-fault@v1": 1.2}
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=lambda s: s.id)

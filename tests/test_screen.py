@@ -38,6 +38,7 @@ def test_screening_the_9_bus_system_equals_critical_clearing_time_per_contingenc
     # the three generator step-up transformers island their machine: listed, not bisected
     assert sorted(set(ds["line"].values[island])) == ["1-4", "2-7", "3-9"]
     assert np.all(ds["runs"].values[island] == 0) and np.all(np.isnan(ds["cct"].values[island]))
+    assert ds["status"].values[list(ds["contingency"].values).index("2-7@7")] == "islands: {2} cut off"
     for j in np.flatnonzero(~island):
         line, bus = str(ds["line"].values[j]), int(ds["fault_bus"].values[j])
         ref = critical_clearing_time("wscc9-classical", tol=TOL, per_round=4,

@@ -409,7 +409,9 @@ def _screen_control(source: str, control: str, params: dict, conts: list[Conting
     sep_at = np.full(n, np.nan)
     for i in range(n):
         if i not in tried:
-            status[i] = "islands: " + " | ".join("{" + ", ".join(f"{b:g}" for b in p) + "}" for p in islands[i])
+            parts = sorted(islands[i], key=len)[:-1]  # the parts cut off from the main one
+            status[i] = "islands: " + " | ".join("{" + ", ".join(f"{b:g}" for b in p) + "}" for p in parts) + \
+                " cut off"
             continue
         s_, u = bracket(i)
         runs[i] = len(tried[i])

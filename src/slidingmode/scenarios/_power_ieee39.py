@@ -187,6 +187,10 @@ def _classical_checks(res: SimResult) -> list[Check]:
     return out
 
 _CONFIG = SimConfig(integrator="rk4", record=None, decimation=10)
+#: the compiled loop against the NumPy reference: bang-bang E_fd moves the control trace by one ulp at a switch,
+#: the plant state stays within these bounds (as wscc9-fault's)
+_PLANT_ATOL = {f"{PLANT}.x.{v}{i}": a for v, a in (("delta", 1e-6), ("omega", 1e-4), ("Eq", 1e-5))
+               for i in range(1, 11)}
 
 IEEE39_FAULT = register(ScenarioSpec(
     id="ieee39-fault@v1",
@@ -201,6 +205,7 @@ IEEE39_FAULT = register(ScenarioSpec(
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=2.5),
     config=_CONFIG,
+    reference_atol=_PLANT_ATOL,
     bounds=machine_bounds(PLANT),
 ))
 

@@ -182,7 +182,7 @@ def test_cli_screen_writes_the_table_the_store_and_the_figure(tmp_path):
     assert resumed.returncode == 0 and "0 runs computed now" in resumed.stdout
 
 
-def test_a_coarse_first_bracket_ends_on_durations_simulated_on_the_fine_grid(wscc9_screen):
+def test_a_coarse_first_bracket_ends_on_durations_simulated_on_the_fine_grid(wscc9_screen, tmp_path):
     """coarse_dt: the 1 ms bracket only guides; the answer's two ends are single runs at 1e-4 s that say so."""
     from slidingmode import simulate
     from slidingmode.engine import Grid, SimConfig
@@ -200,6 +200,16 @@ def test_a_coarse_first_bracket_ends_on_durations_simulated_on_the_fine_grid(wsc
                                           trip_line=str(ds["line"].values[j]), clear_after=round(dur, 4))
             res = simulate(d, x0, grid=Grid(dt=1e-4, T=5.0), config=SimConfig(record=["plant.delta"], decimation=10))
             assert (np.ptp(res["plant.delta"], axis=1).max() <= np.pi) == want, (ds["contingency"].values[j], dur)
+    # through a store (the two stages' rounds kept apart, and replayed on resume) the same numbers
+    def stop(control, k, runs):
+        if k == 12:  # inside the fine stage
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        screen("wscc9-classical", tol=TOL, coarse_dt=1e-3, store=tmp_path / "s", progress=stop)
+    stored = screen("wscc9-classical", tol=TOL, coarse_dt=1e-3, store=tmp_path / "s", resume=True)
+    for k in ("cct", "stable_max", "unstable_min", "runs"):
+        np.testing.assert_array_equal(stored[k].values, ds[k].values)
     with pytest.raises(ScreenError, match=r"coarse_dt=0.00015 s must be an integer multiple >= 2 of the grid step"):
         screen("wscc9-classical", ["5-7@7"], coarse_dt=1.5e-4)
 

@@ -210,7 +210,8 @@ def _leading_group(d: np.ndarray, sep: np.ndarray, limit: float = math.pi) -> st
 # -- the store ----------------------------------------------------------------------------------------------------
 
 class _Store:
-    """``index.json`` (the screening's fingerprint) and ``rounds/<control>-NNNN.json`` (each round's verdicts)."""
+    """``index.json`` (the screening's fingerprint) and ``rounds/<control>.<stage>-NNNN.json`` (each round's
+    verdicts; stage ``fine`` or ``coarse``: one file name never matches another stage's pattern)."""
 
     def __init__(self, path: str | Path | None, fingerprint: dict, resume: bool) -> None:
         self.path = None if path is None else Path(path)
@@ -384,7 +385,7 @@ def _screen_control(source: str, control: str, params: dict, conts: list[Conting
             stats["runs_now"] += len(todo)
             stats["wall"] += time.perf_counter() - t0
             if progress is not None:
-                progress(control + stage, stats["rounds"], len(todo))
+                progress(control + ("" if stage == ".fine" else stage.replace(".", " ")), stats["rounds"], len(todo))
         return tried, bracket
 
     guess, coarse_tried, m = None, {}, 1
@@ -395,13 +396,13 @@ def _screen_control(source: str, control: str, params: dict, conts: list[Conting
                               f"dt={dt!r} s of {spec.id}")
         if abs(t_f / coarse_dt - round(t_f / coarse_dt)) > 1e-9:
             raise ScreenError(f"screen: coarse_dt={coarse_dt!r} s must divide the fault instant t_fault={t_f!r} s")
-        coarse_tried, coarse = search(coarse_dt, "-coarse", coarse_dt, None, scan)
+        coarse_tried, coarse = search(coarse_dt, ".coarse", coarse_dt, None, scan)
         m = round(ratio)
         guess = {}
         for i in active:
             a, b = coarse(i)
             guess[i] = (None if a is None else a * m, None if b is None else b * m)
-    tried, bracket = search(dt, "", tol, guess, 0 if coarse_dt is not None else scan)
+    tried, bracket = search(dt, ".fine", tol, guess, 0 if coarse_dt is not None else scan)
     rounds, wall, runs_now = stats["rounds"], stats["wall"], stats["runs_now"]
     n = len(conts)
     cct, lo_b, hi_b = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)

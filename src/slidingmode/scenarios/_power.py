@@ -1,7 +1,9 @@
-"""Power-system scenarios of section 18.2 (docs: models/smib, docs: models/multimachine, docs: models/scenarios): SMIB
+"""Power-system scenarios of section 18.2: SMIB and multi-machine networks, faults, excitation control.
+
+docs: models/smib, models/multimachine, models/scenarios.
 
 - ``smib-cl`` (Fig. 18.2): 6th-order SMIB, output-feedback QC r = 3 + RED n = 2 on δ, from δ* + 0.2 rad;
-- ``smib-fault`` (Fig. 18.3): the same from the equilibrium through the §3.3 three-phase fault;
+- ``smib-fault`` (Fig. 18.3): the same from the equilibrium through the three-phase fault of docs: models/smib#fault;
 - ``wscc9-fault`` (Fig. 18.5): the one-axis WSCC system, one output-feedback excitation loop per
   machine (decentralized), bolted fault at bus 7 cleared by tripping line 5-7;
 - ``wscc9-fault-noise``: the same with uniform noise on every measured rotor angle;
@@ -234,7 +236,9 @@ def build_smib_fault(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0,
                      efd_limits: tuple | None = None, exciter_lag: float = 0.0) -> tuple[Diagram, dict]:
     """Fig. 18.3: the SMIB from its equilibrium through the three-phase fault of docs: models/smib#fault.
 
-    Parameters (besides those of :func:`build_smib_cl`)
+    The parameters of :func:`build_smib_cl`, and:
+
+    Parameters
     ----------
     t_fault : float
         Fault instant [s] (1.0 [assumed]).
@@ -269,7 +273,7 @@ def build_smib_fault(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0,
 
 # -- multi-machine networks: one builder, the case a parameter ----------------------------------------------------
 
-MODELS = ("one-axis", "classical")
+MACHINE_MODELS = ("one-axis", "classical")
 EQUILIBRIA = ("power-flow", "chapter")
 
 
@@ -373,8 +377,8 @@ def _build_network_fault(*, case: str = "wscc9", model: str = "one-axis", contro
     docs: models/multimachine#ieee39.
     """
     name = _name
-    if model not in MODELS:
-        raise ValueError(f"{name}: model={model!r} must be one of {list(MODELS)}")
+    if model not in MACHINE_MODELS:
+        raise ValueError(f"{name}: model={model!r} must be one of {list(MACHINE_MODELS)}")
     if equilibrium not in EQUILIBRIA:
         raise ValueError(f"{name}: equilibrium={equilibrium!r} must be 'chapter' or 'power-flow'")
     _common(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller, noise=noise,
@@ -428,16 +432,17 @@ build_network_fault = _instance("build_network_fault", _build_network_fault.__do
 build_wscc9_fault = _instance("build_wscc9_fault",
     """Fig. 18.5: the one-axis WSCC 9-bus system (eq. 18.17) through a fault, decentralized excitation control.
 
-    :func:`build_network_fault` with ``case="wscc9"`` and the chapter's choices (docs: models/scenarios#wscc9-fault): Ts = 1 ms,
+    :func:`build_network_fault` with ``case="wscc9"`` and the chapter's choices (docs: models/scenarios): Ts = 1 ms,
     α = 5 pu [assumed], L = 500 [ch]; bolted fault at bus 7 (A&F numbering) at t = 1 s, cleared after 0.083 s
-    (A&F's 5-cycle case [assumed timing]) by tripping line 5-7 (``trip_mode="full"``, docs: models/multimachine#reduction step 6);
+    (A&F's 5-cycle case [assumed timing]) by tripping line 5-7 (``trip_mode="full"``,
+    docs: models/multimachine#reduction);
     ``equilibrium="chapter"``: the chapter's rounded EP1 (P_m and E_fd* made exact for it), ``"power-flow"``
     the power flow's full precision. ``angle_reference`` (default ``"coi"``) is read by the figure only; the
     checks name their own reference (δ2 − δ1; the separation max δ − min δ needs none).
     """, case="wscc9", equilibrium="chapter")
 
 build_wscc9_fault_noise = _instance("build_wscc9_fault_noise",
-    """``wscc9-fault`` with uniform noise ±1e-3 rad on every measured δ_i (docs: models/scenarios#wscc9-fault).
+    """``wscc9-fault`` with uniform noise ±1e-3 rad on every measured δ_i (docs: models/scenarios).
 
     The parameters of :func:`build_wscc9_fault` (:func:`build_network_fault`), with ``noise = 1e-3``.
     """, case="wscc9", equilibrium="chapter", noise=1e-3)
@@ -445,7 +450,7 @@ build_wscc9_fault_noise = _instance("build_wscc9_fault_noise",
 build_wscc9_classical = _instance("build_wscc9_classical",
     """The classical WSCC 9-bus model at the power flow's equilibrium through A&F's fault (no control).
 
-    :func:`build_network_fault` with ``model="classical"`` (docs: models/scenarios#wscc9-classical: fault at bus 7 at t = 0 cleared
+    :func:`build_network_fault` with ``model="classical"`` (docs: models/scenarios: fault at bus 7 at t = 0 cleared
     after 0.083 s by tripping 5-7, ``full``).
     """, case="wscc9", model="classical", controller="open-loop", t_fault=0.0)
 
@@ -514,7 +519,7 @@ def _columns(v: np.ndarray) -> np.ndarray:
 
 
 def _matches(sp: dict, **want) -> bool:
-    """The run's scenario parameters equal the ones the reference values of docs: models/scenarios were produced
+    """The run's scenario parameters equal the ones the reference values were produced with."""
     return all(sp.get(k) == v for k, v in want.items())
 
 
@@ -558,9 +563,11 @@ def _smib_cl_checks(res: SimResult) -> list[Check]:
     if ref and sp["Ts"] == 1e-3 and T >= 2.0:
         k = int(np.argmin(d))
         out += [_band("undershoot min δ", d[k], 0.7225, 0.003, "rad",
-                "docs: models/scenarios#smib-cl [ref]: 0.7225 rad"),
+                      "docs: models/scenarios#smib-cl [ref]: 0.7225 rad"),
                 _band("time of the undershoot", t[k], 0.70, 0.05, "s",
                       "docs: models/scenarios#smib-cl [ref]: t ≈ 0.70 s"),
+                _band("settling time (reference)", ts, 1.0, 0.15, "s",
+                      "docs: models/scenarios#smib-cl [ref]: |δ − δ*| < 0.01 rad after ≈ 1.0 s")]
         efd = field_voltage(res)
         out.append(Check("E_fd reaches both E_fd* ± 20", float(np.ptp(efd)), lo=2 * 20.0 - 1e-6, hi=2 * 20.0 + 1e-9,
                          unit="pu", note="docs: models/scenarios: E_fd bang-bang between E_fd* ± 20"))
@@ -684,7 +691,7 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
         if T >= 8.0:
             out.append(Check("noise: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), hi=0.05, unit="rad",
                              note=f"{nn}: <= 0.035 rad for its realization; 0.017-0.047 over seeds 0-15 here "
-                                  "(the §2.2 noise law, ≈ 35-50 ε)"))
+                                  "(the noise law of docs: models/differentiators#accuracy, ≈ 35-50 ε)"))
     if _matches(sp, controller="open-loop", **{k: v for k, v in base.items() if k not in ("discretization", "L")}):
         if T >= 1.2:
             kc = int(np.searchsorted(t, t_c - 1e-9))
@@ -739,7 +746,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
                              fault_r=0.0, fault_x=0.0):
         note = "docs: models/scenarios#wscc9-classical [verified]; ANDES GENCLS 85.527°, 60.735°"
         out.append(_band("peak δ2 − δ1", np.degrees(d[1] - d[0]).max(), 85.53, 0.05, "deg", f"{note}: 85.53°"))
-        if T >= 4.0:  # δ3 − δ1 peaks in a later swing: the 4 s horizon of docs: models/scenarios#wscc9-classical
+        if T >= 4.0:  # δ3 − δ1 peaks in a later swing: the 4 s horizon of the reference values
             out.append(_band("peak δ3 − δ1", np.degrees(d[2] - d[0]).max(), 60.73, 0.05, "deg", f"{note}: 60.73°"))
     out.append(_synchronism(res))
     if T >= float(sp["t_fault"]) + float(sp["clear_after"]) + 0.5:

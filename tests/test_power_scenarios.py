@@ -259,3 +259,17 @@ def test_cct_refuses_what_it_cannot_search():
         critical_clearing_time(get_scenario("smib3-cl"))
     with pytest.raises(ValueError, match=r"need 0 <= lo < hi <= horizon"):
         critical_clearing_time("wscc9-classical", lo=0.3, hi=0.2)
+
+
+def test_reference_bands_never_judge_a_run_with_block_parameters_set_by_path():
+    """Issue 19/20: `--set exc1.ctrl.alpha=8` left the build's alpha = 5, so the [ref] bands for alpha = 5 judged
+    an alpha = 8 run; now they are left out, and the run says why."""
+    from slidingmode.scenarios import run_scenario
+
+    plain = run_scenario("wscc9-fault", cases=["hosm"], quick=True)
+    assert any("[ref]" in c.note for c in plain.checks["hosm"].values())
+    sr = run_scenario("wscc9-fault", {"exc1.ctrl.alpha": 8.0}, cases=["hosm"], quick=True)
+    assert not any("[ref]" in c.note for c in sr.checks["hosm"].values())
+    why = sr.summary()["cases"]["hosm"]["skipped"]["reference values ([ref] bands)"]
+    assert "exc1.ctrl.alpha=8.0" in why
+    assert sr.checks["hosm"]  # the laws (E_fd bound, synchronism) still judge it

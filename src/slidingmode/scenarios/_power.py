@@ -61,7 +61,7 @@ from slidingmode.results import SimResult
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._power_figures import event_times
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
-from slidingmode.scenarios._registry import Check, ScenarioSpec, register
+from slidingmode.scenarios._registry import Check, ScenarioSpec, Skip, register
 from slidingmode.scenarios._smib3 import machine_bounds
 
 __all__ = ["build_smib_cl", "build_smib_fault", "build_network_fault", "build_wscc9_fault", "build_wscc9_fault_noise",
@@ -518,9 +518,26 @@ def _columns(v: np.ndarray) -> np.ndarray:
     return v[:, None] if v.ndim == 1 else v
 
 
-def _matches(sp: dict, **want) -> bool:
-    """The run's scenario parameters equal the ones the reference values were produced with."""
-    return all(sp.get(k) == v for k, v in want.items())
+def _matches(res: SimResult, **want) -> bool:
+    """The run's scenario parameters equal the ones the reference values were produced with, and no block
+    parameter was set by path over them (``--set g2.exc.ctrl.alpha=8`` leaves the build's ``alpha`` as it was)."""
+    sp = res.meta["scenario_params"]
+    return not res.meta.get("scenario_overrides") and all(sp.get(k) == v for k, v in want.items())
+
+
+def with_reference_note(checks):
+    """``checks`` and, for a run with block parameters set by path, the :class:`Skip` that says why its
+    reference values (the bands measured for the registered parameters) are left out."""
+    @functools.wraps(checks)
+    def wrapped(res: SimResult) -> list:
+        out = list(checks(res))
+        over = res.meta.get("scenario_overrides")
+        if over:
+            out.append(Skip("reference values ([ref] bands)", "they hold for the registered parameters; this run "
+                            "sets " + ", ".join(f"{k}={v}" for k, v in over.items())))
+        return out
+
+    return wrapped
 
 
 # -- checks --------------------------------------------------------------------------------------------------------
@@ -558,7 +575,7 @@ def _smib_cl_checks(res: SimResult) -> list[Check]:
     if sp["controller"] == "hosm" and T >= 3.0:
         out.append(Check(f"settling time |δ − δ*| < {SETTLE_TOL:g} rad", ts, hi=2.0 if T >= 4 else math.inf,
                          unit="s", note="finite-time convergence of the r = 3 sliding mode"))
-    ref = _matches(sp, controller="hosm", alpha=20.0, L=200.0, kick=0.2, discretization="euler", efd_limits=None,
+    ref = _matches(res, controller="hosm", alpha=20.0, L=200.0, kick=0.2, discretization="euler", efd_limits=None,
                    exciter_lag=0.0)
     if ref and sp["Ts"] == 1e-3 and T >= 2.0:
         k = int(np.argmin(d))
@@ -596,7 +613,7 @@ def _smib_fault_checks(res: SimResult) -> list[Check]:
     base = dict(t_fault=1.0, clear_after=0.1, fault_at=0.0, fault_r=0.0, fault_x=0.0, trip="line2",
                 efd_limits=None, exciter_lag=0.0)
     after = t >= float(sp["t_fault"])
-    if _matches(sp, controller="hosm", alpha=20.0, L=200.0, discretization="euler", **base) and T >= 4.0:
+    if _matches(res, controller="hosm", alpha=20.0, L=200.0, discretization="euler", **base) and T >= 4.0:
         k = int(np.argmax(d))
         back = t > t[k]
         kb = int(np.argmin(np.where(back, d, np.inf)))
@@ -623,7 +640,7 @@ def _smib_fault_checks(res: SimResult) -> list[Check]:
         elif Ts == 1e-2 and T >= 6.0:
             out.append(Check("Ts = 10 ms: last 2 s max |δ − δ*|", e[t >= T - 2.0].max(), lo=2e-3, hi=5e-2,
                              unit="rad", note=f"{note}: settles only to ≈ 1e-2 rad at Ts = 10 ms"))
-    if _matches(sp, controller="open-loop", **base) and T >= 2.0:
+    if _matches(res, controller="open-loop", **base) and T >= 2.0:
         out.append(_band("open loop: first swing max δ", d[after].max(), 1.40, 0.02, "rad",
                          "docs: models/scenarios#smib-fault [ref]: 1.40 rad"))
         if T >= 10.0:
@@ -651,7 +668,7 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
                 fault_x=0.0, equilibrium="chapter", efd_limits=None, exciter_lag=0.0, discretization="euler",
                 L=500.0)
     note = "docs: models/scenarios#wscc9-fault [ref]"
-    hosm_ref = _matches(sp, controller="hosm", **base)
+    hosm_ref = _matches(res, controller="hosm", **base)
     if hosm_ref and not sp["noise"] and T >= 1.5:  # the first swing peaks at 1.37 s
         k = int(np.argmax(d21))
         if sp["alpha"] == 5.0 and sp["Ts"] == 1e-3:
@@ -692,7 +709,7 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
             out.append(Check("noise: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), hi=0.05, unit="rad",
                              note=f"{nn}: <= 0.035 rad for its realization; 0.017-0.047 over seeds 0-15 here "
                                   "(the noise law of docs: models/differentiators#accuracy, ≈ 35-50 ε)"))
-    if _matches(sp, controller="open-loop", **{k: v for k, v in base.items() if k not in ("discretization", "L")}):
+    if _matches(res, controller="open-loop", **{k: v for k, v in base.items() if k not in ("discretization", "L")}):
         if T >= 1.2:
             kc = int(np.searchsorted(t, t_c - 1e-9))
             out.append(_band("open loop: E'_q2 at clearing", res[f"{PLANT}.x.Eq2"][kc], 0.994, 0.003, "pu",
@@ -742,7 +759,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
     T = res.time[-1]
     d = _deltas(res)
     out = []
-    if T >= 1.0 and _matches(sp, t_fault=0.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full",
+    if T >= 1.0 and _matches(res, t_fault=0.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full",
                              fault_r=0.0, fault_x=0.0):
         note = "docs: models/scenarios#wscc9-classical [verified]; ANDES GENCLS 85.527°, 60.735°"
         out.append(_band("peak δ2 − δ1", np.degrees(d[1] - d[0]).max(), 85.53, 0.05, "deg", f"{note}: 85.53°"))
@@ -884,7 +901,7 @@ SMIB_CL = register(ScenarioSpec(
     cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "open-loop": {"controller": "open-loop"},
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=_draw_smib(lambda: SMIB_CL),
-    checks=_smib_cl_checks,
+    checks=with_reference_note(_smib_cl_checks),
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=1.5),
     config=_CONFIG,
@@ -903,7 +920,7 @@ SMIB_FAULT = register(ScenarioSpec(
     cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "hosm-slow": {"Ts": 1e-2}, "open-loop": {"controller": "open-loop"},
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=_draw_smib(lambda: SMIB_FAULT),
-    checks=_smib_fault_checks,
+    checks=with_reference_note(_smib_fault_checks),
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=1.5),
     config=_CONFIG,
@@ -922,7 +939,7 @@ WSCC9_FAULT = register(ScenarioSpec(
            "open-loop": {"controller": "open-loop"},
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=_draw_multi(lambda: WSCC9_FAULT),
-    checks=_wscc9_fault_checks,
+    checks=with_reference_note(_wscc9_fault_checks),
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=1.5),
     config=_CONFIG,
@@ -939,7 +956,7 @@ WSCC9_FAULT_NOISE = register(ScenarioSpec(
     cases={"hosm": {}, "open-loop": {"controller": "open-loop"},
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=_draw_multi(lambda: WSCC9_FAULT_NOISE),
-    checks=_wscc9_fault_checks,
+    checks=with_reference_note(_wscc9_fault_checks),
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=1.5),
     config=_CONFIG,
@@ -955,7 +972,7 @@ WSCC9_CLASSICAL = register(ScenarioSpec(
     build=build_wscc9_classical,
     cases={"open-loop": {}},
     draw=_draw_multi(lambda: WSCC9_CLASSICAL),
-    checks=_classical_checks,
+    checks=with_reference_note(_classical_checks),
     grid=Grid(dt=1e-4, T=4.0),
     quick_grid=Grid(dt=1e-4, T=1.0),
     config=SimConfig(integrator="rk4", record=None, decimation=10),

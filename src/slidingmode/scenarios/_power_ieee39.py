@@ -34,6 +34,7 @@ from slidingmode.scenarios._power import (
     _sep_deg,
     _synchronism,
     field_voltage,
+    with_reference_note,
 )
 from slidingmode.scenarios._power_figures import draw_network
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING
@@ -78,8 +79,8 @@ def _fault_checks(res: SimResult) -> list[Check]:
     sep = _sep_deg(res)
     sep0 = float(sep[0])
     limits = sp.get("efd_limits")
-    ours = _matches(sp, **_BASE) and {
-        "hosm": _matches(sp, alpha=5.0, L=500.0, Ts=1e-3, discretization="euler", noise=0.0, efd_limits=None),
+    ours = _matches(res, **_BASE) and {
+        "hosm": _matches(res, alpha=5.0, L=500.0, Ts=1e-3, discretization="euler", noise=0.0, efd_limits=None),
         "avr-pss": limits is not None and tuple(float(v) for v in limits) == EXCITER_CEILING,
         "open-loop": True}[ctrl]
     if ctrl == "avr-pss" and limits is not None:
@@ -178,7 +179,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
         out.append(Check("post-fault energy balance (range)", _classical_energy_residual(res), hi=1e-6, unit="pu",
                          note="D = 0: kinetic + potential energy + transfer-conductance work is constant between "
                               "events (RK4; Simpson's rule on the 1 ms record)"))
-    if _matches(sp, t_fault=0.0, clear_after=0.1, fault_bus=16, trip_line="16-17", trip_mode="full", fault_r=0.0,
+    if _matches(res, t_fault=0.0, clear_after=0.1, fault_bus=16, trip_line="16-17", trip_mode="full", fault_r=0.0,
                 fault_x=0.0, case="ieee39") and T >= 1.0:
         peak, when = _first_swing(res, 1.0)
         note = "[ref] of this implementation, the SciPy cross-check agreeing to 1e-10 rad"
@@ -201,7 +202,7 @@ IEEE39_FAULT = register(ScenarioSpec(
     cases={"hosm": {}, "open-loop": {"controller": "open-loop"},
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=draw_network(lambda: IEEE39_FAULT),
-    checks=_fault_checks,
+    checks=with_reference_note(_fault_checks),
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=2.5),
     config=_CONFIG,
@@ -217,7 +218,7 @@ IEEE39_CLASSICAL = register(ScenarioSpec(
     build=build_ieee39_classical,
     cases={"open-loop": {}},
     draw=draw_network(lambda: IEEE39_CLASSICAL),
-    checks=_classical_checks,
+    checks=with_reference_note(_classical_checks),
     grid=Grid(dt=1e-4, T=4.0),
     quick_grid=Grid(dt=1e-4, T=1.0),
     config=_CONFIG,

@@ -306,7 +306,7 @@ def bench_screen(dask: bool, hosm: bool) -> dict:
     out["same_cct"] = int(np.sum(np.isclose(plain["cct"].values, coarse["cct"].values, atol=1e-4 + 1e-12)
                                  | np.isnan(plain["cct"].values)))
     d, x0 = build_ieee39_classical(clear_after=0.2)
-    cfg = SimConfig(integrator="rk4", record=["plant.delta"], decimation=10)
+    cfg = SimConfig(integrator="rk4", record=[f"plant.x.delta{i}" for i in range(1, 11)], decimation=10)  # as screen
     grid = Grid(dt=1e-4, T=5.0)
     simulate(d, x0, grid=grid, config=cfg)
     singles = []

@@ -175,16 +175,17 @@ class BatchTask:
 def run_batch(task: BatchTask) -> dict[str, np.ndarray]:
     """Simulate one batch: per run the largest separation after the fault [rad], ok, and the leading group."""
     _, _, diagram, x0 = _base(task.source, task.control, task.params_json)
-    signal = f"{PLANT}.delta"
+    n = diagram.blocks[PLANT].n
+    signals = [f"{PLANT}.x.delta{i + 1}" for i in range(n)]  # states: no output kernel runs just to record them
     dt = task.dt
     dec = max(1, round(1e-3 / dt))
-    config = SimConfig(integrator="rk4", record=[signal], decimation=dec, threads=task.threads)
+    config = SimConfig(integrator="rk4", record=signals, decimation=dec, threads=task.threads)
     at = np.round(task.t_fault / dt) * dt + task.steps * dt
     P = diagram.params.with_values({
         f"{FAULT}.set.{PLANT}.G": task.fault.real, f"{FAULT}.set.{PLANT}.B": task.fault.imag,
         f"{CLEAR}.set.{PLANT}.G": task.post.real, f"{CLEAR}.set.{PLANT}.B": task.post.imag, f"{CLEAR}.at": at})
     res = simulate(diagram, x0, grid=Grid(dt=dt, T=task.n_steps * dt), params=P, config=config)
-    d = np.asarray(res[signal])  # (B, t, n)
+    d = np.stack([np.asarray(res[k]).reshape(len(task.steps), -1) for k in signals], axis=-1)  # (B, t, n)
     after = res.time >= task.t_fault - 1e-12
     d = d[:, after]
     sep = d.max(axis=-1) - d.min(axis=-1)

@@ -57,6 +57,7 @@ REQUIRED = {
 }
 
 
+@pytest.mark.full  # the registered full grid: `pytest -m 'not full'` leaves it out
 @pytest.mark.parametrize("name", POWER)
 def test_scenario_reproduces_the_models_bands(name):
     sr = run_scenario(name)

@@ -183,6 +183,7 @@ def test_quick_leaves_out_the_checks_its_horizon_does_not_cover():
     assert sr.passed
 
 
+@pytest.mark.full  # the registered full grid: `pytest -m 'not full'` leaves it out
 def test_smib3_cl_claims_on_the_full_grid():
     sr = run_scenario(SMIB)
     assert sr.passed, sr.summary()

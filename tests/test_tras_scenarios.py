@@ -28,6 +28,7 @@ def _failed(sr) -> dict:
             for c, checks in sr.checks.items()}
 
 
+@pytest.mark.full  # the registered full grid: `pytest -m 'not full'` leaves it out
 @pytest.mark.parametrize("name", NAMES)
 def test_full_scenario_passes_its_models_bands(name):
     sr = _full(name)

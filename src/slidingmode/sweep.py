@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._store import existing_store
 from slidingmode._version import __version__
 from slidingmode.engine import Grid, simulate
 from slidingmode.scenarios import case_checks, get_scenario, prepare_scenario, split_overrides
@@ -469,24 +470,10 @@ class SweepStore:
         path = Path(path)
         index = path / "index.json"
         fp = plan.fingerprint()
-        if index.exists():
-            try:
-                old = json.loads(index.read_text())
-            except (OSError, ValueError) as err:
-                raise SweepError(f"store {path}: unreadable index.json ({err})") from None
-            if not resume:
-                raise SweepError(f"store {path} already holds a sweep; pass --resume to continue it or choose "
-                                 "another --out")
-            if old.get("format") != STORE_FORMAT or old.get("plan") != fp:
-                diff = sorted(k for k in set(fp) | set(old.get("plan", {}))
-                              if fp.get(k) != old.get("plan", {}).get(k))
-                raise SweepError(f"store {path} holds a different sweep (differs in {diff}); resume with the same "
-                                 "arguments or choose another --out")
+        if existing_store(path, fmt=STORE_FORMAT, plan=fp, resume=resume, what="sweep", error=SweepError):
             for tmp in (path / "chunks").glob(".chunk-*.tmp"):  # a write cut short by the interruption
                 tmp.unlink(missing_ok=True)
             return store
-        if path.exists() and (not path.is_dir() or any(path.iterdir())):
-            raise SweepError(f"--out {path} exists and is not a sweep store (no index.json); choose another --out")
         try:
             (path / "chunks").mkdir(parents=True, exist_ok=True)
             tmp = index.with_suffix(".tmp")

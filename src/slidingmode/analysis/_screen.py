@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._store import existing_store
 from slidingmode.engine import Grid, SimConfig, simulate
 from slidingmode.power import SHIPPED_CASES, PowerCase, fault_sequence, load_case, power_flow
 from slidingmode.power._case import BR_STATUS, F_BUS, T_BUS
@@ -220,23 +221,9 @@ class _Store:
         if self.path is None:
             return
         index = self.path / "index.json"
-        if index.exists():
-            try:
-                old = json.loads(index.read_text())
-            except (OSError, ValueError) as err:
-                raise ScreenError(f"store {self.path}: unreadable index.json ({err})") from None
-            if not resume:
-                raise ScreenError(f"store {self.path} already holds a screening; pass --resume (resume=True) to "
-                                  "continue it or choose another --out")
-            if old.get("format") != SCREEN_FORMAT or old.get("plan") != fingerprint:
-                diff = sorted(k for k in set(fingerprint) | set(old.get("plan", {}))
-                              if fingerprint.get(k) != old.get("plan", {}).get(k))
-                raise ScreenError(f"store {self.path} holds a different screening (differs in {diff}); resume with "
-                                  "the same arguments or choose another --out")
+        if existing_store(self.path, fmt=SCREEN_FORMAT, plan=fingerprint, resume=resume, what="screening",
+                          error=ScreenError, resume_hint="--resume (resume=True)"):
             return
-        if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
-            raise ScreenError(f"--out {self.path} exists and is not a screening store (no index.json); choose "
-                              "another --out")
         (self.path / "rounds").mkdir(parents=True, exist_ok=True)
         self._atomic(index, {"format": SCREEN_FORMAT, "plan": fingerprint,
                              "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})

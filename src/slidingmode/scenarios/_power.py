@@ -59,7 +59,7 @@ from slidingmode.power import (
 )
 from slidingmode.results import SimResult
 from slidingmode.scenarios._figures import Panel, compare_cases
-from slidingmode.scenarios._power_figures import event_times
+from slidingmode.scenarios._power_figures import event_times, mark_events
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
 from slidingmode.scenarios._registry import Check, ScenarioSpec, Skip, register
 from slidingmode.scenarios._smib3 import machine_bounds
@@ -865,11 +865,7 @@ def _draw_multi(spec):
                     hi = max(float(np.max(v)) for v in bounded)
                     pad = 0.1 * (hi - lo) + 1e-9
                     ax.set_ylim(lo - pad, hi + pad)
-                for k, (ev, t_ev) in enumerate(event_times(first).items()):  # fault and clearing instants
-                    ax.axvline(t_ev, color="0.3", ls=":", lw=0.9)
-                    if r_i == 0:
-                        ax.annotate(ev, (t_ev, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -10 - 9 * k),
-                                    textcoords="offset points", fontsize=7, color="0.3")
+                mark_events(ax, event_times(first), label=r_i == 0)  # fault and clearing instants
                 ax.grid(alpha=0.3)
                 if i == 0:
                     ax.set_ylabel(label, fontsize=9)
@@ -975,6 +971,6 @@ WSCC9_CLASSICAL = register(ScenarioSpec(
     checks=with_reference_note(_classical_checks),
     grid=Grid(dt=1e-4, T=4.0),
     quick_grid=Grid(dt=1e-4, T=1.0),
-    config=SimConfig(integrator="rk4", record=None, decimation=10),
+    config=_CONFIG,
     bounds=machine_bounds(PLANT),
 ))

@@ -17,7 +17,7 @@ import numpy as np
 from slidingmode.power import relative_angles, rotor_angle_separation
 from slidingmode.results import SimResult
 
-__all__ = ["draw_network", "event_times"]
+__all__ = ["draw_network", "event_times", "mark_events"]
 
 PLANT = "plant"
 
@@ -26,6 +26,15 @@ def event_times(res: SimResult) -> dict[str, float]:
     """``{"fault": t_f, "clear": t_c}`` of a run [s] (the events it has)."""
     p = res.params[0]
     return {e: float(p[f"{e}.at"]) for e in ("fault", "clear") if f"{e}.at" in p}
+
+
+def mark_events(ax, events: dict[str, float], *, label: bool) -> None:
+    """Dotted lines at the fault and clearing instants; their names at the top of the axes when ``label``."""
+    for k, (name, t) in enumerate(events.items()):
+        ax.axvline(t, color="0.3", ls=":", lw=0.9)
+        if label:
+            ax.annotate(name, (t, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -10 - 9 * k),
+                        textcoords="offset points", fontsize=7, color="0.3")
 
 
 def _deltas(res: SimResult) -> np.ndarray:
@@ -102,11 +111,7 @@ def draw_network(spec):
                         hi = max(float(np.max(o)) for o in others)
                         pad = 0.15 * (hi - lo) + 1e-9
                         ax.set_ylim(lo - pad, hi + pad) if r_i else ax.set_ylim(min(lo - pad, -180), max(hi + pad, 180))
-                for k, (name, t) in enumerate(ev.items()):
-                    ax.axvline(t, color="0.3", ls=":", lw=0.9)
-                    if r_i == 0:
-                        ax.annotate(name, (t, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -10 - 9 * k),
-                                    textcoords="offset points", fontsize=7, color="0.3")
+                mark_events(ax, ev, label=r_i == 0)
                 ax.grid(alpha=0.3)
                 if j == 0:
                     ax.set_ylabel(label, fontsize=9)
@@ -119,9 +124,15 @@ def draw_network(spec):
             axes[-1, j].set_xlabel("time t [s]")
         handles, labels = axes[0, 0].get_legend_handles_labels()
         width = int(fig.get_figwidth() * 11)  # characters that fit at 10 pt
-        fig.suptitle(textwrap.fill(f"{first.meta['scenario']}: {spec().title}", width), fontsize=10)
-        fig.legend(handles, labels, loc="upper center", ncol=n if n <= 5 or cols > 1 else math.ceil(n / 2),
-                   fontsize=8, frameon=False, bbox_to_anchor=(0.5, 0.96))
-        fig.tight_layout(rect=(0, 0, 1, 0.88 if n > 5 and cols == 1 else 0.91))
+        title = textwrap.fill(f"{first.meta['scenario']}: {spec().title}", width)
+        fig.suptitle(title, fontsize=10)
+        ncol = n if n <= 5 or cols > 1 else math.ceil(n / 2)
+        # the legend below however many lines the title took, the axes below the legend (in inches of the figure)
+        height = fig.get_figheight()
+        legend_top = 1.0 - (0.12 + 0.19 * (title.count("\n") + 1)) / height
+        legend_rows = math.ceil(n / ncol)
+        fig.legend(handles, labels, loc="upper center", ncol=ncol, fontsize=8, frameon=False,
+                   bbox_to_anchor=(0.5, legend_top))
+        fig.tight_layout(rect=(0, 0, 1, legend_top - (0.08 + 0.17 * legend_rows) / height))
         return fig
     return draw

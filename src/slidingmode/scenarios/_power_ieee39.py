@@ -18,10 +18,11 @@ import math
 
 import numpy as np
 
-from slidingmode.engine import Grid, SimConfig
+from slidingmode.engine import Grid
 from slidingmode.power import electrical_power
 from slidingmode.results import SimResult
 from slidingmode.scenarios._power import (
+    _CONFIG,
     CLEAR_EVENT,
     FAULT_EVENT,
     PLANT,
@@ -187,7 +188,6 @@ def _classical_checks(res: SimResult) -> list[Check]:
                 _band("time of the first-swing maximum", when, 0.758, 0.002, "s", f"{note}: t ≈ 0.758 s")]
     return out
 
-_CONFIG = SimConfig(integrator="rk4", record=None, decimation=10)
 #: the compiled loop against the NumPy reference: bang-bang E_fd moves the control trace by one ulp at a switch,
 #: the plant state stays within these bounds (as wscc9-fault's)
 _PLANT_ATOL = {f"{PLANT}.x.{v}{i}": a for v, a in (("delta", 1e-6), ("omega", 1e-4), ("Eq", 1e-5))

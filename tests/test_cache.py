@@ -93,7 +93,8 @@ with warnings.catch_warnings(record=True) as caught:
     from slidingmode._jit import CacheWarning
     from slidingmode.engine import _cache, _codegen
     import userblock
-    res = simulate(Diagram([userblock.Decay("d")], connect={}), {"d": [1.0]}, grid=Grid(dt=1e-3, T=1.0))
+    res = simulate(Diagram([userblock.Decay("d")], connect={}), {"d": [1.0]}, grid=Grid(dt=1e-3, T=1.0),
+                   backend="numba")
 (loop,) = _codegen._CACHE.values()
 kernels = [v for k, v in loop.fn.py_func.__globals__.items() if k.startswith("K") and "_" in k]
 path = loop.fn.py_func.__code__.co_filename
@@ -176,7 +177,64 @@ def test_cache_switched_off_compiles_in_memory(tmp_path):
     _write_user(tmp_path)
     off = _python(RUN_LOOP, tmp_path, SLIDINGMODE_NO_CACHE="1")
     _check(off, 1.0)
-    assert off["stats"] == {"written": 0, "reused": 0, "memory": 1} and not (tmp_path / "sm").exists()
+    assert off["stats"] == {"written": 0, "reused": 0, "memory": 1, "c_built": 0, "c_reused": 0}
+    assert not (tmp_path / "sm").exists()
+
+
+# --------------------------------------------------------------------------- the C loop (backend "c")
+
+RUN_C_LOOP = '''
+import json, warnings
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    from slidingmode import Diagram, Grid, simulate
+    from slidingmode._jit import CacheWarning
+    from slidingmode.engine import _cache, _cloop
+    import userblock
+    res = simulate(Diagram([userblock.Decay("d")], connect={}), {"d": [1.0]}, grid=Grid(dt=1e-3, T=1.0),
+                   backend="c")
+(loop,) = _cloop._CACHE.values()
+print(json.dumps({
+    "x1": float(res["d.y"][-1]), "status": res.status, "backend": res.meta["backend"], "stats": _cache.STATS,
+    "file": str(loop.library), "source_in_file": loop.source == open(str(loop.library)[:-3] + ".c").read()
+    if loop.library else False, "warnings": [str(w.message) for w in caught if issubclass(w.category, CacheWarning)]}))
+'''
+
+
+def test_c_loop_is_built_once_and_an_edit_anywhere_builds_afresh(tmp_path):
+    """The C library is named by its whole text (every kernel and helper translated into it)."""
+    _write_user(tmp_path)
+    cold = _python(RUN_C_LOOP, tmp_path)
+    _check(cold, 1.0)
+    assert cold["backend"] == "c" and cold["stats"]["c_built"] == 1 and cold["source_in_file"]
+    assert Path(cold["file"]).parent == tmp_path / "sm" / "loops"
+    assert cold["stats"]["written"] == 0  # no Numba loop was generated
+    warm = _python(RUN_C_LOOP, tmp_path)
+    _check(warm, 1.0)
+    assert warm["stats"]["c_reused"] == 1 and warm["stats"]["c_built"] == 0 and warm["file"] == cold["file"]
+
+    _write_user(tmp_path, rate_body="2.0 * a")  # the helper module the kernel calls
+    helper = _python(RUN_C_LOOP, tmp_path)
+    _check(helper, 2.0)
+    assert helper["stats"]["c_built"] == 1 and helper["file"] != cold["file"]
+    _write_user(tmp_path, rate_body="2.0 * a", deriv="-1.5 * rate(p.a) * x[0]")  # the kernel itself
+    kernel = _python(RUN_C_LOOP, tmp_path)
+    _check(kernel, 3.0)
+    assert kernel["file"] not in (cold["file"], helper["file"])
+    _write_user(tmp_path)
+    back = _python(RUN_C_LOOP, tmp_path)
+    assert back["stats"]["c_reused"] == 1 and back["file"] == cold["file"]
+
+
+def test_c_loop_without_a_usable_cache_builds_in_a_temporary_directory(tmp_path):
+    _write_user(tmp_path)
+    off = _python(RUN_C_LOOP, tmp_path, SLIDINGMODE_NO_CACHE="1")
+    _check(off, 1.0)
+    assert off["stats"]["c_built"] == 1 and off["file"] == "None" and not (tmp_path / "sm").exists()
+    (tmp_path / "blocker").write_text("a file where the cache directory should be")
+    blocked = _python(RUN_C_LOOP, tmp_path, SLIDINGMODE_CACHE_DIR=str(tmp_path / "blocker" / "cache"))
+    _check(blocked, 1.0)
+    assert blocked["stats"]["c_built"] == 1 and any("unusable" in w for w in blocked["warnings"]), blocked
 
 
 def test_cache_dir_follows_the_switch_and_the_environment(monkeypatch, tmp_path):

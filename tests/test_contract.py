@@ -190,8 +190,9 @@ def _shifted(u: np.ndarray, n: int, initial: float) -> np.ndarray:
 
 def test_delay_sweep_is_one_batch_with_one_loop_and_exact_shifts(monkeypatch):
     calls = []
-    real = simulate_module.compiled_runner
-    monkeypatch.setattr(simulate_module, "compiled_runner", lambda *a, **k: calls.append(1) or real(*a, **k))
+    for name in ("compiled_runner", "c_runner"):  # whichever backend runs it
+        real = getattr(simulate_module, name)
+        monkeypatch.setattr(simulate_module, name, lambda *a, real=real, **k: calls.append(1) or real(*a, **k))
     loop = _delay_loop(max_delay=0.02, params=DelayParams(delay=0.02, initial=0.25))
     grid = Grid(dt=TS, T=0.2)
     ks = [1, 2, 5, 13, 20]

@@ -343,21 +343,24 @@ def test_noise_is_seeded_bounded_and_batch_consistent():
         simulate(loop, {"n.x.count": 5.0}, grid=grid)
 
 
-def test_compiled_loop_is_reused_across_parameter_values():
-    from slidingmode.engine._codegen import _CACHE
+@pytest.mark.parametrize("backend", ["c", "numba"])
+def test_compiled_loop_is_reused_across_parameter_values(backend):
+    from slidingmode.engine import _cloop, _codegen
 
+    _CACHE = _cloop._CACHE if backend == "c" else _codegen._CACHE
     loop, x_eq = _smib_loop()
-    simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-4, T=0.01))
+    simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-4, T=0.01), backend=backend)
     n = len(_CACHE)
-    simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-4, T=0.02), params=loop.params.with_values({"plant.H": 4.0}))
+    simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-4, T=0.02), params=loop.params.with_values({"plant.H": 4.0}),
+             backend=backend)
     loop2, _ = _smib_loop()  # a new but structurally identical diagram
-    simulate(loop2, {"plant": x_eq}, grid=Grid(dt=2e-4, T=0.01), seed=3)
+    simulate(loop2, {"plant": x_eq}, grid=Grid(dt=2e-4, T=0.01), seed=3, backend=backend)
     assert len(_CACHE) == n
     # a discrete block sampled at every step is a specialised loop (its sample flag a constant), and so is
     # another selection of recorded signals (written with literal indices)
     def loop_of(grid, config=SimConfig()):
         before = set(_CACHE)
-        simulate(loop, {"plant": x_eq}, grid=grid, config=config)
+        simulate(loop, {"plant": x_eq}, grid=grid, config=config, backend=backend)
         return set(_CACHE) - before
 
     mine = make_plan(loop, "rk4").structure_key()

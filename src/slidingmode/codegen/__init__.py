@@ -1,7 +1,7 @@
 """C99 code for the rig: every discrete controller, differentiator and observer, bit-exact on the host.
 
 :func:`export` translates the Python source of a block's kernels (the same source the engine's Numba
-loop runs) into C99 (:mod:`slidingmode.codegen._translate` documents the subset and the semantics kept),
+loop runs) into C99 (:mod:`slidingmode._c99` documents the subset and the semantics kept),
 and writes ``NAME.h``, ``NAME.c``, a golden-vector test ``NAME_test.c``, a ``Makefile`` with the
 mandatory flags and ``report.json``. With a C compiler on the machine it also builds the code, runs
 it against the simulation and records the result ("bit-exact on host" for ``double``, the measured
@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._c99 import MATH, TranslationError
 from slidingmode.codegen._export import (
     MANDATORY_FLAGS,
     WARNING_FLAGS,
@@ -40,7 +41,6 @@ from slidingmode.codegen._export import (
     write_sources,
 )
 from slidingmode.codegen._host import HostBuild, SILBlock, compiler, golden_inputs, measure, one_step_errors, reference
-from slidingmode.codegen._translate import MATH, TranslationError
 
 __all__ = ["export", "Export", "Model", "HostBuild", "SILBlock", "TranslationError", "model_of", "write_sources",
            "golden_inputs", "reference", "compiler", "MATH", "MANDATORY_FLAGS", "WARNING_FLAGS"]

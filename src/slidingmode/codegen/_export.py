@@ -27,18 +27,14 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._c99 import MANDATORY_FLAGS, OPT_FLAGS, REAL, Array, Const, Record, TranslationError, Unit, cid
 from slidingmode.blocks import Constant, ConstantParams
 from slidingmode.blocks._base import Block, BlockKind
-from slidingmode.codegen._translate import REAL, Array, Const, Record, TranslationError, Unit, cid
 from slidingmode.diagram import Diagram
 from slidingmode.subsystem import Subsystem
 
 __all__ = ["Part", "Model", "model_of", "write_sources", "MANDATORY_FLAGS", "OPT_FLAGS", "WARNING_FLAGS"]
 
-#: flags without which the host build is not bit-exact (no fused multiply-add contraction)
-MANDATORY_FLAGS = ("-std=c99", "-ffp-contract=off")
-#: the default optimisation: -fno-math-errno drops sqrt's errno branch (no value changes; Numba sets no errno)
-OPT_FLAGS = ("-O2", "-fno-math-errno")
 #: the warning set every export compiles cleanly under (the tests add -Werror)
 WARNING_FLAGS = ("-Wall", "-Wextra", "-Wconversion", "-Wdouble-promotion", "-pedantic")
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import ctypes
 import os
-import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -13,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._c99 import c_compiler
 from slidingmode._jit import njit
 from slidingmode.blocks._base import BlockKind, DiscreteBlock
 from slidingmode.codegen._export import MANDATORY_FLAGS, OPT_FLAGS, WARNING_FLAGS, Model, write_sources
@@ -113,12 +113,7 @@ def one_step_errors(host: HostBuild, U: np.ndarray, Y: np.ndarray, X: np.ndarray
     return {"scaled": float(np.max(np.abs(got - ref) / scale, initial=0.0))}
 
 
-def compiler() -> str | None:
-    """The system C compiler (``$CC``, else ``cc``/``gcc``/``clang`` on the PATH), or None."""
-    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if cand and shutil.which(cand):
-            return shutil.which(cand)
-    return None
+compiler = c_compiler
 
 
 def _need_compiler() -> str:

@@ -42,8 +42,9 @@ from slidingmode._jit import CacheWarning, Unfingerprintable, fingerprint, prote
 
 __all__ = ["cache_dir", "set_cache", "load_loop", "STATS"]
 
-#: What :func:`load_loop` did in this process: loop files written, files reused, loops kept in memory only.
-STATS = {"written": 0, "reused": 0, "memory": 0}
+#: What :func:`load_loop` did in this process: loop files written, files reused, loops kept in memory only;
+#: C loops (:mod:`._cloop`) built and taken from the cache.
+STATS = {"written": 0, "reused": 0, "memory": 0, "c_built": 0, "c_reused": 0}
 
 _HEADER = "# Fused slidingmode loop, generated; named by a hash of its source and of every kernel it calls.\n" \
           "# Safe to delete (the cache is rebuilt on demand).\n"

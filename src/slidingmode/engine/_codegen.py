@@ -32,6 +32,7 @@ interpreter (:mod:`slidingmode.engine._reference`):
 
 from __future__ import annotations
 
+import copy
 import math
 import threading
 
@@ -47,7 +48,7 @@ from slidingmode.engine._plan import Plan, Slot
 from slidingmode.engine._prepare import RUN_ARGS
 from slidingmode.engine._stack import STACK_BUDGET, stack_array
 
-__all__ = ["compiled_runner", "generate_source"]
+__all__ = ["compiled_runner", "generate_source", "on_threads"]
 
 _CACHE: dict[tuple, object] = {}
 
@@ -167,15 +168,16 @@ def _checks(plan: Plan) -> list[str]:
     return out
 
 
-def _bound_checks(bounds: tuple[tuple[str, int], ...]) -> list[str]:
+def _bound_checks(plan: Plan, bounds: tuple[tuple[str, int], ...]) -> list[str]:
     """``oob = j`` for the first value outside its declared range ``[blo<j>, bhi<j>]`` (none: no code at all)."""
     if not bounds:
         return []
     ind = "        "
     out = [f"{ind}oob = -1"]
     for j, (arr, q) in enumerate(bounds):
-        out += [f"{ind}if oob < 0 and not ({arr}[{q}] >= blo{j} and {arr}[{q}] <= bhi{j}):",
-                f"{ind}    oob = {j}", f"{ind}    oobv = {arr}[{q}]"]
+        v = _discrete_state(plan, q) if arr == "xd" else f"{arr}[{q}]"
+        out += [f"{ind}if oob < 0 and not ({v} >= blo{j} and {v} <= bhi{j}):",
+                f"{ind}    oob = {j}", f"{ind}    oobv = {v}"]
     return out
 
 
@@ -313,7 +315,7 @@ def generate_source(plan: Plan, *, every: frozenset[int] = frozenset(),
           "            rc = 0"]
     L += _sample_pass(plan, every)
     L += _checks(plan)
-    L += _bound_checks(bounds)
+    L += _bound_checks(plan, bounds)
     L += ["        if rec:",
           "            r += 1",
           "            STAT[i, 1] = k"]  # progress: the last recorded step (read by simulate(progress=True))
@@ -356,6 +358,9 @@ class CompiledLoop:
     run has not.
     """
 
+    backend = "numba"
+    note = ""  # why backend="auto" runs this loop and not the C one (empty: Numba was asked for)
+
     def __init__(self, ns: dict, source: str, cached: bool = False, checked: bool = False) -> None:
         self.source = source
         self.fn = njit(nogil=True, error_model="numpy", cache=cached, boundscheck=checked)(ns[ENTRY])
@@ -367,6 +372,12 @@ class CompiledLoop:
     def ready(self) -> bool:
         """Whether the loop is compiled (or loaded) in this process: a call starts running at once."""
         return bool(self.fn.signatures)
+
+    def with_note(self, note: str) -> CompiledLoop:
+        """The same loop (one compiled function) carrying ``note``."""
+        other = copy.copy(self)
+        other.note = note
+        return other
 
     def load(self, *args) -> bool:
         """Load the machine code for the argument types of ``args`` from the disk cache, if it is there.
@@ -393,7 +404,7 @@ class CompiledLoop:
             self._guarded(lambda: self.fn(0, B, 1, *args))
             return
         self.compile(*args)  # once, before the threads start
-        self._guarded(lambda: _on_threads(self.fn, args, min(threads, B)))
+        self._guarded(lambda: on_threads(lambda *r: self.fn(*r, *args), B, min(threads, B)))
 
     def _guarded(self, run) -> None:
         """``run()``, with a kernel that does not compile or (checked) indexes out of range named."""
@@ -410,12 +421,13 @@ class CompiledLoop:
                              "names the kernel") from None
 
 
-def _on_threads(fn, args: tuple, T: int) -> None:
+def on_threads(run, B: int, T: int) -> None:
+    """``run(j, B, T)`` on ``T`` threads ``j = 0 .. T-1`` (thread ``j`` runs ``j, j + T, ...`` of ``B`` runs)."""
     errors: list[BaseException] = []
 
     def work(j: int) -> None:
         try:
-            fn(j, args[0].shape[0], T, *args)
+            run(j, B, T)
         except BaseException as exc:  # noqa: BLE001 - re-raised in the calling thread
             errors.append(exc)
 

@@ -12,11 +12,13 @@ from typing import Any
 import numba
 import numpy as np
 
+from slidingmode._c99 import TranslationError
 from slidingmode._paths import split_path
 from slidingmode._version import __version__
 from slidingmode.blocks._base import BlockKind
 from slidingmode.diagram import Diagram, DiagramParams
 from slidingmode.engine._cache import cache_dir
+from slidingmode.engine._cloop import CLoop, CompilerError, c_runner
 from slidingmode.engine._codegen import CompiledLoop, compiled_runner
 from slidingmode.engine._grid import Grid, SimConfig, multiple_of
 from slidingmode.engine._plan import Plan, make_plan
@@ -28,12 +30,13 @@ from slidingmode.results import STATUS_MESSAGES, RunParams, SimResult
 
 __all__ = ["simulate", "prepare", "execute", "assemble", "compile_loop", "loop_of", "Prepared", "BACKENDS"]
 
-BACKENDS = ("numba", "numpy")
+#: ``auto``: the C loop where it can be built (a C compiler, every kernel translatable, unchecked), else Numba's.
+BACKENDS = ("auto", "c", "numba", "numpy")
 
 
 def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid,
              params: DiagramParams | None = None, config: SimConfig = SimConfig(),
-             seed: int | Any = 0, backend: str = "numba", progress: bool = False) -> SimResult:
+             seed: int | Any = 0, backend: str = "auto", progress: bool = False) -> SimResult:
     """Simulate a diagram on a fixed grid; a batch when any input carries a leading run axis.
 
     Parameters
@@ -53,8 +56,15 @@ def simulate(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Gri
     seed : int or array_like of int
         Seed of the noise blocks; an array gives one seed per run, a scalar is
         shared by every run of a batch (common random numbers).
-    backend : {"numba", "numpy"}
-        ``"numba"``: the fused compiled loop (parallel over the batch);
+    backend : {"auto", "c", "numba", "numpy"}
+        Who runs the fused loop (parallel over the batch). ``"c"``: C99
+        translated from the kernels' source and built by the system C
+        compiler (a fraction of a second to build; raises when there is no
+        compiler or a kernel is outside the translatable subset); ``"numba"``:
+        compiled by Numba (seconds to build; any kernel Numba compiles);
+        ``"auto"``: ``"c"`` where it can be built, else ``"numba"``. The two
+        give the same trajectory to the last bit; ``result.meta["backend"]``
+        says which ran, and ``meta["backend_note"]`` why ``auto`` chose Numba.
         ``"numpy"``: the reference Python interpreter (slow; for checking).
     progress : bool
         Show a progress bar (tqdm, on stderr) over the steps of every run
@@ -107,11 +117,12 @@ class Prepared:
     record: _Recording
     params: RunParams
     seeds: np.ndarray
+    loop: CompiledLoop | CLoop | None = None  # the loop that runs it (None: the NumPy reference)
 
 
 def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid,
             params: DiagramParams | None = None, config: SimConfig = SimConfig(),
-            seed: int | Any = 0, backend: str = "numba") -> Prepared:
+            seed: int | Any = 0, backend: str = "auto") -> Prepared:
     """Step 1 of :func:`simulate`: validate and pack a batch into the compiled loop's arrays (no run)."""
     params = diagram.params if params is None else params
     if not isinstance(params, DiagramParams):
@@ -141,7 +152,11 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
                        config.decimation, rec.rsig, rec.rxc, rec.rxd, bnd.lo, bnd.hi, bnd.arr, bnd.idx,
                        np.zeros((B, nlog, rec.ncol)), STAT)
     run_seeds = np.full(B, int(seeds), dtype=np.int64) if seeds.ndim == 0 else seeds.astype(np.int64)
-    return Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
+    prepared = Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
+    if backend != "numpy":
+        prepared.loop = loop_of(prepared)
+        prepared.backend = prepared.loop.backend  # "auto" resolved: "c" or "numba"
+    return prepared
 
 
 def execute(prepared: Prepared, *, progress: bool = False) -> None:
@@ -159,7 +174,7 @@ def execute(prepared: Prepared, *, progress: bool = False) -> None:
     if not runner.ready and progress:
         blocks = prepared.plan.blocks
         what = (f"the loop of {len(blocks)} blocks ({', '.join(b.name for b in blocks[:4])}"
-                f"{', ...' if len(blocks) > 4 else ''})")
+                f"{', ...' if len(blocks) > 4 else ''}) with {'the C compiler' if runner.backend == 'c' else 'Numba'}")
         where = cache_dir()
         with Compiling(what, None if where is None else str(where)):
             runner.compile(*args)
@@ -171,17 +186,42 @@ def execute(prepared: Prepared, *, progress: bool = False) -> None:
         runner(*args, threads=threads)
 
 
-def loop_of(prepared: Prepared) -> CompiledLoop:
-    """The compiled loop that runs ``prepared`` (looked up once per plan, sampling, recording and bounds)."""
+def loop_of(prepared: Prepared) -> CompiledLoop | CLoop:
+    """The loop that runs ``prepared`` (looked up once per plan, backend, sampling, recording and bounds).
+
+    ``auto`` takes the C loop unless ``SimConfig.checked`` asks for Numba's bounds checks, there is no C
+    compiler, or a kernel is outside the translatable subset; the Numba loop it takes instead carries the
+    reason as ``backend_note``.
+    """
+    if prepared.loop is not None:
+        return prepared.loop
     a, rec = prepared.arrays, prepared.record
     every = frozenset(int(j) for j in np.flatnonzero(a.MS == 1) if prepared.plan.slots[j].kind == BlockKind.DISCRETE)
     runners = prepared.plan.__dict__.setdefault("_runners", {})
     bnd = _cached_bounds(prepared.plan, prepared.config.bounds, prepared.diagram)
-    key = (every, id(rec), id(bnd), prepared.config.checked)
+    want, checked = prepared.backend, prepared.config.checked
+    key = (want, every, id(rec), id(bnd), checked)
     runner = runners.get(key)
     if runner is None:  # the structure key is costly to hash
-        runner = runners[key] = compiled_runner(prepared.plan, every=every, record=rec.columns, bounds=bnd.columns,
-                                                checked=prepared.config.checked)
+        note = ""
+        if want in ("auto", "c"):
+            if checked:
+                if want == "c":
+                    raise ValueError("simulate: SimConfig(checked=True) checks array indices in the Numba loop; "
+                                     "backend='c' has no such checks (use backend='numba' or 'auto')")
+                note = "SimConfig(checked=True): index checks are Numba's"
+            else:
+                try:
+                    runner = c_runner(prepared.plan, every=every, record=rec.columns, bounds=bnd.columns)
+                except (TranslationError, CompilerError) as err:
+                    if want == "c":
+                        raise type(err)(f"simulate(backend='c'): {err}") from None
+                    note = f"not the C loop: {err}"
+        if runner is None:
+            runner = compiled_runner(prepared.plan, every=every, record=rec.columns, bounds=bnd.columns,
+                                     checked=checked)
+            runner = runner.with_note(note) if note else runner
+        runners[key] = runner
     return runner
 
 
@@ -448,9 +488,13 @@ class _Recording:
 def assemble(prepared: Prepared) -> SimResult:
     """Step 3 of :func:`simulate`: the :class:`SimResult` of an executed batch."""
     p, a = prepared, prepared.arrays
-    return _result(p.plan, p.diagram, p.grid, p.config, p.backend, p.batched, p.record.names, p.record.widths,
-                   a.REC, a.STAT, p.params, p.seeds, a.REC.shape[1],
-                   _cached_bounds(p.plan, p.config.bounds, p.diagram))
+    res = _result(p.plan, p.diagram, p.grid, p.config, p.backend, p.batched, p.record.names, p.record.widths,
+                  a.REC, a.STAT, p.params, p.seeds, a.REC.shape[1],
+                  _cached_bounds(p.plan, p.config.bounds, p.diagram))
+    note = getattr(loop_of(p), "note", "") if p.backend != "numpy" else ""
+    if note:
+        res.meta["backend_note"] = note
+    return res
 
 
 def _structure_meta(plan: Plan, diagram: Diagram) -> dict:

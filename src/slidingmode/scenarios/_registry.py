@@ -29,7 +29,7 @@ import numpy as np
 from slidingmode._paths import split_path
 from slidingmode.blocks import DiscreteBlock
 from slidingmode.diagram import Diagram
-from slidingmode.engine import Grid, Prepared, SimConfig, compile_loop, prepare, simulate
+from slidingmode.engine import BACKENDS, Grid, Prepared, SimConfig, compile_loop, prepare, simulate
 from slidingmode.engine._grid import multiple_of
 from slidingmode.params import is_boolean
 from slidingmode.results import SimResult
@@ -565,7 +565,7 @@ def case_checks(spec: ScenarioSpec, res: SimResult) -> dict[str, Check]:
 
 
 def prepare_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None = None, *,
-                     cases: Sequence[str] | None = None, quick: bool = False, backend: str = "numba",
+                     cases: Sequence[str] | None = None, quick: bool = False, backend: str = "auto",
                      grid: Grid | None = None, seed: Any = None) -> PreparedScenario:
     """Resolve, build and validate the cases of a scenario without simulating any (see :func:`run_scenario`).
 
@@ -579,8 +579,8 @@ def prepare_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | N
     spec = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(spec, ScenarioSpec):
         raise TypeError(f"run_scenario: scenario={scenario!r} must be a scenario id or a ScenarioSpec")
-    if backend not in ("numba", "numpy"):
-        raise ValueError(f"run_scenario: backend={backend!r}; expected one of ['numba', 'numpy']")
+    if backend not in BACKENDS:
+        raise ValueError(f"run_scenario: backend={backend!r}; expected one of {list(BACKENDS)}")
     if cases is None:
         chosen = list(spec.cases)
     else:
@@ -646,7 +646,7 @@ def prepare_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | N
 
 
 def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None = None, *,
-                 cases: Sequence[str] | None = None, quick: bool = False, backend: str = "numba",
+                 cases: Sequence[str] | None = None, quick: bool = False, backend: str = "auto",
                  grid: Grid | None = None, seed: int | None = None,
                  progress: Callable[[str], None] | None = None) -> ScenarioResult:
     """Build and simulate the cases of a scenario; evaluate each case's checks.
@@ -668,7 +668,8 @@ def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None 
     quick : bool
         Run on the spec's quick grid.
     backend : str
-        ``"numba"`` (compiled) or ``"numpy"`` (reference).
+        ``"auto"`` (the C loop where it can be built, else Numba's), ``"c"``, ``"numba"`` or ``"numpy"``
+        (reference), as :func:`~slidingmode.simulate`.
     grid : Grid, optional
         Replaces the full or quick grid.
     seed : int, optional

@@ -42,7 +42,9 @@ from __future__ import annotations
 import ast
 import inspect
 import math
+import os
 import re
+import shutil
 import textwrap
 import types
 from collections.abc import Callable
@@ -51,7 +53,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["TranslationError", "Real", "Int", "Bool", "Array", "Record", "Const", "Unit", "MATH"]
+__all__ = ["TranslationError", "Real", "Int", "Bool", "UInt", "Array", "Record", "Const", "Unit", "MATH",
+           "MANDATORY_FLAGS", "OPT_FLAGS", "c_compiler"]
 
 
 class TranslationError(ValueError):
@@ -72,6 +75,11 @@ class Int:
 @dataclass(frozen=True)
 class Bool:
     """A condition (``int`` 0/1 in C)."""
+
+
+@dataclass(frozen=True)
+class UInt:
+    """A 64-bit unsigned integer scalar (``np.uint64``: wrapping arithmetic and bit operations)."""
 
 
 @dataclass(frozen=True)
@@ -100,7 +108,22 @@ class Const:
     value: Any
 
 
-REAL, INT, BOOL = Real(), Int(), Bool()
+#: flags without which a build is not bit-exact (no fused multiply-add contraction)
+MANDATORY_FLAGS = ("-std=c99", "-ffp-contract=off")
+#: the default optimisation: -fno-math-errno drops sqrt's errno branch (no value changes; Numba sets no errno)
+OPT_FLAGS = ("-O2", "-fno-math-errno")
+
+
+def c_compiler() -> str | None:
+    """The system C compiler (``$CC``, else ``cc``/``gcc``/``clang`` on the PATH), or None."""
+    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if cand and shutil.which(cand):
+            return shutil.which(cand)
+    return None
+
+
+REAL, INT, BOOL, UINT = Real(), Int(), Bool(), UInt()
+SCALARS = (REAL, INT, BOOL, UINT)
 
 #: math functions and their C names (double; the float name adds ``f``); value = number of arguments
 MATH = {"sqrt": 1, "fabs": 1, "pow": 2, "exp": 1, "log": 1, "log10": 1, "sin": 1, "cos": 1, "tan": 1,
@@ -109,6 +132,7 @@ MATH = {"sqrt": 1, "fabs": 1, "pow": 2, "exp": 1, "log": 1, "log10": 1, "sin": 1
 _MATH_BOOL = {"isnan": "isnan", "isinf": "isinf", "isfinite": "isfinite"}
 _MATH_CONST = {"pi": math.pi, "e": math.e, "inf": math.inf, "tau": math.tau}
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+_BITOPS = {ast.BitXor: "^", ast.BitOr: "|", ast.BitAnd: "&", ast.LShift: "<<", ast.RShift: ">>"}
 _CMPOPS = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
 _PYCMP = {ast.Lt: lambda a, b: a < b, ast.LtE: lambda a, b: a <= b, ast.Gt: lambda a, b: a > b,
           ast.GtE: lambda a, b: a >= b, ast.Eq: lambda a, b: a == b, ast.NotEq: lambda a, b: a != b}
@@ -120,6 +144,8 @@ _PYBIN = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b, ast.Mult: la
 def _scalar_of(value: Any) -> Any:
     if isinstance(value, (bool, np.bool_)):
         return BOOL
+    if isinstance(value, np.unsignedinteger):
+        return UINT
     if isinstance(value, (int, np.integer)):
         return INT
     return REAL
@@ -165,6 +191,8 @@ class Unit:
         """A C literal that parses to exactly ``v``."""
         if isinstance(v, (bool, np.bool_)):
             return "1" if v else "0"
+        if isinstance(v, np.unsignedinteger):
+            return f"UINT64_C({int(v)})"
         if isinstance(v, (int, np.integer)):
             v = int(v)
             if not -(2**63) < v < 2**63:
@@ -179,6 +207,10 @@ class Unit:
         if "e" not in text and "." not in text:
             text += ".0"
         return text + self.fsuf
+
+    def ctype(self, t: Any) -> str:
+        """The C type of a scalar type."""
+        return {REAL: self.real, INT: "int64_t", BOOL: "int", UINT: "uint64_t"}[t]
 
     def math(self, name: str) -> str:
         self.ops[name] = self.ops.get(name, 0) + 1
@@ -361,6 +393,8 @@ class _Function:
             return f"int64_t {name}"
         if isinstance(t, Bool):
             return f"int {name}"
+        if isinstance(t, UInt):
+            return f"uint64_t {name}"
         if isinstance(t, Array):
             const = "" if t.mutable else "const "
             if len(t.shape) == 1:
@@ -387,6 +421,8 @@ class _Function:
         raise self.fail(node, f"name {name!r} is not defined")
 
     def _external(self, node: ast.AST, value: Any) -> Any:
+        if isinstance(value, np.unsignedinteger):
+            return Const(np.uint64(value))  # kept unsigned: its arithmetic wraps
         if isinstance(value, (bool, int, float, np.bool_, np.integer, np.floating)):
             return Const(value.item() if isinstance(value, np.generic) else value)
         if isinstance(value, tuple) and all(isinstance(v, (int, float, bool)) for v in value):
@@ -433,6 +469,8 @@ class _Function:
                 return None
             if isinstance(node.op, ast.Pow) or isinstance(a, float) or isinstance(b, float):
                 return None  # keep real arithmetic for the C code to do, in its order and precision
+            if isinstance(a, np.unsignedinteger) or isinstance(b, np.unsignedinteger):
+                return None  # wrapping arithmetic: the C code does it
             return _PYBIN[type(node.op)](a, b)
         if isinstance(node, ast.Compare):
             vals = [self.const(node.left)] + [self.const(c) for c in node.comparators]
@@ -482,6 +520,11 @@ class _Function:
             raise self.fail(node, "attribute outside the subset (p.<field>, x.shape[i], math constants)")
         if isinstance(node, ast.Subscript):
             base = self.typeof(node.value)
+            if isinstance(base, tuple) and isinstance(node.value, ast.Call):  # f(...)[k] of a tuple return
+                k = self.const(node.slice)
+                if isinstance(k, int) and -len(base) <= k < len(base):
+                    return base[k]
+                raise self.fail(node, "an element of a returned tuple needs a constant index")
             if isinstance(base, Array):
                 nidx = len(node.slice.elts) if isinstance(node.slice, ast.Tuple) else 1
                 if nidx == len(base.shape):
@@ -493,6 +536,11 @@ class _Function:
             a, b = self.typeof(node.left), self.typeof(node.right)
             self._scalar(node.left, a)
             self._scalar(node.right, b)
+            if UINT in (a, b) or type(node.op) in _BITOPS:
+                if a != UINT or b != UINT or type(node.op) not in (*_BITOPS, ast.Add, ast.Sub, ast.Mult):
+                    raise self.fail(node, "unsigned arithmetic is + - * and bit operations between two np.uint64 "
+                                          "values (NumPy promotes a mix with int64 to float64)")
+                return UINT
             if isinstance(node.op, ast.Div):
                 return REAL
             if isinstance(node.op, ast.Pow):
@@ -518,7 +566,7 @@ class _Function:
         raise self.fail(node, f"{type(node).__name__} expressions are outside the translatable subset")
 
     def _scalar(self, node: ast.AST, t: Any) -> None:
-        if t not in (REAL, INT, BOOL):
+        if t not in SCALARS:
             raise self.fail(node, "arithmetic on a whole array is outside the subset (index its elements)")
 
     def _module(self, node: ast.AST) -> Any:
@@ -532,7 +580,11 @@ class _Function:
 
     # -- expressions -----------------------------------------------------------
     def cast(self, code: str, have: Any, want: Any) -> str:
-        if want == REAL and have in (INT, BOOL):
+        if want in SCALARS and have not in SCALARS and not isinstance(have, Const):
+            raise TranslationError(f"{_who(self.fn)}{self.where}: `{code}` is {have} where a number is expected")
+        if want == UINT and have != UINT:
+            return f"((uint64_t)({code}))"
+        if want == REAL and have in (INT, BOOL, UINT):
             return f"(({self.unit.real})({code}))"
         if want == INT and have == BOOL:
             return f"((int64_t)({code}))"
@@ -551,11 +603,16 @@ class _Function:
         if isinstance(node, ast.Name):
             return self.lookup(node).code
         if isinstance(node, ast.Attribute):
-            if isinstance(node.value, ast.Name) and isinstance(self.typeof(node.value), Record):
+            if isinstance(node.value, ast.Name) and node.value.id in self.env \
+                    and isinstance(self.typeof(node.value), Record):
                 return f"{self.lookup(node.value).code}->{cid(node.attr)}"
             return self.unit.literal(_MATH_CONST[node.attr])
         if isinstance(node, ast.Subscript):
             base = self.typeof(node.value)
+            if isinstance(base, tuple):  # f(...)[k]: the call writes every element, the expression is one
+                call = self._call_stmt(node.value)
+                tmps = list(self.locals)[-len(base):]
+                return f"({call}, {tmps[self.const(node.slice)]})"
             idx = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
             code = self.expr(node.value)
             for axis, i in enumerate(idx):
@@ -606,6 +663,9 @@ class _Function:
     def _binop(self, node: ast.BinOp, t: Any) -> str:
         a, b = self.typeof(node.left), self.typeof(node.right)
         op = type(node.op)
+        if t == UINT:
+            sym = _BINOPS.get(op) or _BITOPS[op]
+            return f"({self.expr(node.left, UINT)} {sym} {self.expr(node.right, UINT)})"
         if op in _BINOPS:
             want = REAL if (op is ast.Div or REAL in (a, b)) else INT
             self.unit.ops[_BINOPS[op]] = self.unit.ops.get(_BINOPS[op], 0) + 1
@@ -679,9 +739,11 @@ class _Function:
         mod = self._module(f.value) if isinstance(f, ast.Attribute) else None
         if isinstance(f, ast.Name) and isinstance(self.lookup(f), types.ModuleType):
             raise self.fail(node, "call of the math module itself")
+        if mod is np and f.attr == "uint64" and len(node.args) == 1:  # Numba: fptoui / a bit cast of an int64
+            return (self.expr(node.args[0], UINT) if emit else "", UINT)
         if mod is not None:
             if mod is not math:
-                raise self.fail(node, f"calls into {mod.__name__} are outside the subset (math only)")
+                raise self.fail(node, f"calls into {mod.__name__} are outside the subset (math, np.uint64)")
             return self._math(node, f.attr, emit)
         if isinstance(f, ast.Name):
             target = self.lookup(f)
@@ -780,18 +842,17 @@ class _Function:
             uses = len(re.findall(rf"\b{name}\b", text))
             if not uses:
                 continue  # assigned only in a branch folded away
-            ctype = {REAL: self.unit.real, INT: "int64_t", BOOL: "int"}[t]
+            ctype = self.unit.ctype(t)
             decls.append(f"    {ctype} {name} = {self.unit.literal(0 if t != REAL else 0.0)};")
             if uses == len(re.findall(rf"^\s*{name} = ", text, flags=re.M)):
                 decls.append(f"    (void){name};  /* set, read only in a branch folded away */")
         params = [self._cparam(n, t) for n, t in self.params]
         decls += [f"    (void){n};" for n, _ in self.params if not re.search(rf"\b{n}\b", text)]  # the contract's
         if isinstance(ret, tuple):
-            r = {REAL: self.unit.real, INT: "int64_t", BOOL: "int"}
-            params += [f"{r[t]} *sm_ret{i}" for i, t in enumerate(ret)]
+            params += [f"{self.unit.ctype(t)} *sm_ret{i}" for i, t in enumerate(ret)]
             rtype = "void"
         else:
-            rtype = {None: "void", REAL: self.unit.real, INT: "int64_t", BOOL: "int"}[ret]
+            rtype = "void" if ret is None else self.unit.ctype(ret)
         head = f"static {rtype} {self.cname}({', '.join(params) or 'void'})"
         src = f"/* {_who(self.fn)}, line {self.first} */"
         return "\n".join([src, head, "{", *decls, *lines, "}"]), ret
@@ -812,7 +873,7 @@ class _Function:
                 raise self.fail(node, f"{name!r} names two different arrays; an array local is one alias")
             self.env[name] = _Var(t, code)  # an alias: `k = p.k` writes nothing
             return
-        if t not in (REAL, INT, BOOL):
+        if t not in SCALARS:
             raise self.fail(node, f"{name!r} would hold {t}; local variables hold numbers in the subset")
         try:
             u = _unify(self.locals.get(cid(name)), t)
@@ -1060,7 +1121,7 @@ class _Function:
             if names & reads or any(isinstance(e, ast.Subscript) for e in tgt.elts):
                 staged = []
                 for (code, t) in codes:
-                    tmp = self.new_tmp(t if t in (REAL, INT, BOOL) else REAL)
+                    tmp = self.new_tmp(t if t in SCALARS else REAL)
                     out.append(f"{ind}{tmp} = {code};")
                     staged.append((tmp, t))
                 codes = staged
@@ -1086,7 +1147,7 @@ class _Function:
             out.append(f"{ind}for ({i} = 0; {i} < {len(items)}; {i}++) {{")
             t = _scalar_of(items[0]) if items else INT
             lits = ", ".join(self.cast(self.unit.literal(v), _scalar_of(v), t) for v in items)
-            ctype = {REAL: self.unit.real, INT: "int64_t", BOOL: "int"}[t]
+            ctype = self.unit.ctype(t)
             out.append(f"{ind}    static const {ctype} sm_items[{len(items)}] = {{{lits}}};")
             out.append(f"{ind}    {var} = {self.cast(f'sm_items[{i}]', t, vt)};")
         else:

@@ -18,6 +18,9 @@ Each step runs in a fresh interpreter through the public API only, with its own 
   reproduce       ``slidingmode reproduce --quick`` (``--full``: the full grids), empty caches, wall
                   seconds of the whole command, and the number of distinct loops it compiled.
 
+CPU seconds include the processes a step waits for (the C compiler that builds a C loop).
+``--backend`` chooses simulate's backend (default ``auto``: the C loop; ``numba`` for the Numba loop).
+
 For every step the compile time is split with Numba's own instrumentation: ``typing`` (type
 inference of the loops, including the kernels typed inside them), ``inlining`` (IR-level inlining of
 the kernels into the loop), ``lowering`` (Numba IR to LLVM IR, including LLVM), ``llvm`` (time under
@@ -31,7 +34,7 @@ new-structure <= 1, wscc9-cold <= 5, wscc9-warm <= 2, reproduce (full) <= 180 s 
 alternately (A B A B, ``--rounds`` times, medians), each in a fresh process with ``PYTHONPATH`` set to the
 tree.
 
-Run: python benchmarks/cold_start.py [--full] [--skip-reproduce] [--baseline SRC [--rounds N]]
+Run: python benchmarks/cold_start.py [--full] [--skip-reproduce] [--backend B] [--baseline SRC [--rounds N]]
 """
 
 from __future__ import annotations
@@ -45,8 +48,13 @@ import tempfile
 import time
 
 PRELUDE = r"""
-import json, time
+import json, os, time
 from numba.core import event
+
+def cpu():
+    # this process and the processes it waited for (the C compiler of the C loop)
+    t = os.times()
+    return time.process_time() + t.children_user + t.children_system
 
 class _Timer(event.Listener):
     def __init__(self): self.total = 0.0; self.depth = 0; self.t0 = 0.0
@@ -79,7 +87,11 @@ def loops_report():
     return out
 
 def report(**extra):
-    print("RESULT " + json.dumps({"compile": COMPILE.total, "llvm": LLVM.total, "loops": loops_report(), **extra}))
+    from slidingmode.engine import _cache
+    t = os.times()
+    print("RESULT " + json.dumps({"compile": COMPILE.total, "llvm": LLVM.total, "loops": loops_report(),
+                                  "c_built": _cache.STATS["c_built"], "c_reused": _cache.STATS["c_reused"],
+                                  "cc": t.children_user + t.children_system, **extra}))
 """
 
 README_LOOP = r"""
@@ -101,18 +113,18 @@ def build(saturate):
 
 loop, x0 = build(SATURATE)
 grid = Grid(dt=1e-4, T=10.0)
-t0 = time.process_time()
-res = simulate(loop, x0, grid=grid)
-first = time.process_time() - t0
+t0 = cpu()
+res = simulate(loop, x0, grid=grid, backend=BACKEND)
+first = cpu() - t0
 assert res.status == "ok", res.message
 extra = {"first": first}
 if BATCH:
     P = loop.params.with_values({"exc.ctrl.alpha": np.linspace(5.0, 40.0, 8)})
     times = []
     for _ in range(2):
-        t0 = time.process_time()
-        r = simulate(loop, x0, grid=grid, params=P)  # on every thread, as the README's batch
-        times.append(time.process_time() - t0)
+        t0 = cpu()
+        r = simulate(loop, x0, grid=grid, params=P, backend=BACKEND)  # on every thread, as the README's batch
+        times.append(cpu() - t0)
     assert r.ok
     extra.update(batch_first=times[0], batch_again=times[1])
 report(**extra)
@@ -120,19 +132,22 @@ report(**extra)
 
 WSCC9 = r"""
 from slidingmode.scenarios import run_scenario
-t0 = time.process_time()
-sres = run_scenario("wscc9-fault", cases=["hosm"], quick=True)
-first = time.process_time() - t0
+t0 = cpu()
+sres = run_scenario("wscc9-fault", cases=["hosm"], quick=True, backend=BACKEND)
+first = cpu() - t0
 assert sres.ok
 report(first=first)
 """
+
+
+BACKEND = "auto"
 
 
 def child(code: str, root: str, **consts) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(root, "numba"),
                SLIDINGMODE_CACHE_DIR=os.path.join(root, "slidingmode"), MPLBACKEND="Agg")
     env.pop("SLIDINGMODE_NO_CACHE", None)
-    head = "".join(f"{k} = {v!r}\n" for k, v in consts.items())
+    head = "".join(f"{k} = {v!r}\n" for k, v in {"BACKEND": BACKEND, **consts}.items())
     out = subprocess.run([sys.executable, "-c", head + PRELUDE + code], env=env, capture_output=True, text=True)
     if out.returncode:
         raise RuntimeError(f"benchmark child failed:\n{out.stderr[-3000:]}")
@@ -148,14 +163,16 @@ def reproduce(root: str, full: bool) -> dict:
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    loops = len([f for f in os.listdir(os.path.join(root, "slidingmode", "loops")) if f.endswith(".py")])
+    loops = len([f for f in os.listdir(os.path.join(root, "slidingmode", "loops")) if f.endswith((".py", ".so"))])
     return {"wall": wall, "loops": loops, "exit": proc.returncode}
 
 
 def _split(r: dict) -> str:
     compiled = [x for x in r["loops"] if not x.get("loaded")]
     loaded = len(r["loops"]) - len(compiled)
-    parts = [f"compile {r['compile']:.2f}", f"llvm {r['llvm']:.2f}"]
+    parts = [f"numba {r['compile']:.2f}", f"llvm {r['llvm']:.2f}"]
+    if r["c_built"] or r["c_reused"]:
+        parts.append(f"C loops built {r['c_built']} (cc {r['cc']:.2f}), from cache {r['c_reused']}")
     for j, x in enumerate(compiled):
         parts.append(f"loop{j}: typing {x['typing']:.2f} inlining {x['inlining']:.2f} lowering {x['lowering']:.2f}")
     if loaded:
@@ -170,9 +187,12 @@ def compare(baseline: str, rounds: int) -> None:
     trees = {"before": baseline, "after": os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src")}
     steps = ("readme-loop", "batch8 beyond running", "new-structure", "wscc9 cold", "wscc9 warm")
     got: dict[str, dict[str, list[float]]] = {t: {k: [] for k in steps} for t in trees}
+    global BACKEND
+    chosen = BACKEND
     for _ in range(rounds):
         for tree, src in trees.items():
             os.environ["PYTHONPATH"] = src
+            BACKEND = "numba" if tree == "before" else chosen  # a tree before the C loop knows only Numba
             with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
                 r = child(README_LOOP, a, SATURATE=False, BATCH=True)
                 got[tree]["readme-loop"].append(r["first"])
@@ -192,7 +212,10 @@ def main() -> None:
     ap.add_argument("--skip-reproduce", action="store_true", help="leave out the reproduce step")
     ap.add_argument("--baseline", metavar="SRC", help="another tree's src folder: a before/after table")
     ap.add_argument("--rounds", type=int, default=2, help="rounds of the before/after comparison (default 2)")
+    ap.add_argument("--backend", default="auto", help="simulate's backend (default auto: the C loop; 'numba')")
     args = ap.parse_args()
+    global BACKEND
+    BACKEND = args.backend
     if args.baseline:
         compare(args.baseline, args.rounds)
         return

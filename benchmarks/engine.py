@@ -60,7 +60,7 @@ median of 200 calls (the compiled call includes Numba's dispatch of its 18 argum
 then a second fresh process with the same directories (the on-disk caches), both import excluded,
 and the first / warm call in this process. ``benchmarks/cache.py`` breaks the warm start down.
 
-Run: python benchmarks/engine.py [--quick]
+Run: python benchmarks/engine.py [--quick] [--backend auto|numba]
 """
 
 from __future__ import annotations
@@ -79,7 +79,8 @@ import numpy as np
 from numba import njit
 from scipy.integrate import solve_ivp
 
-from slidingmode import Diagram, Grid, SimConfig, simulate
+from slidingmode import Diagram, Grid, SimConfig
+from slidingmode import simulate as _simulate
 from slidingmode.algorithms import recursive_coefficients
 from slidingmode.algorithms._util import sgn, spow
 from slidingmode.blocks import (
@@ -95,10 +96,16 @@ from slidingmode.blocks import (
     SuperTwistingControllerParams,
 )
 from slidingmode.blocks import QuasiContinuousParams as QCP
-from slidingmode.engine import _codegen
+from slidingmode.engine import _cloop, _codegen
 from slidingmode.plants import SMIB3, IntegratorChain, smib3_equilibrium
 
 clock = time.thread_time
+BACKEND = "auto"  # simulate's backend for every engine run here (--backend)
+
+
+def simulate(*args, **kw):
+    """:func:`slidingmode.simulate` on :data:`BACKEND`."""
+    return _simulate(*args, backend=BACKEND, **kw)
 
 # ------------------------------------------------------------------ loop 1: smib3-cl arithmetic
 DT = 1e-5
@@ -339,24 +346,28 @@ class LoopClock:
         self.calls: list[tuple[float, float]] = []
 
     def __enter__(self) -> LoopClock:
-        cls = getattr(_codegen, "CompiledLoop", None)
-        if cls is None:
-            raise RuntimeError("benchmarks/engine.py: slidingmode.engine._codegen.CompiledLoop is gone; "
-                               "point LoopClock at the engine's compiled call")
-        self._cls, self._orig = cls, cls.__call__
-        orig, calls, c = self._orig, self.calls, self.clock
+        classes = [getattr(_codegen, "CompiledLoop", None), getattr(_cloop, "CLoop", None)]  # Numba's, C's
+        if None in classes:
+            raise RuntimeError("benchmarks/engine.py: the engine's loop classes (_codegen.CompiledLoop, "
+                               "_cloop.CLoop) are gone; point LoopClock at the engine's compiled call")
+        self._saved = [(cls, cls.__call__) for cls in classes]
+        calls, c = self.calls, self.clock
 
-        def timed(obj, *args, **kw):
-            t0 = c()
-            out = orig(obj, *args, **kw)
-            calls.append((t0, c()))
-            return out
+        def wrap(orig):
+            def timed(obj, *args, **kw):
+                t0 = c()
+                out = orig(obj, *args, **kw)
+                calls.append((t0, c()))
+                return out
+            return timed
 
-        cls.__call__ = timed
+        for cls, orig in self._saved:
+            cls.__call__ = wrap(orig)
         return self
 
     def __exit__(self, *exc) -> None:
-        self._cls.__call__ = self._orig
+        for cls, orig in self._saved:
+            cls.__call__ = orig
 
     def last(self) -> float:
         t0, t1 = self.calls[-1]
@@ -412,7 +423,8 @@ from engine import build_loop, initial_state
 from slidingmode import Grid, SimConfig, simulate
 t1 = time.perf_counter()
 loop, _ = build_loop()
-simulate(loop, initial_state(), grid=Grid(dt=1e-5, T=1e-3), config=SimConfig(integrator='euler'))
+simulate(loop, initial_state(), grid=Grid(dt=1e-5, T=1e-3), config=SimConfig(integrator='euler'),
+         backend={backend!r})
 t2 = time.perf_counter()
 print(t1 - t0, t2 - t1)
 """
@@ -420,7 +432,7 @@ print(t1 - t0, t2 - t1)
 
 def cold_start(root: str) -> tuple[float, float]:
     """(import, first simulate) [s, wall] of a fresh process whose Numba and slidingmode caches live in ``root``."""
-    src = COLD.format(here=os.path.dirname(os.path.abspath(__file__)))
+    src = COLD.format(here=os.path.dirname(os.path.abspath(__file__)), backend=BACKEND)
     env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(root, "numba"),
                SLIDINGMODE_CACHE_DIR=os.path.join(root, "slidingmode"))
     env.pop("SLIDINGMODE_NO_CACHE", None)
@@ -433,7 +445,10 @@ def cold_start(root: str) -> tuple[float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="1 s / 10 s horizons, fewer repeats and batch runs")
+    ap.add_argument("--backend", default="auto", help="simulate's backend: auto (the C loop, default) or numba")
     args = ap.parse_args()
+    global BACKEND
+    BACKEND = args.backend
     quick = args.quick
     reps = 3 if quick else 5
     T1, T2 = (1.0, 10.0) if quick else (10.0, 100.0)
@@ -466,6 +481,7 @@ def main() -> None:
     rec[:] = 0.0
     smib_hand(xp, zi, n1, 1, DT, tau, dstar, P, C, Q, rec)
     check_identical("loop 1 (B)", res, SMIB_COLS, rec, upto=-1)
+    ran = res.meta["backend"]
     del res, rec
 
     # ---- 1. bit-identity, loop 2
@@ -545,6 +561,7 @@ def main() -> None:
     # ---- table
     print(f"machine: {os.cpu_count()} CPUs seen, numba threads {numba.config.NUMBA_NUM_THREADS}; times are "
           "thread CPU time unless marked wall; medians, A B A B alternation")
+    print(f"engine backend: {ran} (asked: {BACKEND})")
     print("bit-identity engine == hand (np.array_equal, every step, whole horizon): loop 1 OK, loop 2 OK")
     print()
     print(f"loop 1  SMIB3 + Levant(n=2, euler) + QC(r=3), explicit Euler, dt = Ts = {DT:g} s, T = {T1:g} s "

@@ -255,7 +255,7 @@ def test_delay_sampled_slower_than_the_step_shifts_whole_samples_and_holds():
 
 def test_event_switches_the_delay_exactly():
     loop = _delay_loop(delay=8 * TS, max_delay=0.01, events=[Event("shorten", at=0.05, set={"d.delay": 2 * TS})])
-    for backend in ("numba", "numpy"):
+    for backend in ("c", "numba", "numpy"):
         res = simulate(loop, grid=Grid(dt=TS, T=0.1), backend=backend)
         u = np.stack([res["s.y"], res["g.y"]], axis=-1)
         np.testing.assert_array_equal(res["d.y"][:50], _shifted(u, 8, 0.0)[:50])

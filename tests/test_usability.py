@@ -177,7 +177,7 @@ def test_noise_generator_states_are_not_recorded_by_default_but_on_request():
     np.testing.assert_array_equal(res["n.x.count"], np.arange(1, 12))  # one sample per step, t = 0 included
 
 
-@pytest.mark.parametrize("backend", ["numba", "numpy"])
+@pytest.mark.parametrize("backend", ["c", "numba", "numpy"])
 def test_decimation_that_does_not_divide_the_steps_still_records_t_equal_T(backend):
     from slidingmode import SimConfig
 
@@ -191,7 +191,7 @@ def test_decimation_that_does_not_divide_the_steps_still_records_t_equal_T(backe
     np.testing.assert_allclose(dec["x.y"][-1], np.e, rtol=1e-9)  # x' = x from 1: RK4 at dt = 0.01
 
 
-@pytest.mark.parametrize("backend", ["numba", "numpy"])
+@pytest.mark.parametrize("backend", ["c", "numba", "numpy"])
 def test_bounds_stop_a_run_that_leaves_them_naming_signal_value_and_time(backend):
     from slidingmode import SimConfig
 

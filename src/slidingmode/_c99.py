@@ -323,6 +323,46 @@ _HELPERS.update({f"{p}{name}": f"static {t} sm_{p}{name}({t} a, {t} b)\n{{\n    
                  for p, t in (("", "real"), ("i", "int64_t")) for name, op in (("max", ">"), ("min", "<"))})
 
 
+def _same_code(a: types.CodeType, b: types.CodeType) -> bool:
+    """Same bytecode, names and constants (nested functions compared the same way); line numbers aside."""
+    fields = ("co_code", "co_names", "co_varnames", "co_freevars", "co_cellvars")
+    if any(getattr(a, f) != getattr(b, f) for f in fields) or len(a.co_consts) != len(b.co_consts):
+        return False
+    for x, y in zip(a.co_consts, b.co_consts):
+        if isinstance(x, types.CodeType) or isinstance(y, types.CodeType):
+            if not (isinstance(x, types.CodeType) and isinstance(y, types.CodeType) and _same_code(x, y)):
+                return False
+        elif isinstance(x, str) and isinstance(y, str):  # a docstring, indented once more in the check
+            if inspect.cleandoc(x) != inspect.cleandoc(y):
+                return False
+        elif type(x) is not type(y) or x != y and not (x != x and y != y):
+            return False
+    return True
+
+
+def _source_matches(fn: Callable, text: str) -> bool:
+    """Whether ``text`` (a ``def``, from ``inspect``) compiles to ``fn``'s own code: the source is the one it runs.
+
+    ``inspect`` finds source by file name and line number; for code given to ``exec`` under a file's name, or a
+    file edited after the import, that is other text. The function is compiled inside a function that binds its
+    free variables, so that they are closure cells as in the original.
+    """
+    code = fn.__code__
+    free = code.co_freevars
+    # module names stay imports (CPython compiles `math.sin(x)` differently for a name bound by an import)
+    imports = "".join(f"import {v.__name__} as {k}\n" for k, v in fn.__globals__.items()
+                      if isinstance(v, types.ModuleType) and k.isidentifier())
+    head = imports + "def sm_outer():\n" + (f"    {', '.join(free)} = {', '.join(['None'] * len(free))}\n"
+                                             if free else "")
+    try:
+        outer = compile(head + textwrap.indent(text, "    "), "<source check>", "exec")
+    except SyntaxError:
+        return False
+    (body,) = [c for c in outer.co_consts if isinstance(c, types.CodeType)]
+    found = [c for c in body.co_consts if isinstance(c, types.CodeType) and c.co_name == code.co_name]
+    return len(found) == 1 and _same_code(found[0], code)
+
+
 def _who(fn: Callable) -> str:
     return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', fn)}"
 
@@ -347,10 +387,15 @@ class _Function:
         except (OSError, TypeError):
             raise TranslationError(f"{_who(fn)}: its source is not available to translate") from None
         self.file = fn.__code__.co_filename
-        tree = ast.parse(textwrap.dedent("".join(lines)))
-        node = tree.body[0]
-        if not isinstance(node, ast.FunctionDef):
-            raise TranslationError(f"{_who(fn)}: not a plain function definition")
+        text = textwrap.dedent("".join(lines))
+        try:
+            tree = ast.parse(text)
+        except SyntaxError:
+            tree = None
+        node = tree.body[0] if tree is not None and tree.body else None
+        if not isinstance(node, ast.FunctionDef) or not _source_matches(fn, text):
+            raise TranslationError(f"{_who(fn)}: the source found for it ({self.file}, line {self.first}) is not "
+                                   "the source it was compiled from (code given to exec or edited since)")
         self.node = node
         self.where = where
         self.env: dict[str, Any] = {}

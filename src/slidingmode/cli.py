@@ -347,18 +347,19 @@ class _CompileReport:
 
         if not self.entries:
             where = cache_dir()
-            print(f"loops of the scenarios, compiled on first use on {self.workers} processes "
+            print(f"loops of the scenarios, compiled on first use by {self.workers} workers "
                   f"({'cache: ' + str(where) if where else 'the cache is off'}):", flush=True)
         self.entries.append(entry)
         names = ", ".join(f"{s}: {c}" for s, c in entry.cases)
-        print(f"  {'compiled in ' + format(entry.seconds, '.1f') + ' s' if entry.compiled else 'from the cache'}"
+        by = "the C compiler" if entry.backend == "c" else "Numba"
+        print(f"  {f'compiled in {entry.seconds:.1f} s by {by}' if entry.compiled else 'from the cache'}"
               f"  {names}", flush=True)
 
     def summary(self) -> None:
         if self.entries:
             n = sum(e.compiled for e in self.entries)
             print(f"{len(self.entries)} distinct loops, {n} compiled ({sum(e.seconds for e in self.entries):.1f} s "
-                  f"of compilation on {self.workers} processes), {len(self.entries) - n} from the cache")
+                  f"of compilation by {self.workers} workers), {len(self.entries) - n} from the cache")
 
 
 # -- warmup ------------------------------------------------------------------------------------------------------

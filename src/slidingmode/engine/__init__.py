@@ -2,6 +2,7 @@
 
 from slidingmode.engine._cache import cache_dir, set_cache
 from slidingmode.engine._check import check_block
+from slidingmode.engine._cloop import CLoop, CompilerError, generate_c
 from slidingmode.engine._codegen import CompiledLoop, generate_source
 from slidingmode.engine._grid import Grid, SimConfig
 from slidingmode.engine._integrators import TABLEAUX, Tableau
@@ -17,4 +18,4 @@ from slidingmode.engine._simulate import (
 
 __all__ = ["Grid", "SimConfig", "simulate", "BACKENDS", "TABLEAUX", "Tableau", "Plan", "make_plan",
            "generate_source", "cache_dir", "set_cache", "check_block", "prepare", "Prepared", "compile_loop", "loop_of",
-           "CompiledLoop"]
+           "CompiledLoop", "CLoop", "CompilerError", "generate_c"]

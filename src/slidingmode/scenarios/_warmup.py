@@ -4,8 +4,9 @@ A loop is compiled once per structure and machine and then served by the
 on-disk cache (:mod:`slidingmode.engine._cache`), so a lab that sets up many
 machines or a Dask cluster, or a ``reproduce`` on a machine with several
 cores, can pay the compilation up front and in parallel: every distinct loop
-of the named scenarios is compiled once, each in one worker process. Cases of
-the same structure share one loop and are compiled once.
+of the named scenarios is compiled once, each in one worker process (a C loop
+on a thread of this process: its compiler runs as a process of its own).
+Cases of the same structure share one loop and are compiled once.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import os
 import time
 from collections.abc import Callable, Sequence
 
-from slidingmode.engine import CompiledLoop, loop_of
+from slidingmode.engine import CLoop, CompiledLoop, loop_of
 from slidingmode.scenarios._registry import PreparedScenario, get_scenario, list_scenarios, prepare_scenario
 
 __all__ = ["WarmEntry", "warmup", "default_workers"]
@@ -33,6 +34,7 @@ class WarmEntry:
     cases: tuple[tuple[str, str], ...]  # (scenario id, case)
     compiled: bool
     seconds: float
+    backend: str = "numba"  # who built it: "c" (the system C compiler) or "numba"
 
 
 def default_workers() -> int:
@@ -90,7 +92,7 @@ def warmup(names: Sequence[str] | None = None, *, quick: bool = False, workers: 
         specs = [get_scenario(n) for n in names] if names else list_scenarios()
         prepared = [prepare_scenario(spec, quick=quick) for spec in specs]
     groups: dict[int, list[tuple[str, str]]] = {}  # one entry per distinct loop (same structure, same loop)
-    first: dict[int, tuple[PreparedScenario, str, CompiledLoop]] = {}  # the case that compiles it
+    first: dict[int, tuple[PreparedScenario, str, CompiledLoop | CLoop]] = {}  # the case that compiles it
     for prep in prepared:
         for case in prep.cases:
             engine_prep = prep.engine_prepared(case)
@@ -106,12 +108,22 @@ def warmup(names: Sequence[str] | None = None, *, quick: bool = False, workers: 
         if progress is not None:
             progress(entry)
 
-    todo = []
+    todo, c_todo = [], []
     for key, cases in groups.items():
         if first[key][2].ready:
-            done(WarmEntry(tuple(cases), False, 0.0))
+            done(WarmEntry(tuple(cases), False, 0.0, first[key][2].backend))
         else:
-            todo.append(key)
+            (c_todo if first[key][2].backend == "c" else todo).append(key)
+    if c_todo:  # C loops: the compiler is a process of its own, so threads of this process build them in parallel
+
+        def build(key: int) -> WarmEntry:
+            t0 = time.perf_counter()
+            first[key][2].compile()
+            return WarmEntry(tuple(groups[key]), True, time.perf_counter() - t0, "c")
+
+        with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+            for fut in concurrent.futures.as_completed([pool.submit(build, key) for key in c_todo]):
+                done(fut.result())
     if workers == 1 or len(todo) <= 1:  # here, from the scenarios as the caller built them
         for key in todo:
             prep, case, _ = first[key]

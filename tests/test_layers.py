@@ -14,6 +14,7 @@ RANKS = {
     "slidingmode._jit": 0,  # Numba decorator with the dependency-aware cache, used by every kernel module
     "slidingmode._version": 0, "slidingmode.params": 0, "slidingmode.algorithms": 0, "slidingmode.results": 0,
     "slidingmode._paths": 0, "slidingmode._store": 0,  # opening a resumable store (sweeps, screenings)
+    "slidingmode.metrics": 0,  # metrics on sampled signals (plain NumPy): the scenarios' checks and analysis share them
     "slidingmode.power": 0,  # network data, PYPOWER power flow, faults and Kron reduction (plain NumPy/SciPy)
     "slidingmode.blocks": 1, "slidingmode.plants": 1, "slidingmode._differentiate": 1, "slidingmode.subsystem": 1,
     "slidingmode.diagram": 2,

@@ -1,10 +1,13 @@
 """Analysis: metrics on sampled signals and simulation results (plain arrays in, arrays out).
 
 Every metric accepts ``(t, x)`` arrays with time on the last axis, or ``(result, "block.port")``.
+The metrics are defined in :mod:`slidingmode.metrics` (the foundation, so that scenarios use them
+too) and re-exported here under the same names.
 """
 
 from slidingmode.analysis._cct import CCTResult, critical_clearing_time
-from slidingmode.analysis._metrics import (
+from slidingmode.analysis._screen import Contingency, ScreenError, contingencies_of, screen, screening_figure
+from slidingmode.metrics import (
     LogLogFit,
     control_effort,
     high_frequency_amplitude,
@@ -16,7 +19,6 @@ from slidingmode.analysis._metrics import (
     theory_ratio,
     total_variation,
 )
-from slidingmode.analysis._screen import Contingency, ScreenError, contingencies_of, screen, screening_figure
 
 __all__ = [
     "total_variation", "high_frequency_amplitude", "rms_error", "max_error", "settling_time",

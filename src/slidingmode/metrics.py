@@ -1,5 +1,9 @@
 """Metrics on sampled signals: chattering, accuracy, settling, effort, theory-scaled ratios.
 
+Plain NumPy functions of signals, at the foundation of the package (they import only NumPy), so
+the scenarios' checks and :mod:`slidingmode.analysis` (which re-exports every name here) share one
+definition of each metric.
+
 Every metric takes ``(t, x)``: a time vector ``t`` of shape (n,) and samples ``x`` of shape
 ``(*batch, n)`` (time last), and returns one value per leading index, shape ``(*batch,)``.
 A :class:`~slidingmode.SimResult` (or any object with ``.time`` and ``[name]``) can be

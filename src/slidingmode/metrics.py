@@ -177,11 +177,26 @@ def high_frequency_amplitude(t: Any, x: Any, *, width: float, window=None, measu
     return np.sqrt(_trapz(tc, res * res) / (tc[-1] - tc[0]))
 
 
-def rms_error(t: Any, x: Any, reference: float | np.ndarray | Callable = 0.0, *, window=None) -> np.ndarray:
+def rms_error(t: Any, x: Any, reference: float | np.ndarray | Callable = 0.0, *, window=None,
+              rule: str = "trapezoid") -> np.ndarray:
     """Root-mean-square of ``x - reference`` over the window, ``sqrt(∫ e² dt / T)`` (trapezoidal).
 
-    ``reference`` is a number, an array broadcastable to ``x`` (full record), or a function of
-    ``t``. With the default 0 it is the RMS of ``x``.
+    Parameters
+    ----------
+    t, x : see :func:`total_variation`
+    reference : float, array_like or callable
+        A number, an array broadcastable to ``x`` (full record), or a function of ``t``. With the
+        default 0 it is the RMS of ``x``.
+    window : (t0, t1), optional
+    rule : {"trapezoid", "samples"}
+        ``"trapezoid"``: ``sqrt(∫ e² dt / T)`` by the trapezoidal rule on the (possibly non-uniform)
+        grid. ``"samples"``: ``sqrt(mean_k e_k²)``, every sample of the window weighted alike (the
+        scenarios' tracking errors on their uniform grids; it differs from the trapezoid by O(1/n),
+        the end samples weighing a whole sample instead of half).
+
+    Returns
+    -------
+    ndarray, shape (*batch,)
 
     Examples
     --------
@@ -191,10 +206,16 @@ def rms_error(t: Any, x: Any, reference: float | np.ndarray | Callable = 0.0, *,
     0.707107
     >>> round(float(rms_error(t, np.sin(t) + 0.1, np.sin)), 6)
     0.1
+    >>> float(rms_error([0.0, 1.0, 2.0], [3.0, 0.0, 0.0], rule="samples"))   # sqrt(9 / 3)
+    1.7320508075688772
     """
+    if rule not in ("trapezoid", "samples"):
+        raise ValueError(f"rule={rule!r}; expected 'samples' or 'trapezoid'")
     t, x = _series(t, x)
     e = _reference(t, x, reference)
     t, e = _window(t, e, window)
+    if rule == "samples":
+        return np.sqrt(np.mean(e * e, axis=-1))
     return np.sqrt(_trapz(t, e * e) / (t[-1] - t[0]))
 
 

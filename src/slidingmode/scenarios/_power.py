@@ -33,6 +33,7 @@ import numpy as np
 from slidingmode.blocks import Constant, ConstantParams, Mux, Noise, NoiseParams, Sum, output_feedback
 from slidingmode.diagram import Diagram, Event
 from slidingmode.engine import Grid, SimConfig
+from slidingmode.metrics import settling_time
 from slidingmode.plants import (
     AVRPSS,
     SMIB6,
@@ -467,12 +468,11 @@ def _delta_star(res: SimResult) -> np.ndarray:
     return d0 - float(res.meta["scenario_params"].get("kick", 0.0))
 
 
-def _settling(t: np.ndarray, e: np.ndarray, tol: float = SETTLE_TOL) -> float:
-    """The time from which |e| < tol holds to the end (inf if it does not hold at the end)."""
-    bad = np.flatnonzero(np.abs(e) >= tol)
-    if bad.size == 0:
-        return float(t[0])
-    return float(t[bad[-1] + 1]) if bad[-1] + 1 < t.size else math.inf
+def _settling(t: np.ndarray, e: np.ndarray, tol: float = SETTLE_TOL) -> np.ndarray:
+    """The time from which |e| <= tol holds to the end, shape (*batch,): :func:`~slidingmode.metrics.settling_time`
+    with inf instead of NaN where it does not hold at the end (a check's lower bound, "settles slower", passes)."""
+    ts = settling_time(t, e, band=tol)
+    return np.where(np.isnan(ts), math.inf, ts)
 
 
 def field_voltage(res: SimResult) -> np.ndarray:
@@ -571,7 +571,7 @@ def _smib_cl_checks(res: SimResult) -> list[Check]:
     d = _deltas(res)[0]
     e = np.abs(d - _delta_star(res)[0])
     out = _law_checks(res, tau3_from=2.0)
-    ts = _settling(t, e)
+    ts = float(_settling(t, e))
     if sp["controller"] == "hosm" and T >= 3.0:
         out.append(Check(f"settling time |δ − δ*| < {SETTLE_TOL:g} rad", ts, hi=2.0 if T >= 4 else math.inf,
                          unit="s", note="finite-time convergence of the r = 3 sliding mode"))
@@ -678,10 +678,10 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
                 efd = field_voltage(res)
                 out += [_band("min E_fd", efd.min(), -3.9, 0.15, "pu", f"{note}: E_fd within [−3.9, 6.3]"),
                         _band("max E_fd", efd.max(), 6.3, 0.15, "pu", f"{note}: E_fd within [−3.9, 6.3]")]
-                ts = [_settling(t, e[i]) for i in range(3)]
-                out += [Check("first settling time |δ_i − δ_i*| < 0.01", min(ts), lo=3.2, unit="s",
+                ts = _settling(t, e)
+                out += [Check("first settling time |δ_i − δ_i*| < 0.01", float(ts.min()), lo=3.2, unit="s",
                               note=f"{note}: settled after 3.5-5.1 s"),
-                        Check("last settling time |δ_i − δ_i*| < 0.01", max(ts), hi=5.4, unit="s",
+                        Check("last settling time |δ_i − δ_i*| < 0.01", float(ts.max()), hi=5.4, unit="s",
                               note=f"{note}: settled after 3.5-5.1 s")]
                 last = e[:, t >= T - 2.0].max(axis=1)
                 for i, hi in enumerate((1.5e-2, 3e-4, 2e-4)):
@@ -696,7 +696,7 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
         if sp["alpha"] == 10.0 and sp["Ts"] == 1e-3:
             out.append(_band("alpha 10: peak δ2 − δ1", d21[k], 56.0, 1.0, "deg", f"{note}: alpha 10, 56°"))
             if T >= 5.0:
-                out.append(Check("alpha 10: last settling time", max(_settling(t, e[i]) for i in range(3)), hi=3.6,
+                out.append(Check("alpha 10: last settling time", float(_settling(t, e).max()), hi=3.6,
                                  unit="s", note=f"{note}: alpha 10 settled by 3.4 s"))
         if sp["alpha"] == 2.0 and sp["Ts"] == 1e-3 and T >= 10.0:
             out.append(Check("alpha 2: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), lo=SETTLE_TOL,

@@ -34,6 +34,7 @@ from slidingmode.blocks import (
 )
 from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig
+from slidingmode.metrics import max_error, rms_error
 from slidingmode.plants import (
     Environment,
     EnvironmentParams,
@@ -230,10 +231,6 @@ def build_teleop(*, T: float = 0.5, T2: float | None = None, controller: str = "
 
 
 # --------------------------------------------------------------------------- metrics
-def _rms(v: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.mean(np.square(v), axis=-1))
-
-
 def run_values(res: SimResult, key: str) -> np.ndarray:
     """The recorded value of parameter ``key`` in every run: a float, or an array of shape ``batch_shape``."""
     vals = np.array([float(np.ravel(p[key])[0]) for p in res.params])
@@ -301,7 +298,11 @@ def teleop_metrics(res: SimResult, *, after: float = METRICS_AFTER) -> dict[str,
     noise-free unless ``position_noise``).
     """
     k = res.time >= after - 1e-12
+    t = res.time[k]
     out: dict[str, np.ndarray] = {}
+
+    def rms(v: np.ndarray) -> np.ndarray:  # the samples after ``after``, each weighted alike
+        return rms_error(t, v, rule="samples")
 
     def have(*names: str) -> bool:
         return all(n in res for n in names)
@@ -313,27 +314,27 @@ def teleop_metrics(res: SimResult, *, after: float = METRICS_AFTER) -> dict[str,
         xmd = _shift(res[X_M], _delay_steps(res))
     if have(X_M, X_D):
         e = (res[X_M] - res[X_D])[..., k]
-        out["master_rms"], out["master_max"] = _rms(e), np.max(np.abs(e), axis=-1)
+        out["master_rms"], out["master_max"] = rms(e), max_error(t, e)
     if X_S in res and xmd is not None:
         kp = run_values(res, "slave.ctrl.K_p")
         e = (res[X_S] - (np.expand_dims(kp, -1) if np.ndim(kp) else kp) * xmd)[..., k]
-        out["slave_rms"], out["slave_max"] = _rms(e), np.max(np.abs(e), axis=-1)
+        out["slave_rms"], out["slave_max"] = rms(e), max_error(t, e)
     if have(X_S, X_M):
-        out["undelayed_rms"] = _rms((res[X_S] - res[X_M])[..., k])
+        out["undelayed_rms"] = rms((res[X_S] - res[X_M])[..., k])
     if X_M in res and xmd is not None:
-        out["pure_delay_rms"] = _rms((res[X_M] - xmd)[..., k])
+        out["pure_delay_rms"] = rms((res[X_M] - xmd)[..., k])
     if have(U_S):
         u = res[U_S][..., k]
         step = res.meta["dt"] * res.meta["decimation"]
         every = max(1, int(round(res.meta["sample_periods"]["slave.ctrl"] / step)))  # one value per sample
-        out["u_s_rms"] = _rms(u)
+        out["u_s_rms"] = rms(u)
         out["du_s_mean"] = np.mean(np.abs(np.diff(u[..., ::every], axis=-1)), axis=-1)
     if have(F_E):
         out["f_e_max"] = np.max(res[F_E][..., k], axis=-1)
     if have(U_S, U_M, F_H, F_E, V_S, V_M, X_S, X_M) and "slave.ctrl.Mbar_s" in res.params[0]:
         try:
-            out["residual_rms"] = _rms(impedance_residual(res)[..., k])
-            out["residual_step_rms"] = _rms(impedance_residual(res, window=res.meta["dt"])[..., k])
+            out["residual_rms"] = rms(impedance_residual(res)[..., k])
+            out["residual_step_rms"] = rms(impedance_residual(res, window=res.meta["dt"])[..., k])
         except ValueError:
             pass
     return {key: (float(v) if np.ndim(v) == 0 else v) for key, v in out.items()}

@@ -61,6 +61,7 @@ from slidingmode.blocks import (
 )
 from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig
+from slidingmode.metrics import max_error, rms_error, settling_time
 from slidingmode.plants import TRAS, TRASParams, TRASSemiImplicit, tras_params, tras_rk4_stability_limit
 from slidingmode.results import SimResult
 from slidingmode.scenarios._common import variant
@@ -340,18 +341,15 @@ def _edges(ref: SineParams, T: float) -> list[float]:
 
 
 def _settle(t: np.ndarray, e: np.ndarray, t0: float, t1: float, tol: float, hold: float) -> float:
-    """First time after ``t0`` (relative to it) from which |e| < tol holds ``hold`` s, within [t0, t1); nan if none."""
+    """First time after ``t0`` (relative to it) from which |e| <= tol holds ``hold`` s, within [t0, t1); nan if none.
+
+    :func:`~slidingmode.metrics.settling_time` on the samples of the half-open segment (the next edge's sample
+    belongs to the next segment).
+    """
     m = (t >= t0) & (t < t1)
-    tt, ok = t[m], np.abs(e[m]) < tol
-    if tt.size == 0 or tt[-1] < t0 + hold:
+    if np.count_nonzero(m) < 2:
         return math.nan
-    bad = np.concatenate(([-1], np.flatnonzero(~ok), [tt.size]))
-    run = np.diff(bad) - 1  # lengths of the runs of ok samples between bad ones
-    for j in np.flatnonzero(run > 0):
-        start, stop = bad[j] + 1, bad[j + 1] - 1
-        if tt[stop] - tt[start] >= hold - 1e-12:
-            return float(tt[start] - t0)
-    return math.nan
+    return float(settling_time(t[m], e[m], band=tol, hold=hold)) - t0
 
 
 def _applied(res: SimResult, port: str) -> np.ndarray:
@@ -397,8 +395,8 @@ def tras_metrics(res: SimResult, *, settle_tol: float = 0.04, settle_hold: float
     dt = float(t[1] - t[0])
     if m.sum() > 16:
         ep = e_th[m]
-        out["pitch_rms"] = float(np.sqrt(np.mean(ep**2)))
-        out["pitch_max"] = float(np.max(np.abs(ep)))
+        out["pitch_rms"] = float(rms_error(t[m], ep, rule="samples"))
+        out["pitch_max"] = float(max_error(t[m], ep))
         x = ep - ep.mean()
         spec = np.abs(np.fft.rfft(x * np.hanning(x.size)))
         f = np.fft.rfftfreq(x.size, dt)
@@ -417,9 +415,9 @@ def tras_metrics(res: SimResult, *, settle_tol: float = 0.04, settle_hold: float
     for a, b in zip(bounds[:-1], bounds[1:]):
         win |= (t >= a + after) & (t < b - 1.0)
         settles.append(_settle(t, e_ps, a, b, settle_tol, settle_hold))
-    if win.any():
-        out["azimuth_rms"] = float(np.sqrt(np.mean(e_ps[win] ** 2)))
-        out["azimuth_max"] = float(np.max(np.abs(e_ps[win])))
+    if np.count_nonzero(win) >= 2:
+        out["azimuth_rms"] = float(rms_error(t[win], e_ps[win], rule="samples"))
+        out["azimuth_max"] = float(max_error(t[win], e_ps[win]))
     out["settle_first"] = settles[0]
     # an edge counts when it settled, or when its segment was long enough to show a settling (``after`` + hold)
     per_edge = [s for a, b, s in zip(bounds[1:-1], bounds[2:], settles[1:])

@@ -5,7 +5,8 @@ observers'
 estimates produced from the same samples and the channel's delayed messages, and writes ``u``
 (held until the next instant). Kernels: :mod:`slidingmode.algorithms._impedance`.
 
-Each controller carries the model it needs as its own parameters (STYLE P1): the slave law knows
+Each controller carries the model it needs as its own parameters (a law sees only its input signals,
+never a plant object): the slave law knows
 the slave's nominal ``M_s``, ``C_s`` and the master's *target* impedance ``M̄_m, C̄_m, K̄_m, K_f``
 (docs: models/limitations#item-8: delay independence rests on that and on receiving ``f_h^d``), never the plants.
 """

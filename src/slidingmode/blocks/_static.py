@@ -1,6 +1,6 @@
 """Static (memoryless) blocks: gain, sum, saturation, quantizer.
 
-They make actuator and sensor effects visible in the diagram (STYLE P4): a
+They make actuator and sensor effects visible in the diagram (every effect is a block): a
 saturation is a block between controller and plant, never a clip in a plant.
 """
 

@@ -4,7 +4,7 @@
 The chapter's excitation laws are bang-bang in E_fd (±20 pu about E_fd* on
 the SMIB), which no exciter follows. These blocks put the physical limits in
 the diagram, between the controller and the machine, where they are seen
-and recorded (STYLE P4), and give the baseline a power engineer compares
+and recorded (every effect is a block, never a clip inside a plant), and give the baseline a power engineer compares
 against:
 
 - :class:`FieldCeiling`: E_fd clipped to [E_min, E_max] per machine (the

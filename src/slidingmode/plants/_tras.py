@@ -6,7 +6,8 @@ thrust) and a tail (horizontal thrust) rotor, each rotor a first-order lag throu
 
 State ``(θ, Ω_v, ψ, Ω_h, ū_v, ū_h)``; inputs ``uv`` (main rotor) and ``uh`` (tail rotor), normalised
 PWM in [−1, 1] (±24 V on the rig). The PWM saturation is *not* inside the plant: a
-:class:`~slidingmode.blocks.Saturation` block in front of it makes it visible in the diagram (STYLE P4).
+:class:`~slidingmode.blocks.Saturation` block in front of it makes it visible in the diagram
+(every effect is a block, never a clip inside a plant).
 The rotor states ū stay in [−1, 1] by themselves when the inputs do (dū/dt = K(u − ū)/H′(ū) points
 inwards at ±1, H′ > 0 there), so the model's "ū clipped to [−1, 1]" (docs: models/twin-rotor#model) is an invariant
 here, not a clip;
@@ -23,7 +24,8 @@ Two integrations of the same equations (one text, :func:`_tras_terms`):
   the damping (docs: models/scenarios#tras-seed): the integration the reference values were made with, unconditionally
   stable
   in the damping (the seed set with physical pairing winds the beam through ±π/2). Kernels stay pure: the
-  step is a map ``x_(k+1) = step(x_k, u_k, p, h)`` with u held over the step (STYLE P2).
+  step is a map ``x_(k+1) = step(x_k, u_k, p, h)`` with u held over the step
+  (no hidden state: everything that evolves is state the engine carries).
 
 Static curves [lit data: Inteco ``tras_char.mat``, degree-5 least-squares refits, docs: models/twin-rotor#curves]:
 ``ω = H(ū)`` [rpm] and the thrust ``F(ω)`` [N], polynomials with the highest power first.

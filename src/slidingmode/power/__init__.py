@@ -2,7 +2,7 @@
 docs: models/multimachine#reduction).
 
 Plain NumPy/SciPy (and PYPOWER for the admittance matrix and the Newton power
-flow), below the plants in the house (STYLE §1): a MATPOWER-format
+flow), below the plants (layers import only downward): a MATPOWER-format
 :class:`PowerCase` with its :class:`MachineTable` (one machine schema,
 :data:`MACHINE_FIELDS`; shipped cases ``"wscc9"`` and ``"ieee39"``), :func:`power_flow`, and the
 reduced networks the multi-machine models read as matrix parameters

@@ -1,6 +1,6 @@
 """Figures over the cases of a scenario: one panel per quantity, every case in the same axes.
 
-Scenarios sit below ``plotting`` in the house (STYLE §1), so the figure
+Scenarios sit below ``plotting`` (layers import only downward), so the figure
 functions of the specs draw with Matplotlib directly through this helper.
 """
 

@@ -402,9 +402,9 @@ def generate(quick_dir: str | Path = "out/quick") -> None:
 
 API_MODULES = ("slidingmode", "slidingmode.diagram", "slidingmode.subsystem", "slidingmode.engine",
                "slidingmode.results", "slidingmode.params", "slidingmode.blocks", "slidingmode.plants",
-               "slidingmode.algorithms", "slidingmode.power", "slidingmode.design", "slidingmode.analysis",
-               "slidingmode.scenarios", "slidingmode.sweep", "slidingmode.plotting", "slidingmode.report",
-               "slidingmode.codegen")
+               "slidingmode.algorithms", "slidingmode.metrics", "slidingmode.power", "slidingmode.design",
+               "slidingmode.analysis", "slidingmode.scenarios", "slidingmode.sweep", "slidingmode.plotting",
+               "slidingmode.report", "slidingmode.codegen")  # metrics before analysis: its page owns the metrics
 
 
 def write_api(folder: Path) -> list[str]:

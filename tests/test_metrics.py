@@ -69,6 +69,18 @@ def test_rms_and_max_of_known_signals():
     assert float(rms_error(tn, np.full_like(tn, -2.0))) == pytest.approx(2.0)
 
 
+def test_rms_by_samples_weighs_every_sample_alike():
+    """rule="samples" is sqrt(mean e_k^2) over the window's samples (what the scenario checks use)."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(3, T.size))
+    np.testing.assert_array_equal(rms_error(T, x, rule="samples"), np.sqrt(np.mean(np.square(x), axis=-1)))
+    k = (T >= 1.0) & (T <= 2.0)
+    np.testing.assert_array_equal(rms_error(T, x, window=(1.0, 2.0), rule="samples"),
+                                  np.sqrt(np.mean(np.square(x[:, k]), axis=-1)))
+    with pytest.raises(ValueError, match="rule='simpson'"):
+        rms_error(T, x, rule="simpson")
+
+
 def test_settling_time_exponential():
     t = np.linspace(0.0, 10.0, 100001)
     e = np.exp(-np.stack([t, 2 * t]))

@@ -1,7 +1,7 @@
 """Butcher tableaux of the fixed-step explicit integrators.
 
 One table per method; the engine generates the stage loop from the table
-(STYLE P7). A new method needs only its table here.
+(one table per method). A new method needs only its table here.
 
 References: Butcher, *Numerical Methods for Ordinary Differential Equations*,
 3rd ed., 2016 (classical RK4, Heun's second-order method, explicit Euler).

@@ -10,7 +10,7 @@ compiler builds such a loop in a fraction of a second where Numba's front end
 takes seconds, which is the whole point: a first result without the wait.
 
 Built with ``-std=c99 -ffp-contract=off`` (no fused multiply-add, which would
-change bits) and ``-O2 -fno-math-errno``, as a shared library named by a hash
+change bits) and ``-O3 -fno-math-errno``, as a shared library named by a hash
 of the C text, the compiler and its flags, in the loop cache directory
 (``loops/``, :func:`~slidingmode.engine.cache_dir`). The text holds every
 kernel it runs, so an edited kernel is another file: the disk cache never
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slidingmode._c99 import MANDATORY_FLAGS, OPT_FLAGS, REAL, Array, Record, Unit, c_compiler, cid
+from slidingmode._c99 import MANDATORY_FLAGS, REAL, Array, Record, Unit, c_compiler, cid
 from slidingmode._jit import CacheWarning
 from slidingmode.blocks._base import BlockKind
 from slidingmode.engine._cache import STATS, cache_dir
@@ -328,7 +328,10 @@ def _compiler() -> tuple[str, str]:
     return _COMPILER[cc]
 
 
-FLAGS = (*MANDATORY_FLAGS, *OPT_FLAGS, "-fPIC", "-shared")
+#: -O3, not the export's -O2: complete unrolling of the kernels' short constant loops lets the compiler keep the
+#: work arrays in registers, as Numba's LLVM does (the SMIB3 loop of benchmarks/engine.py: 212 ns/step at -O2,
+#: 123 at -O3; no flag that changes a value: no -ffast-math, no FMA contraction, no -march)
+FLAGS = (*MANDATORY_FLAGS, "-O3", "-fno-math-errno", "-fPIC", "-shared")
 
 
 def _key(source: str) -> str:

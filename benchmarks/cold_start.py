@@ -91,7 +91,7 @@ def report(**extra):
     t = os.times()
     print("RESULT " + json.dumps({"compile": COMPILE.total, "llvm": LLVM.total, "loops": loops_report(),
                                   "c_built": _cache.STATS["c_built"], "c_reused": _cache.STATS["c_reused"],
-                                  "cc": t.children_user + t.children_system, **extra}))
+                                  "cc": t.children_user + t.children_system, "process": cpu(), **extra}))
 """
 
 README_LOOP = r"""
@@ -170,7 +170,7 @@ def reproduce(root: str, full: bool) -> dict:
 def _split(r: dict) -> str:
     compiled = [x for x in r["loops"] if not x.get("loaded")]
     loaded = len(r["loops"]) - len(compiled)
-    parts = [f"numba {r['compile']:.2f}", f"llvm {r['llvm']:.2f}"]
+    parts = [f"whole process {r['process']:.2f} (imports too)", f"numba {r['compile']:.2f}", f"llvm {r['llvm']:.2f}"]
     if r["c_built"] or r["c_reused"]:
         parts.append(f"C loops built {r['c_built']} (cc {r['cc']:.2f}), from cache {r['c_reused']}")
     for j, x in enumerate(compiled):

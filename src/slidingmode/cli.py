@@ -589,8 +589,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
     rep.add_argument("--open", action="store_true", help="open the report in a web browser")
     rep.add_argument("--workers", type=_positive_int, metavar="K",
-                     help="compile the distinct loops first on K processes (default: one per CPU, at most 8); "
-                          "1 compiles each loop where it first runs")
+                     help="compile the distinct loops first, K at a time (C loops on threads, Numba loops on "
+                          "processes; default: one per CPU, at most 8); 1 compiles each loop where it first runs")
     rep.set_defaults(func=_cmd_reproduce)
 
     warm = sub.add_parser("warmup", parents=[common],
@@ -598,7 +598,8 @@ def build_parser() -> argparse.ArgumentParser:
     warm.add_argument("names", nargs="*", metavar="NAME", help="scenario ids (default: every registered one)")
     warm.add_argument("--quick", action="store_true", help="the loops of the quick grids")
     warm.add_argument("--workers", type=_positive_int, metavar="K",
-                      help="worker processes (default: one per CPU, at most 8)")
+                      help="loops built at a time (C loops on threads, Numba loops on processes; default: one per "
+                           "CPU, at most 8)")
     warm.set_defaults(func=_cmd_warmup)
 
     exp = sub.add_parser("export", parents=[common],

@@ -70,9 +70,14 @@ event.register("numba:llvm_lock", LLVM)
 event.register("numba:compile", COMPILE)
 
 def loops_report():
-    from slidingmode.engine import _codegen
+    try:
+        from slidingmode.engine._memo import LOOPS
+        numba_loops = [v for k, v in LOOPS.items() if k.backend == "numba"]
+    except ImportError:  # a tree from before the engine's one registry of loops
+        from slidingmode.engine import _codegen
+        numba_loops = list(_codegen._CACHE.values())
     out = []
-    for loop in _codegen._CACHE.values():
+    for loop in numba_loops:
         fns = [getattr(loop, "fn", None)] if hasattr(loop, "fn") else [  # before issue 17: three functions
             f for f in (loop.run_one, loop._serial, loop._parallel) if f is not None]
         for fn, sig in [(fn, sig) for fn in fns for sig in fn.signatures]:

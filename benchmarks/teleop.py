@@ -37,7 +37,7 @@ from engine import LoopClock  # benchmarks/engine.py: times the compiled call in
 from numba import njit, prange
 
 from slidingmode import Grid, simulate
-from slidingmode.engine import _codegen
+from slidingmode.engine._memo import LOOPS
 from slidingmode.scenarios import build_delay_sweep, build_teleop, get_scenario
 from slidingmode.scenarios._teleop_sweeps import DELAYS, SWEEP_CONFIG
 
@@ -269,7 +269,7 @@ def main(argv=None) -> None:
 
     # B. the delay sweep: one batch
     ds, x0s = build_delay_sweep()
-    before = len(_codegen._CACHE)
+    before = len(LOOPS)
     t0 = time.perf_counter()
     rs, _, _ = engine(ds, x0s, grid, SWEEP_CONFIG, clock_fn=time.perf_counter)
     first = time.perf_counter() - t0
@@ -279,7 +279,7 @@ def main(argv=None) -> None:
     shifted = np.round(np.asarray(DELAYS) * 0.5 + 0.25, 3)  # a second, different set of 64 delays
     rs2, _, _ = engine(ds, x0s, grid, SWEEP_CONFIG, params=ds.params.with_values(
         {"channel.m2s.delay": shifted, "channel.s2m.delay": shifted}), clock_fn=time.perf_counter)
-    loops = len(_codegen._CACHE) - before
+    loops = len(LOOPS) - before
     print(f"B. delay sweep, {len(DELAYS)} delays in [0, 1.5] s as one batch: first call {first:.2f} s; "
           f"bit-identical to the hand loop run by run; compiled loops added by two sweeps: {loops} "
           f"({'compiles once' if loops <= 1 else 'RECOMPILES'}); status {set(rs2.status.tolist())}")

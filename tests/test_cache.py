@@ -91,11 +91,12 @@ with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
     from slidingmode import Diagram, Grid, simulate
     from slidingmode._jit import CacheWarning
-    from slidingmode.engine import _cache, _codegen
+    from slidingmode.engine import _cache
+    from slidingmode.engine._memo import LOOPS
     import userblock
     res = simulate(Diagram([userblock.Decay("d")], connect={}), {"d": [1.0]}, grid=Grid(dt=1e-3, T=1.0),
                    backend="numba")
-(loop,) = _codegen._CACHE.values()
+(loop,) = [v for k, v in LOOPS.items() if k.backend == "numba"]
 kernels = [v for k, v in loop.fn.py_func.__globals__.items() if k.startswith("K") and "_" in k]
 path = loop.fn.py_func.__code__.co_filename
 print(json.dumps({
@@ -189,11 +190,12 @@ with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
     from slidingmode import Diagram, Grid, simulate
     from slidingmode._jit import CacheWarning
-    from slidingmode.engine import _cache, _cloop
+    from slidingmode.engine import _cache
+    from slidingmode.engine._memo import LOOPS
     import userblock
     res = simulate(Diagram([userblock.Decay("d")], connect={}), {"d": [1.0]}, grid=Grid(dt=1e-3, T=1.0),
                    backend="c")
-(loop,) = _cloop._CACHE.values()
+(loop,) = [v for k, v in LOOPS.items() if k.backend == "c"]
 print(json.dumps({
     "x1": float(res["d.y"][-1]), "status": res.status, "backend": res.meta["backend"], "stats": _cache.STATS,
     "file": str(loop.library), "source_in_file": loop.source == open(str(loop.library)[:-3] + ".c").read()

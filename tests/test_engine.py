@@ -345,9 +345,7 @@ def test_noise_is_seeded_bounded_and_batch_consistent():
 
 @pytest.mark.parametrize("backend", ["c", "numba"])
 def test_compiled_loop_is_reused_across_parameter_values(backend):
-    from slidingmode.engine import _cloop, _codegen
-
-    _CACHE = _cloop._CACHE if backend == "c" else _codegen._CACHE
+    from slidingmode.engine._memo import LOOPS as _CACHE
     loop, x_eq = _smib_loop()
     simulate(loop, {"plant": x_eq}, grid=Grid(dt=1e-4, T=0.01), backend=backend)
     n = len(_CACHE)
@@ -364,7 +362,8 @@ def test_compiled_loop_is_reused_across_parameter_values(backend):
         return set(_CACHE) - before
 
     mine = make_plan(loop, "rk4").structure_key()
-    every_step = {key[1] for key in set(_CACHE) | loop_of(Grid(dt=1e-3, T=0.01)) if key[0] == mine}
+    every_step = {key.every for key in set(_CACHE) | loop_of(Grid(dt=1e-3, T=0.01))
+                  if key.structure == mine and key.backend == backend}
     assert len(every_step) == 2  # the sampler's flag: counted (dt = 1e-4) or constant (dt = Ts = 1e-3)
     assert len(loop_of(Grid(dt=1e-4, T=0.01), SimConfig(record=["plant.delta", "zoh.y"]))) == 1
 

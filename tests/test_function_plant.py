@@ -312,17 +312,17 @@ def grid_t(grid):
 
 
 def test_the_same_functions_reuse_the_compiled_loop():
-    from slidingmode.engine import _codegen
+    from slidingmode.engine._memo import LOOPS
 
     grid = Grid(dt=1e-3, T=0.1)
     first = pendulum(x0=(0.1, 0.0))
     a = simulate(pid_loop(first), grid=grid)
-    n = len(_codegen._CACHE)
+    n = len(LOOPS)
     again = pendulum(x0=(0.1, 0.0))  # rebuilt from the same functions: the same kernels
     assert again.deriv is first.deriv and again.output is first.output and type(again) is not type(first)
     b = simulate(pid_loop(again), grid=grid)
     c = simulate(pid_loop(first), grid=grid)
-    assert len(_codegen._CACHE) == n
+    assert len(LOOPS) == n
     np.testing.assert_array_equal(a["pend.theta"], b["pend.theta"])
     np.testing.assert_array_equal(a["pend.theta"], c["pend.theta"])
 

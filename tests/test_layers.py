@@ -97,3 +97,16 @@ def test_the_engine_reads_no_private_field_of_another_package():
                 continue
             bad.append(f"engine/{path.name}:{n.lineno}: {text}")
     assert not bad, "\n".join(bad)
+
+
+def test_the_engine_keeps_its_caches_in_one_place():
+    """Every in-process cache of the engine is in ``engine/_memo.py`` with its key: nothing is stashed in the
+    ``__dict__`` of a diagram, plan or parameter set, and no other module keeps a module-level dict of loops."""
+    stashes = []
+    for path in sorted((ROOT / "engine").glob("*.py")):
+        text = path.read_text()
+        if ".__dict__.setdefault(" in text or ".__dict__[" in text:
+            stashes.append(path.name)
+        if path.name != "_memo.py" and "_CACHE: dict" in text:
+            stashes.append(f"{path.name} (a loop cache of its own)")
+    assert not stashes, stashes

@@ -36,6 +36,7 @@ from slidingmode._jit import CacheWarning
 from slidingmode.blocks._base import BlockKind
 from slidingmode.engine._cache import STATS, cache_dir
 from slidingmode.engine._codegen import ENTRY, _checked_ranges, _discrete_state, _merged, on_threads
+from slidingmode.engine._memo import LOOPS, LoopKey
 from slidingmode.engine._plan import Plan, Slot
 from slidingmode.engine._prepare import RUN_ARGS
 
@@ -478,9 +479,6 @@ class CLoop:
         del keep
 
 
-_CACHE: dict[tuple, CLoop] = {}
-
-
 def c_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
              record: tuple[tuple[str, int], ...] | None = None,
              bounds: tuple[tuple[str, int], ...] = ()) -> CLoop:
@@ -493,11 +491,11 @@ def c_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
     CompilerError
         No C compiler.
     """
-    key = (plan.structure_key(), every, record, bounds)
-    loop = _CACHE.get(key)
+    key = LoopKey("c", plan.structure_key(), every, record, bounds, False)
+    loop = LOOPS.get(key)
     if loop is None:
         _compiler()
-        loop = _CACHE[key] = CLoop(generate_c(plan, every=every, record=record, bounds=bounds))
+        loop = LOOPS[key] = CLoop(generate_c(plan, every=every, record=record, bounds=bounds))
         loop.blocks = plan.blocks
     return loop
 

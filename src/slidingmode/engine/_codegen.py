@@ -5,7 +5,7 @@ offset and input index is a literal, every kernel a direct call, so Numba
 compiles the whole closed loop into one function. Values that vary between
 runs (parameters, initial states, seeds, event times, grid, sample periods,
 decimation) are arguments, so the compiled loop is reused across runs
-(in-process cache keyed by :meth:`Plan.structure_key`).
+(in-process: :data:`._memo.LOOPS`, keyed by :class:`._memo.LoopKey`).
 
 Order of one engine step ``k`` (``t = k dt``), shared with the reference
 interpreter (:mod:`slidingmode.engine._reference`):
@@ -44,13 +44,12 @@ from slidingmode._jit import njit
 from slidingmode.blocks._base import BlockKind
 from slidingmode.blocks._contract import diagnose
 from slidingmode.engine._cache import load_loop
+from slidingmode.engine._memo import LOOPS, LoopKey
 from slidingmode.engine._plan import Plan, Slot
 from slidingmode.engine._prepare import RUN_ARGS
 from slidingmode.engine._stack import STACK_BUDGET, stack_array
 
 __all__ = ["compiled_runner", "generate_source", "on_threads"]
-
-_CACHE: dict[tuple, object] = {}
 
 
 @njit(cache=True, error_model="numpy")
@@ -465,8 +464,8 @@ def compiled_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
     ``every``, ``record`` and ``bounds`` as in :func:`generate_source`; ``checked``: array indices checked
     (``SimConfig.checked``); each combination is its own loop.
     """
-    key = (plan.structure_key(), every, record, bounds, checked)
-    fn = _CACHE.get(key)
+    key = LoopKey("numba", plan.structure_key(), every, record, bounds, checked)
+    fn = LOOPS.get(key)
     if fn is None:
         src = generate_source(plan, every=every, record=record, bounds=bounds)
         ns: dict = {"np": np, "_finite": _finite, "stack_array": stack_array}
@@ -475,6 +474,6 @@ def compiled_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
             for j, kern in enumerate(s.kernels):
                 ns[f"K{s.index}_{j}"] = _inline(kern)
         ns, cached = load_loop(src, ns)
-        fn = _CACHE[key] = CompiledLoop(ns, src, cached, checked)
+        fn = LOOPS[key] = CompiledLoop(ns, src, cached, checked)
         fn.blocks = plan.blocks
     return fn

@@ -19,6 +19,7 @@ from slidingmode.blocks._base import Block, BlockKind
 from slidingmode.blocks._contract import check_kernels
 from slidingmode.diagram import Diagram
 from slidingmode.engine._integrators import TABLEAUX, Tableau
+from slidingmode.engine._memo import PlanMemo
 
 __all__ = ["Slot", "Plan", "make_plan"]
 
@@ -64,6 +65,7 @@ class Plan:
     tableau: Tableau
     blocks: tuple[Block, ...]
     event_slots: tuple[int, ...] = ()  # slots whose parameters an event switches
+    memo: PlanMemo = dataclasses.field(default_factory=PlanMemo, compare=False, repr=False)  # engine caches
 
     def structure_key(self) -> tuple:
         """Hashable key of everything the compiled loop depends on."""

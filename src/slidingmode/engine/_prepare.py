@@ -29,6 +29,7 @@ from slidingmode._paths import split_path
 from slidingmode.blocks._base import Block, BlockKind
 from slidingmode.diagram import BatchView, Diagram, DiagramParams
 from slidingmode.engine._grid import Grid, multiple_of
+from slidingmode.engine._memo import parts_of
 from slidingmode.engine._plan import Plan, Slot
 from slidingmode.params import _check_shapes, fields_of
 from slidingmode.results import RunParams
@@ -321,7 +322,7 @@ class _ParameterPart:
 
 
 def _parameter_part(diagram: Diagram, plan: Plan, params: DiagramParams, grid: Grid) -> _ParameterPart:
-    cache = params.__dict__.setdefault("_prepared", {})
+    cache = parts_of(params)
     key = (id(plan), grid.dt, grid.T)
     part = cache.get(key)
     if part is None or part.plan is not plan:

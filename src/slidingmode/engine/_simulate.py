@@ -21,6 +21,7 @@ from slidingmode.engine._cache import cache_dir
 from slidingmode.engine._cloop import CLoop, CompilerError, c_runner
 from slidingmode.engine._codegen import CompiledLoop, compiled_runner
 from slidingmode.engine._grid import Grid, SimConfig, multiple_of
+from slidingmode.engine._memo import plans_of
 from slidingmode.engine._plan import Plan, make_plan
 from slidingmode.engine._prepare import RunArrays, prepare_arrays
 from slidingmode.engine._progress import Compiling, Progress
@@ -197,7 +198,7 @@ def loop_of(prepared: Prepared) -> CompiledLoop | CLoop:
         return prepared.loop
     a, rec = prepared.arrays, prepared.record
     every = frozenset(int(j) for j in np.flatnonzero(a.MS == 1) if prepared.plan.slots[j].kind == BlockKind.DISCRETE)
-    runners = prepared.plan.__dict__.setdefault("_runners", {})
+    runners = prepared.plan.memo.loops
     bnd = _cached_bounds(prepared.plan, prepared.config.bounds, prepared.diagram)
     want, checked = prepared.backend, prepared.config.checked
     key = (want, every, id(rec), id(bnd), checked)
@@ -241,7 +242,7 @@ def compile_loop(prepared: Prepared) -> bool:
 
 def _cached_plan(diagram: Diagram, integrator: str) -> Plan:
     """The diagram's plan, built once per diagram and integrator (a diagram's structure never changes)."""
-    plans = diagram.__dict__.setdefault("_plans", {})
+    plans = plans_of(diagram)
     if integrator not in plans:
         plans[integrator] = make_plan(diagram, integrator)
     return plans[integrator]
@@ -268,8 +269,7 @@ def _check_seeds(seed: Any) -> np.ndarray:
 
 
 def _sample_periods(plan: Plan, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    key = ("_sample_periods", dt)
-    cache = plan.__dict__.setdefault("_memo", {})
+    key, cache = dt, plan.memo.periods
     if key not in cache:
         MS = np.ones(len(plan.slots), dtype=np.int64)
         TAU = np.zeros(len(plan.slots))
@@ -282,8 +282,7 @@ def _sample_periods(plan: Plan, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _cached_recording(plan: Plan, record, diagram: Diagram | None = None) -> _Recording:
-    cache = plan.__dict__.setdefault("_memo", {})
-    key = ("_recording", record)
+    key, cache = record, plan.memo.recordings
     if key not in cache:
         cache[key] = _Recording(*_recording(plan, record, diagram))
     return cache[key]
@@ -351,8 +350,8 @@ def _check_memory(B: int, nlog: int, rec: _Recording, config: SimConfig) -> None
 
 def _signal_table(plan: Plan, diagram: Diagram | None):
     """Every recordable output ``{name: sig indices}`` and state ``{name: (kind, index)}``; internal states."""
-    memo = plan.__dict__.setdefault("_memo", {})
-    if "signals" not in memo:
+    memo = plan.memo
+    if memo.signals is None:
         outputs, states, internal = {}, {}, set()
         for s, b in zip(plan.slots, plan.blocks):
             at = s.y[0]
@@ -364,8 +363,8 @@ def _signal_table(plan: Plan, diagram: Diagram | None):
                     states[f"{b.name}.x.{st}"] = (s.kind, s.x[0] + j)
                     if getattr(b, "internal_states", False):
                         internal.add(f"{b.name}.x.{st}")
-        memo["signals"] = (outputs, states, internal)
-    return memo["signals"]
+        memo.signals = (outputs, states, internal)
+    return memo.signals
 
 
 @dataclasses.dataclass(frozen=True)
@@ -384,8 +383,7 @@ class _Bounds:
 
 
 def _cached_bounds(plan: Plan, bounds, diagram: Diagram) -> _Bounds:
-    cache = plan.__dict__.setdefault("_memo", {})
-    key = ("_bounds", bounds)
+    key, cache = bounds, plan.memo.bounds
     if key not in cache:
         outputs, states, _ = _signal_table(plan, diagram)
         aliases = diagram.aliases
@@ -499,10 +497,10 @@ def assemble(prepared: Prepared) -> SimResult:
 
 def _structure_meta(plan: Plan, diagram: Diagram) -> dict:
     """The result metadata that depends only on the diagram (built once per plan; copied per result)."""
-    memo = plan.__dict__.setdefault("_memo", {})
-    if "meta" not in memo:
+    memo = plan.memo
+    if memo.meta is None:
         discrete = [b for b in plan.blocks if b.kind == BlockKind.DISCRETE]
-        memo["meta"] = {
+        memo.meta = {
             "sample_periods": {b.name: b.sample_period for b in discrete},
             "discretizations": {b.name: b.discretization for b in discrete if b.discretization is not None},
             "laws": {b.name: b.law for b in discrete if b.law is not None},
@@ -514,7 +512,7 @@ def _structure_meta(plan: Plan, diagram: Diagram) -> dict:
             "dims": diagram.signal_dims(),
             "versions": {"slidingmode": __version__, "numpy": np.__version__, "numba": numba.__version__},
         }
-    return {k: dict(v) for k, v in memo["meta"].items()}  # each result owns its dicts
+    return {k: dict(v) for k, v in memo.meta.items()}  # each result owns its dicts
 
 
 def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, STAT, used, seeds, nlog, bnd):

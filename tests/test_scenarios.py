@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from slidingmode import Grid
+from slidingmode import Grid, SimResult
 from slidingmode.cli import main
 from slidingmode.scenarios import (
     Check,
@@ -127,15 +127,18 @@ def test_overrides_are_validated_by_name_before_anything_runs(monkeypatch):
     assert calls == []
 
 
-def test_cases_and_their_parameters_are_recorded():
+def test_cases_and_their_parameters_are_recorded(tmp_path):
     sr = run_scenario("smib3-cl", {"alpha": 10.0}, cases=["open-loop", "hosm"], quick=True)
     assert isinstance(sr, ScenarioResult) and sr.id == "smib3-cl@v1" and sr.quick
     assert sr.cases == ("open-loop", "hosm") and sr.passed, sr.summary()
     assert sr.params["hosm"] == {**SMIB.defaults, "alpha": 10.0}
     assert sr.params["open-loop"] == {**SMIB.defaults, "alpha": 10.0, "controller": "open-loop"}
     for case in sr.cases:
+        info = sr[case].scenario  # typed, and kept in meta for result files
+        assert (info.id, info.case, info.params, info.overrides) == ("smib3-cl@v1", case, sr.params[case], {})
         assert sr[case].meta["scenario_params"] == sr.params[case]
-        assert sr[case].meta["scenario_case"] == case and sr[case].meta["scenario"] == "smib3-cl@v1"
+    path = sr["hosm"].to_npz(tmp_path / "hosm")
+    assert SimResult.from_npz(path).scenario == sr["hosm"].scenario
     assert sr["hosm"].params[0]["exc.ctrl.alpha"] == 10.0  # the override reached the block
     assert sr["hosm"].time[-1] == pytest.approx(SMIB.quick_grid.T)
     assert sr.wall_time >= sum(sr.case_wall_times.values()) > 0

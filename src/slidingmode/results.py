@@ -25,7 +25,7 @@ import numpy as np
 
 from slidingmode._paths import split_path
 
-__all__ = ["SimResult", "RunParams", "STATUS_MESSAGES"]
+__all__ = ["SimResult", "RunParams", "ScenarioInfo", "STATUS_MESSAGES"]
 
 #: Fixed table of run statuses (code -> meaning).
 STATUS_MESSAGES = {
@@ -122,6 +122,42 @@ def _columns(records: list[dict]) -> dict[str, np.ndarray]:
     return {k: np.array([r[k] for r in records]) for k in (records[0] if records else {})}
 
 
+@dataclasses.dataclass(frozen=True)
+class ScenarioInfo:
+    """Which scenario case a result is: what :func:`~slidingmode.scenarios.run_scenario` records on it.
+
+    Stored in the result's ``meta`` under the keys of :data:`META_KEYS` (so result files keep it as JSON);
+    read through :attr:`SimResult.scenario`.
+
+    Examples
+    --------
+    >>> info = ScenarioInfo("smib3-cl@v1", "hosm", {"Ts": 1e-3}, {}, {"plant.delta": 0.744})
+    >>> ScenarioInfo.from_meta(info.to_meta()) == info
+    True
+    """
+
+    id: str                     # the scenario's versioned id, e.g. "smib3-cl@v1"
+    case: str                   # the case that ran
+    params: Mapping[str, Any] = dataclasses.field(default_factory=dict)     # its full build parameters
+    overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)  # diagram parameters set by path
+    references: Mapping[str, Any] = dataclasses.field(default_factory=dict)  # reference values drawn beside
+
+    #: (attribute, meta key) of each field
+    META_KEYS = (("id", "scenario"), ("case", "scenario_case"), ("params", "scenario_params"),
+                 ("overrides", "scenario_overrides"), ("references", "references"))
+
+    def to_meta(self) -> dict[str, Any]:
+        """The ``meta`` entries that hold it."""
+        return {key: getattr(self, name) for name, key in self.META_KEYS}
+
+    @classmethod
+    def from_meta(cls, meta: Mapping[str, Any]) -> ScenarioInfo | None:
+        """The scenario of a result's ``meta`` (``None``: not a scenario run)."""
+        if "scenario" not in meta:
+            return None
+        return cls(**{name: meta[key] for name, key in cls.META_KEYS if key in meta})
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class SimResult:
     """Time, named signals, per-run status and metadata of one simulation.
@@ -196,6 +232,11 @@ class SimResult:
         names = ", ".join(list(self.signals)[:6]) + (", ..." if len(self.signals) > 6 else "")
         return (f"SimResult({runs}, {ok} ok, {self.time.size} samples over {self.time[-1]:g} s, "
                 f"signals: {names})")
+
+    @property
+    def scenario(self) -> ScenarioInfo | None:
+        """The scenario case this result is (``None`` for a plain :func:`~slidingmode.simulate`)."""
+        return ScenarioInfo.from_meta(self.meta)
 
     def __contains__(self, key: str) -> bool:
         alias = self._alias(key) if key not in self.signals else None

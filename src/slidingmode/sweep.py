@@ -51,6 +51,7 @@ import numpy as np
 from slidingmode._store import existing_store
 from slidingmode._version import __version__
 from slidingmode.engine import Grid, simulate
+from slidingmode.results import ScenarioInfo
 from slidingmode.scenarios import case_checks, get_scenario, prepare_scenario, split_overrides
 
 __all__ = ["sweep", "plan_sweep", "SweepPlan", "SweepStore", "SweepError", "SweepWarning", "ChunkTask", "run_chunk",
@@ -389,9 +390,7 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
     if task.record is not None:
         config = dc.replace(config, record=task.record)
     res = simulate(diagram, x0, grid=task.grid, params=dparams, config=config, seed=task.seeds)
-    res.meta["scenario"] = spec.id
-    res.meta["scenario_case"] = task.case
-    res.meta["scenario_params"] = dict(build)
+    res.meta.update(ScenarioInfo(spec.id, task.case, dict(build)).to_meta())
     b = len(task.runs)
     out: dict[str, Any] = {"run": np.asarray(task.runs, dtype=np.int64), "seed": np.asarray(task.seeds),
                            "status": (np.asarray(res.status) != "ok").astype(np.int8)}

@@ -465,7 +465,7 @@ def _deltas(res: SimResult) -> np.ndarray:
 
 def _delta_star(res: SimResult) -> np.ndarray:
     d0 = _deltas(res)[:, 0]
-    return d0 - float(res.meta["scenario_params"].get("kick", 0.0))
+    return d0 - float(res.scenario.params.get("kick", 0.0))
 
 
 def _settling(t: np.ndarray, e: np.ndarray, tol: float = SETTLE_TOL) -> np.ndarray:
@@ -483,7 +483,7 @@ def field_voltage(res: SimResult) -> np.ndarray:
 
 def _efd_star(res: SimResult) -> np.ndarray:
     p = res.params[0]
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     if sp["controller"] == "hosm":
         n = _deltas(res).shape[0]
         return np.array([float(p[f"{exc_name(n, i)}.ctrl.u_ff"]) for i in range(n)])
@@ -521,8 +521,8 @@ def _columns(v: np.ndarray) -> np.ndarray:
 def _matches(res: SimResult, **want) -> bool:
     """The run's scenario parameters equal the ones the reference values were produced with, and no block
     parameter was set by path over them (``--set g2.exc.ctrl.alpha=8`` leaves the build's ``alpha`` as it was)."""
-    sp = res.meta["scenario_params"]
-    return not res.meta.get("scenario_overrides") and all(sp.get(k) == v for k, v in want.items())
+    sp = res.scenario.params
+    return not res.scenario.overrides and all(sp.get(k) == v for k, v in want.items())
 
 
 def with_reference_note(checks):
@@ -531,7 +531,7 @@ def with_reference_note(checks):
     @functools.wraps(checks)
     def wrapped(res: SimResult) -> list:
         out = list(checks(res))
-        over = res.meta.get("scenario_overrides")
+        over = res.scenario.overrides
         if over:
             out.append(Skip("reference values ([ref] bands)", "they hold for the registered parameters; this run "
                             "sets " + ", ".join(f"{k}={v}" for k, v in over.items())))
@@ -544,7 +544,7 @@ def with_reference_note(checks):
 
 def _law_checks(res: SimResult, *, tau3_from: float | None) -> list[Check]:
     """Claims that follow from the parameters: E_fd bounds of the QC law, the τ³ law of r = 3."""
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     out = []
     if sp["controller"] == "hosm" and sp.get("efd_limits") is None and not sp.get("exciter_lag"):
         alpha = float(sp["alpha"])
@@ -566,7 +566,7 @@ def _band(name: str, value: float, ref: float, tol: float, unit: str, note: str)
 
 
 def _smib_cl_checks(res: SimResult) -> list[Check]:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     t, T = res.time, res.time[-1]
     d = _deltas(res)[0]
     e = np.abs(d - _delta_star(res)[0])
@@ -605,7 +605,7 @@ def _smib_postfault_equilibrium(sp: dict) -> tuple[np.ndarray, float]:
 
 
 def _smib_fault_checks(res: SimResult) -> list[Check]:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     t, T = res.time, res.time[-1]
     d = _deltas(res)[0]
     e = np.abs(d - SMIB_DELTA)
@@ -656,7 +656,7 @@ def _smib_fault_checks(res: SimResult) -> list[Check]:
 
 
 def _wscc9_fault_checks(res: SimResult) -> list[Check]:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     t, T = res.time, res.time[-1]
     d = _deltas(res)
     ds = _delta_star(res)
@@ -733,7 +733,7 @@ def _classical_energy_residual(res: SimResult) -> float:
     """Post-fault energy balance of the undamped classical model: KE + PE + conductance work, its range [pu·s]."""
     from scipy.integrate import cumulative_simpson
 
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     p = res.params[0]
     t = res.time
     t_c = float(sp["t_fault"]) + float(sp["clear_after"])
@@ -755,7 +755,7 @@ def _classical_energy_residual(res: SimResult) -> float:
 
 
 def _classical_checks(res: SimResult) -> list[Check]:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     T = res.time[-1]
     d = _deltas(res)
     out = []
@@ -779,7 +779,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
 def _labels(results):
     labels, styles = {}, {}
     for case, res in results.items():
-        sp = res.meta["scenario_params"]
+        sp = res.scenario.params
         if sp.get("model") == "classical":
             labels[case], styles[case] = f"{case} (classical model, constant E')", {"color": "0.45", "lw": 0.9}
         elif sp.get("controller") == "open-loop":
@@ -808,7 +808,7 @@ def _draw_smib(spec):
 
 def _angle_reference(results) -> str:
     """The cases' common ``angle_reference`` (scenario parameter; ``"absolute"`` for builders without one)."""
-    refs = {res.meta["scenario_params"].get("angle_reference", "absolute") for res in results.values()}
+    refs = {res.scenario.params.get("angle_reference", "absolute") for res in results.values()}
     if len(refs) > 1:
         raise ValueError(f"the cases of one figure need one angle_reference; got {sorted(refs)}")
     return refs.pop()
@@ -826,7 +826,7 @@ def _relative(res: SimResult, what: str) -> np.ndarray:
 
     Speeds follow the angles (ω_i − ω_ref is the rate of δ_i − δ_ref); ``"absolute"`` draws ω_i − ω_s.
     """
-    ref = res.meta["scenario_params"].get("angle_reference", "absolute")
+    ref = res.scenario.params.get("angle_reference", "absolute")
     n = _deltas(res).shape[0]
     p = res.params[0]
     v = _deltas(res) if what == "delta" else np.array([res[f"{PLANT}.x.omega{i + 1}"] for i in range(n)])

@@ -43,7 +43,7 @@ def _deltas(res: SimResult) -> np.ndarray:
 
 
 def _angles(res: SimResult) -> np.ndarray:
-    ref = res.meta["scenario_params"].get("angle_reference", "coi")
+    ref = res.scenario.params.get("angle_reference", "coi")
     H = np.atleast_1d(np.asarray(res.params[0][f"{PLANT}.H"], dtype=float))
     return np.degrees(relative_angles(_deltas(res), ref, H=H))
 
@@ -64,7 +64,7 @@ def _efd(res: SimResult) -> np.ndarray | None:
 
 
 def _case_label(case: str, res: SimResult) -> str:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     ctrl = sp.get("controller")
     if sp.get("model") == "classical":
         return f"{case}: classical model, constant E'"
@@ -82,7 +82,7 @@ def draw_network(spec):
 
         first = next(iter(results.values()))
         n = _deltas(first).shape[1]
-        ref = first.meta["scenario_params"].get("angle_reference", "coi")
+        ref = first.scenario.params.get("angle_reference", "coi")
         ref_txt = {"coi": "δ_COI", "absolute": "synchronous frame"}.get(ref, f"δ_{ref[1:]}")
         rows = [(f"δ_i − {ref_txt} [deg]" if ref != "absolute" else "δ_i [deg]", _angles),
                 ("f_i − f_0 [Hz]", _freq)]

@@ -67,13 +67,13 @@ _NOTE = "[ref] of this implementation (ieee39-fault, measured at dt = 1e-4 s)"
 def _first_swing(res: SimResult, until: float) -> tuple[float, float]:
     """(max separation [deg], its time [s]) from the fault to ``until``."""
     t, sep = res.time, _sep_deg(res)
-    k = (t >= float(res.meta["scenario_params"]["t_fault"])) & (t <= until)
+    k = (t >= float(res.scenario.params["t_fault"])) & (t <= until)
     j = int(np.argmax(np.where(k, sep, -np.inf)))
     return float(sep[j]), float(t[j])
 
 
 def _fault_checks(res: SimResult) -> list[Check]:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     t, T = res.time, res.time[-1]
     ctrl = sp["controller"]
     out = _law_checks(res, tau3_from=None)
@@ -168,7 +168,7 @@ def _swing_reference(res: SimResult) -> np.ndarray:
 
 
 def _classical_checks(res: SimResult) -> list[Check]:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     T = res.time[-1]
     out = [_synchronism(res)]
     err = float(np.abs(_deltas(res) - _swing_reference(res)).max())

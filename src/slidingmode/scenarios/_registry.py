@@ -9,7 +9,7 @@ and returns a :class:`ScenarioResult`.
 
 The defaults are written once, in the signature of ``build``; a case lists only
 what it changes, and the checks read the parameters they test from the result
-(``SimResult.params``, ``SimResult.meta["scenario_params"]``), so a changed
+(``SimResult.params``, ``SimResult.scenario.params``), so a changed
 default moves the bands with it.
 """
 
@@ -32,7 +32,7 @@ from slidingmode.diagram import Diagram
 from slidingmode.engine import BACKENDS, Grid, Prepared, SimConfig, compile_loop, prepare, simulate
 from slidingmode.engine._grid import multiple_of
 from slidingmode.params import is_boolean
-from slidingmode.results import SimResult
+from slidingmode.results import ScenarioInfo, SimResult
 
 __all__ = ["Check", "ScenarioSpec", "ScenarioResult", "PreparedScenario", "register", "get_scenario",
            "list_scenarios", "run_scenario", "prepare_scenario", "split_overrides", "case_checks", "evaluate_checks",
@@ -180,7 +180,7 @@ class ScenarioSpec:
         ``checks(result) -> iterable of Check`` for one case's result: the
         claims that apply to it (names unique; the result keys them by name).
         Bands are computed from the parameters recorded in the result
-        (``result.params[0]``, ``result.meta["scenario_params"]``), not written
+        (``result.params[0]``, ``result.scenario.params``), not written
         as constants; a check whose horizon the run does not cover (a quick
         grid) is left out.
     grid, quick_grid : Grid
@@ -528,11 +528,9 @@ class PreparedScenario:
             t0 = time.perf_counter()
             res = simulate(diagram, x0, grid=self.grid, params=dparams, config=spec.config, seed=self.seed,
                            backend=self.backend, progress=bars)
-            res.meta["scenario"] = spec.id
-            res.meta["scenario_case"] = c
-            res.meta["scenario_params"] = dict(self.params[c])
-            res.meta["scenario_overrides"] = {k: _plain(v) for k, v in self.overrides[c].items()}
-            if spec.references is not None:
+            res.meta.update(ScenarioInfo(spec.id, c, dict(self.params[c]),
+                                         {k: _plain(v) for k, v in self.overrides[c].items()}).to_meta())
+            if spec.references is not None:  # they may read the scenario's parameters, recorded above
                 res.meta["references"] = {k: _plain(v) for k, v in spec.references(res).items()}
             checks[c], skipped[c] = evaluate_checks(spec, res)
             results[c], walls[c] = res, time.perf_counter() - t0
@@ -680,9 +678,9 @@ def run_scenario(scenario: str | ScenarioSpec, params: Mapping[str, Any] | None 
     Returns
     -------
     ScenarioResult
-        Each case's result carries ``meta["scenario"]``, ``meta["scenario_case"]``,
-        ``meta["scenario_params"]`` (the full build parameters) and
-        ``meta["scenario_overrides"]`` (the diagram parameters set on it).
+        Each case's result carries its :class:`~slidingmode.results.ScenarioInfo` as ``result.scenario``:
+        the scenario id, the case, the full build parameters, the diagram parameters set on it and the
+        reference values (kept in ``result.meta`` for result files).
 
     Raises
     ------

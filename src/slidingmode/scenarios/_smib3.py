@@ -98,7 +98,7 @@ def _checks(res: SimResult) -> list[Check]:
     """Claims of docs: models/scenarios#smib-cl on the one-axis model; every band from the recorded parameters."""
     t, T = res.time, res.time[-1]
     e = np.abs(res["plant.delta"] - _delta_star(res))
-    if res.meta["scenario_params"]["controller"] == "open-loop":
+    if res.scenario.params["controller"] == "open-loop":
         name = "open loop keeps swinging: last 2 s max |δ − δ*|"
         return [horizon(res, name, 4.0) or Check(name, np.max(e[t >= T - 2.0]), lo=SETTLE_TOL, unit="rad",
                                                  note="above the settling tolerance: without control the kick is "
@@ -128,7 +128,7 @@ def _draw(results):
     omega_s = _scalar(first.params[0]["plant.omega_s"])
     labels, styles = {}, {}
     for case, res in results.items():
-        sp = res.meta["scenario_params"]
+        sp = res.scenario.params
         if sp["controller"] == "open-loop":
             labels[case] = f"{case} (E_fd = E_fd*)"
             styles[case] = {"color": "0.45", "lw": 0.9}

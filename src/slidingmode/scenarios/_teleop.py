@@ -354,7 +354,7 @@ def _checks(res: SimResult) -> list[Check]:
     parameters."""
     if res.batch_shape:
         return []  # a sweep: its own figure and metrics (teleop_metrics over the batch)
-    sp = res.meta.get("scenario_params", {})
+    sp = (res.scenario.params if res.scenario else {})
     m = teleop_metrics(res)
     ctrl, env = sp.get("controller", "smc"), sp.get("environment", "free")
     full = res.time[-1] >= FULL_HORIZON
@@ -457,7 +457,7 @@ def _draw(results):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right", ncol=2)
     fig.suptitle(f"{first.meta.get('scenario', 'teleop')}: bilateral teleoperation, T = "
-                 f"{first.meta.get('scenario_params', {}).get('T', '?')} s", fontsize=10)
+                 f"{(first.scenario.params if first.scenario else {}).get('T', '?')} s", fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -116,7 +116,7 @@ def _delay_checks(res: SimResult) -> list[Check]:
         return []
     if res.time[-1] < 29.0:
         return [horizon(res, "the delay sweep's RMS claims (over T of x_s − K_p x_m^d, u_s)", 29.0)]
-    m, ctrl = teleop_metrics(res, after=SWEEP_AFTER), res.meta["scenario_params"]["controller"]
+    m, ctrl = teleop_metrics(res, after=SWEEP_AFTER), res.scenario.params["controller"]
     rms = 1e3 * np.asarray(m["slave_rms"])
     if ctrl == "pd":
         return [Check("min over T of x_s − K_p x_m^d RMS", rms.min(), lo=15.0, unit="mm",

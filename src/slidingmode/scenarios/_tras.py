@@ -472,7 +472,7 @@ def _band(name: str, value: float, entry, unit: str, scale: float = 1.0, what: s
 
 def _law_checks(res: SimResult) -> list[Check]:
     """Claims that follow from the law's parameters, for any run."""
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     out = [Check("PWM within ±1", float(max(np.max(np.abs(_applied(res, "uv"))), np.max(np.abs(_applied(res, "uh"))))),
                  hi=1.0, unit="-", note="the saturation block in front of the plant")]
     if sp["plant_model"] == "continuous" and res.meta["integrator"] == "rk4":
@@ -494,7 +494,7 @@ def _law_checks(res: SimResult) -> list[Check]:
 
 
 def _seed_checks(res: SimResult) -> list[Check]:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     m = tras_metrics(res)
     out = _law_checks(res)
     T = float(res.time[-1])
@@ -526,7 +526,7 @@ def _seed_checks(res: SimResult) -> list[Check]:
 
 
 def _inteco_checks(res: SimResult) -> list[Check]:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     m = tras_metrics(res)
     out = _law_checks(res)
     if float(res.time[-1]) < 40.0:
@@ -562,7 +562,7 @@ def _inteco_checks(res: SimResult) -> list[Check]:
 
 
 def _r3_checks(res: SimResult) -> list[Check]:
-    sp = res.meta["scenario_params"]
+    sp = res.scenario.params
     m = tras_metrics(res)
     out = _law_checks(res)
     if float(res.time[-1]) < 40.0:
@@ -617,7 +617,7 @@ def _draw(spec_of):
         spec = spec_of()
         labels = {}
         for case, res in results.items():
-            sp = res.meta["scenario_params"]
+            sp = res.scenario.params
             labels[case] = f"{case} ({sp['controller']}, Ts = {sp['Ts'] * 1e3:g} ms, {sp['parameters']})"
         panels = [
             Panel("azimuth ψ [rad] (Fig. 18.7)", lambda r: r[f"{PLANT}.psi"]),

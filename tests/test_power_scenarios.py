@@ -237,7 +237,7 @@ def _classical_smib_spec():
                        events=ev), {"plant": x}
 
     return ScenarioSpec(id="t-classical-smib@v1", title="classical SMIB", figure="-", equations=(), build=build,
-                        cases={"open-loop": {}}, draw=lambda r: None, checks=lambda r: [],
+                        cases={"open-loop": {}}, draw=lambda r, spec: None, checks=lambda r: [],
                         grid=Grid(dt=1e-4, T=3.0), quick_grid=Grid(dt=1e-4, T=1.0)), P
 
 

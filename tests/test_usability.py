@@ -491,7 +491,7 @@ def test_a_scenario_run_that_leaves_its_bounds_fails_naming_the_signal():
         return _growth(k), {"x": [1.0]}
 
     spec = ScenarioSpec(id="growth-test@v1", title="x' = k x", figure="-", equations=(), build=build,
-                        cases={"slow": {"k": 0.1}, "fast": {}}, draw=lambda results: None,
+                        cases={"slow": {"k": 0.1}, "fast": {}}, draw=lambda results, spec: None,
                         checks=lambda res: [Check("final x", float(res["x.y"][-1]), hi=1e9, unit="-")],
                         grid=Grid(dt=0.01, T=3.0), quick_grid=Grid(dt=0.01, T=3.0), bounds={"x.y": (-5.0, 5.0)},
                         references=lambda res: {"x.y": 1.0})

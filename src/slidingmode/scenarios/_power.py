@@ -791,19 +791,17 @@ def _labels(results):
     return labels, styles
 
 
-def _draw_smib(spec):
-    def draw(results):
-        first = next(iter(results.values()))
-        ws = float(first.params[0][f"{PLANT}.omega_s"])
-        labels, styles = _labels(results)
-        panels = [Panel("δ [rad]", lambda r: r[DELTA_SIGNAL], reference=lambda r: SMIB_DELTA),
-                  Panel("ω − ω_s [rad/s]", lambda r: r[f"{PLANT}.omega"] - ws),
-                  Panel("E'_q [pu]", lambda r: r[f"{PLANT}.x.Eqp"]),
-                  Panel("E_fd [pu]", field_voltage),
-                  Panel("|δ − δ*| [rad]", lambda r: np.abs(r[DELTA_SIGNAL] - SMIB_DELTA), log=True)]
-        return compare_cases(results, panels, labels=labels, styles=styles,
-                             title=f"{first.meta['scenario']}: {spec().title} (cf. Fig. {spec().figure})")
-    return draw
+def _draw_smib(results, spec):
+    first = next(iter(results.values()))
+    ws = float(first.params[0][f"{PLANT}.omega_s"])
+    labels, styles = _labels(results)
+    panels = [Panel("δ [rad]", lambda r: r[DELTA_SIGNAL], reference=lambda r: SMIB_DELTA),
+              Panel("ω − ω_s [rad/s]", lambda r: r[f"{PLANT}.omega"] - ws),
+              Panel("E'_q [pu]", lambda r: r[f"{PLANT}.x.Eqp"]),
+              Panel("E_fd [pu]", field_voltage),
+              Panel("|δ − δ*| [rad]", lambda r: np.abs(r[DELTA_SIGNAL] - SMIB_DELTA), log=True)]
+    return compare_cases(results, panels, labels=labels, styles=styles,
+                         title=f"{first.scenario.id}: {spec.title} (cf. Fig. {spec.figure})")
 
 
 def _angle_reference(results) -> str:
@@ -835,50 +833,48 @@ def _relative(res: SimResult, what: str) -> np.ndarray:
     return relative_angles(v.T, ref, H=np.atleast_1d(np.asarray(p[f"{PLANT}.H"], dtype=float))).T
 
 
-def _draw_multi(spec):
+def _draw_multi(results, spec):
     """Rows δ_i and ω_i (against the cases' ``angle_reference``), E'_q,i, E_fd,i; one column per machine."""
-    def draw(results):
-        import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt
 
-        first = next(iter(results.values()))
-        n = _deltas(first).shape[0]
-        classical = f"{PLANT}.x.Eq1" not in first
-        ref = _angle_reference(results)
-        rows = [(f"{_relative_label('δ', ref)} [rad]", lambda r, i: _relative(r, "delta")[i]),
-                (f"{_relative_label('f', ref)} [Hz]", lambda r, i: _relative(r, "omega")[i] / (2 * math.pi))]
-        if not classical:
-            rows += [("E'_q,i [pu]", lambda r, i: r[f"{PLANT}.x.Eq{i + 1}"]),
-                     ("E_fd,i [pu]", lambda r, i: _columns(field_voltage(r))[:, i])]
-        labels, styles = _labels(results)
-        fig, axes = plt.subplots(len(rows), n, sharex=True, figsize=(4.0 * n, 2.1 * len(rows) + 1.0), squeeze=False)
-        handles = {}
-        for r_i, (label, fn) in enumerate(rows):
-            for i in range(n):
-                ax = axes[r_i, i]
-                for k, (case, res) in enumerate(results.items()):
-                    style = {"lw": 0.8, "zorder": 3 - 0.1 * k, **styles.get(case, {})}
-                    (line,) = ax.plot(res.time, fn(res, i), label=labels.get(case, case), **style)
-                    handles.setdefault(case, line)
-                bounded = [fn(res, i) for res in results.values() if _sep_deg(res).max() < 180.0]
-                if r_i < 2 and bounded and len(bounded) < len(results):  # a case that loses synchronism runs away:
-                    lo = min(float(np.min(v)) for v in bounded)  # keep the axes on the cases that do not
-                    hi = max(float(np.max(v)) for v in bounded)
-                    pad = 0.1 * (hi - lo) + 1e-9
-                    ax.set_ylim(lo - pad, hi + pad)
-                mark_events(ax, event_times(first), label=r_i == 0)  # fault and clearing instants
-                ax.grid(alpha=0.3)
-                if i == 0:
-                    ax.set_ylabel(label, fontsize=9)
-                if r_i == 0:
-                    ax.set_title(f"G{i + 1}", fontsize=9)
-        for ax in axes[-1]:
-            ax.set_xlabel("time t [s]")
-        fig.suptitle(f"{first.meta['scenario']}: {spec().title} (cf. Fig. {spec().figure})", fontsize=10)
-        fig.legend(list(handles.values()), [labels.get(c, c) for c in handles], loc="upper center", fontsize=8,
-                   ncol=min(len(handles), 3), frameon=False, bbox_to_anchor=(0.5, 0.965))
-        fig.tight_layout(rect=(0, 0, 1, 0.93))
-        return fig
-    return draw
+    first = next(iter(results.values()))
+    n = _deltas(first).shape[0]
+    classical = f"{PLANT}.x.Eq1" not in first
+    ref = _angle_reference(results)
+    rows = [(f"{_relative_label('δ', ref)} [rad]", lambda r, i: _relative(r, "delta")[i]),
+            (f"{_relative_label('f', ref)} [Hz]", lambda r, i: _relative(r, "omega")[i] / (2 * math.pi))]
+    if not classical:
+        rows += [("E'_q,i [pu]", lambda r, i: r[f"{PLANT}.x.Eq{i + 1}"]),
+                 ("E_fd,i [pu]", lambda r, i: _columns(field_voltage(r))[:, i])]
+    labels, styles = _labels(results)
+    fig, axes = plt.subplots(len(rows), n, sharex=True, figsize=(4.0 * n, 2.1 * len(rows) + 1.0), squeeze=False)
+    handles = {}
+    for r_i, (label, fn) in enumerate(rows):
+        for i in range(n):
+            ax = axes[r_i, i]
+            for k, (case, res) in enumerate(results.items()):
+                style = {"lw": 0.8, "zorder": 3 - 0.1 * k, **styles.get(case, {})}
+                (line,) = ax.plot(res.time, fn(res, i), label=labels.get(case, case), **style)
+                handles.setdefault(case, line)
+            bounded = [fn(res, i) for res in results.values() if _sep_deg(res).max() < 180.0]
+            if r_i < 2 and bounded and len(bounded) < len(results):  # a case that loses synchronism runs away:
+                lo = min(float(np.min(v)) for v in bounded)  # keep the axes on the cases that do not
+                hi = max(float(np.max(v)) for v in bounded)
+                pad = 0.1 * (hi - lo) + 1e-9
+                ax.set_ylim(lo - pad, hi + pad)
+            mark_events(ax, event_times(first), label=r_i == 0)  # fault and clearing instants
+            ax.grid(alpha=0.3)
+            if i == 0:
+                ax.set_ylabel(label, fontsize=9)
+            if r_i == 0:
+                ax.set_title(f"G{i + 1}", fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t [s]")
+    fig.suptitle(f"{first.scenario.id}: {spec.title} (cf. Fig. {spec.figure})", fontsize=10)
+    fig.legend(list(handles.values()), [labels.get(c, c) for c in handles], loc="upper center", fontsize=8,
+               ncol=min(len(handles), 3), frameon=False, bbox_to_anchor=(0.5, 0.965))
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    return fig
 
 
 # -- registry ------------------------------------------------------------------------------------------------------
@@ -896,7 +892,7 @@ SMIB_CL = register(ScenarioSpec(
     build=build_smib_cl,
     cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "open-loop": {"controller": "open-loop"},
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
-    draw=_draw_smib(lambda: SMIB_CL),
+    draw=_draw_smib,
     checks=with_reference_note(_smib_cl_checks),
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=1.5),
@@ -915,7 +911,7 @@ SMIB_FAULT = register(ScenarioSpec(
     build=build_smib_fault,
     cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "hosm-slow": {"Ts": 1e-2}, "open-loop": {"controller": "open-loop"},
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
-    draw=_draw_smib(lambda: SMIB_FAULT),
+    draw=_draw_smib,
     checks=with_reference_note(_smib_fault_checks),
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=1.5),
@@ -934,7 +930,7 @@ WSCC9_FAULT = register(ScenarioSpec(
     cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "hosm-a10": {"alpha": 10.0}, "hosm-a2": {"alpha": 2.0},
            "open-loop": {"controller": "open-loop"},
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
-    draw=_draw_multi(lambda: WSCC9_FAULT),
+    draw=_draw_multi,
     checks=with_reference_note(_wscc9_fault_checks),
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=1.5),
@@ -951,7 +947,7 @@ WSCC9_FAULT_NOISE = register(ScenarioSpec(
     build=build_wscc9_fault_noise,
     cases={"hosm": {}, "open-loop": {"controller": "open-loop"},
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
-    draw=_draw_multi(lambda: WSCC9_FAULT_NOISE),
+    draw=_draw_multi,
     checks=with_reference_note(_wscc9_fault_checks),
     grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=1.5),
@@ -967,7 +963,7 @@ WSCC9_CLASSICAL = register(ScenarioSpec(
     equations=("18.17",),
     build=build_wscc9_classical,
     cases={"open-loop": {}},
-    draw=_draw_multi(lambda: WSCC9_CLASSICAL),
+    draw=_draw_multi,
     checks=with_reference_note(_classical_checks),
     grid=Grid(dt=1e-4, T=4.0),
     quick_grid=Grid(dt=1e-4, T=1.0),

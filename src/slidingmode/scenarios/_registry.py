@@ -173,9 +173,10 @@ class ScenarioSpec:
         The cases the figure compares, in drawing order: case name ->
         ``build`` parameters it changes from the defaults (``{}``: the defaults).
     draw : callable
-        The figure function ``draw(results) -> matplotlib.figure.Figure`` over
-        the mapping case name -> :class:`~slidingmode.SimResult` (any subset of
-        :attr:`cases`, in the order they ran).
+        The figure function ``draw(results, spec) -> matplotlib.figure.Figure``
+        over the mapping case name -> :class:`~slidingmode.SimResult` (any
+        subset of :attr:`cases`, in the order they ran) and this spec (its
+        title, figure and cases).
     checks : callable
         ``checks(result) -> iterable of Check`` for one case's result: the
         claims that apply to it (names unique; the result keys them by name).
@@ -211,7 +212,7 @@ class ScenarioSpec:
     equations: tuple[str, ...]
     build: Callable[..., tuple[Diagram, dict[str, Any]]]
     cases: Mapping[str, Mapping[str, Any]]
-    draw: Callable[[Mapping[str, SimResult]], Any]
+    draw: Callable[[Mapping[str, SimResult], ScenarioSpec], Any]
     checks: Callable[[SimResult], Iterable[Check]]
     grid: Grid
     quick_grid: Grid
@@ -343,7 +344,7 @@ class ScenarioResult:
 
     def figure(self):
         """The scenario's figure over the cases that ran (a ``matplotlib.figure.Figure``)."""
-        return self.spec.draw(self.results)
+        return self.spec.draw(self.results, self.spec)
 
     def save_figure(self, path: str | Path, *, dpi: int = 110) -> Path:
         """Draw :meth:`figure` into ``path`` (format from the suffix) and close it."""

@@ -122,7 +122,7 @@ def _checks(res: SimResult) -> list[Check]:
     return out
 
 
-def _draw(results):
+def _draw(results, spec):
     """δ, ω − ω_s, E'_q, E_fd and |δ − δ*| (log) of every case in the same axes (Fig. 18.2's panels)."""
     first = next(iter(results.values()))
     omega_s = _scalar(first.params[0]["plant.omega_s"])
@@ -144,7 +144,7 @@ def _draw(results):
         Panel("|δ − δ*| [rad]", lambda r: np.abs(r["plant.delta"] - _delta_star(r)), log=True),
     ]
     return compare_cases(results, panels, labels=labels, styles=styles,
-                         title=f"{first.meta['scenario']}: {SMIB3_CL.title} (cf. Fig. {SMIB3_CL.figure})")
+                         title=f"{first.scenario.id}: {spec.title} (cf. Fig. {spec.figure})")
 
 
 def machine_bounds(plant: str, omega_s: float = 377.0) -> dict[str, tuple[float, float]]:

@@ -420,7 +420,7 @@ def _checks(res: SimResult) -> list[Check]:
 
 
 # --------------------------------------------------------------------------- figures
-def _draw(results):
+def _draw(results, spec):
     """Fig. 18.10 (positions) and 18.11 (velocities) of the first case; errors and u_s of every case."""
     import matplotlib.pyplot as plt
 
@@ -456,8 +456,8 @@ def _draw(results):
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right", ncol=2)
-    fig.suptitle(f"{first.meta.get('scenario', 'teleop')}: bilateral teleoperation, T = "
-                 f"{(first.scenario.params if first.scenario else {}).get('T', '?')} s", fontsize=10)
+    delay = (first.scenario.params if first.scenario else {}).get("T", "?")
+    fig.suptitle(f"{spec.id}: bilateral teleoperation, T = {delay} s", fontsize=10)  # the run's delay
     fig.tight_layout()
     return fig
 

@@ -150,7 +150,7 @@ def _mass_checks(res: SimResult) -> list[Check]:
     return out
 
 
-def _draw_sweep(results, *, key: str, xlabel: str, scale: float):
+def _draw_sweep(results, spec, *, key: str, xlabel: str, scale: float):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7.5, 6.0))
@@ -173,20 +173,20 @@ def _draw_sweep(results, *, key: str, xlabel: str, scale: float):
     for ax in axes:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
-    fig.suptitle(f"{first.meta.get('scenario', 'teleop sweep')}: errors over t >= {after:g} s of "
+    fig.suptitle(f"{spec.id}: errors over t >= {after:g} s of "
                  f"{first.time[-1]:g} s runs, one batch per case", fontsize=10)
     fig.tight_layout()
     return fig
 
 
-def _draw_delay(results):
-    return _draw_sweep(results, key="channel.m2s.delay", xlabel="delay T1 = T2 = T [s]", scale=1.0)
+def _draw_delay(results, spec):
+    return _draw_sweep(results, spec, key="channel.m2s.delay", xlabel="delay T1 = T2 = T [s]", scale=1.0)
 
 
-def _draw_mass(results):
+def _draw_mass(results, spec):
     first = next(iter(results.values()))
     model = float(first.params[0]["slave.ctrl.M_s"])
-    return _draw_sweep(results, key="slave.plant.M", xlabel=f"true slave mass / model M_s = {model:g} kg",
+    return _draw_sweep(results, spec, key="slave.plant.M", xlabel=f"true slave mass / model M_s = {model:g} kg",
                        scale=1.0 / model)
 
 

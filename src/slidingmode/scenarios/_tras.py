@@ -611,32 +611,29 @@ def _pid_checks(m: dict, parameters: str) -> list[Check]:
 
 # -- figure --------------------------------------------------------------------------------------------------------
 
-def _draw(spec_of):
-    def draw(results):
-        first = next(iter(results.values()))
-        spec = spec_of()
-        labels = {}
-        for case, res in results.items():
-            sp = res.scenario.params
-            labels[case] = f"{case} ({sp['controller']}, Ts = {sp['Ts'] * 1e3:g} ms, {sp['parameters']})"
-        panels = [
-            Panel("azimuth ψ [rad] (Fig. 18.7)", lambda r: r[f"{PLANT}.psi"]),
-            Panel("pitch θ [rad] (Fig. 18.8)", lambda r: r[f"{PLANT}.theta"]),
-            Panel("|ψ − ψ_ref| [rad]",
-                  lambda r: np.abs(r[f"{PLANT}.psi"] - _psi_ref(r.time, _ref_params(r, "azimuth"))), log=True),
-            Panel("|θ − θ_ref| [rad]",
-                  lambda r: np.abs(r[f"{PLANT}.theta"] - _theta_ref(r.time, _ref_params(r, "pitch"))), log=True),
-            Panel("u_v (main) [PWM]", lambda r: _applied(r, "uv")),
-            Panel("u_h (tail) [PWM]", lambda r: _applied(r, "uh")),
-        ]
-        fig = compare_cases(results, panels, labels=labels,
-                            title=f"{first.meta['scenario']}: {spec.title} (Figs. {spec.figure})")
-        ax_psi, ax_theta = fig.axes[0], fig.axes[1]
-        t = first.time
-        ax_psi.plot(t, _psi_ref(t, _ref_params(first, "azimuth")), "k--", lw=0.7, alpha=0.6, zorder=4)
-        ax_theta.plot(t, _theta_ref(t, _ref_params(first, "pitch")), "k--", lw=0.7, alpha=0.6, zorder=4)
-        return fig
-    return draw
+def _draw(results, spec):
+    first = next(iter(results.values()))
+    labels = {}
+    for case, res in results.items():
+        sp = res.scenario.params
+        labels[case] = f"{case} ({sp['controller']}, Ts = {sp['Ts'] * 1e3:g} ms, {sp['parameters']})"
+    panels = [
+        Panel("azimuth ψ [rad] (Fig. 18.7)", lambda r: r[f"{PLANT}.psi"]),
+        Panel("pitch θ [rad] (Fig. 18.8)", lambda r: r[f"{PLANT}.theta"]),
+        Panel("|ψ − ψ_ref| [rad]",
+              lambda r: np.abs(r[f"{PLANT}.psi"] - _psi_ref(r.time, _ref_params(r, "azimuth"))), log=True),
+        Panel("|θ − θ_ref| [rad]",
+              lambda r: np.abs(r[f"{PLANT}.theta"] - _theta_ref(r.time, _ref_params(r, "pitch"))), log=True),
+        Panel("u_v (main) [PWM]", lambda r: _applied(r, "uv")),
+        Panel("u_h (tail) [PWM]", lambda r: _applied(r, "uh")),
+    ]
+    fig = compare_cases(results, panels, labels=labels,
+                        title=f"{first.scenario.id}: {spec.title} (Figs. {spec.figure})")
+    ax_psi, ax_theta = fig.axes[0], fig.axes[1]
+    t = first.time
+    ax_psi.plot(t, _psi_ref(t, _ref_params(first, "azimuth")), "k--", lw=0.7, alpha=0.6, zorder=4)
+    ax_theta.plot(t, _theta_ref(t, _ref_params(first, "pitch")), "k--", lw=0.7, alpha=0.6, zorder=4)
+    return fig
 
 
 _CONFIG = SimConfig(integrator="rk4", record=None, decimation=10)
@@ -652,7 +649,7 @@ TRAS_SEED = register(ScenarioSpec(
     equations=("18.22", "18.23", "18.24"),
     build=build_tras_seed,
     cases={"hosm": {}, "hosm-10ms": {"Ts": 1e-2}, "pid": {"controller": "pid", "Ts": 1e-2}},
-    draw=_draw(lambda: TRAS_SEED),
+    draw=_draw,
     checks=_seed_checks,
     grid=Grid(dt=1e-4, T=140.0),
     quick_grid=Grid(dt=1e-4, T=1.0),
@@ -668,7 +665,7 @@ TRAS_INTECO = register(ScenarioSpec(
     equations=("18.22", "18.23", "18.24"),
     build=build_tras_inteco,
     cases={"hosm": {}, "no-lag": {"K_v": 1e6, "K_h": 1e6}, "pid": {"controller": "pid", "Ts": 1e-2}},
-    draw=_draw(lambda: TRAS_INTECO),
+    draw=_draw,
     checks=_inteco_checks,
     grid=Grid(dt=1e-4, T=140.0),
     quick_grid=Grid(dt=1e-4, T=1.0),
@@ -684,7 +681,7 @@ TRAS_INTECO_R3 = register(ScenarioSpec(
     equations=("18.16", "18.18", "18.22"),
     build=build_tras_inteco_r3,
     cases={"hosm": {}, "hosm-10ms": {"Ts": 1e-2}, "pid": {"controller": "pid", "Ts": 1e-2}},
-    draw=_draw(lambda: TRAS_INTECO_R3),
+    draw=_draw,
     checks=_r3_checks,
     grid=Grid(dt=1e-4, T=140.0),
     quick_grid=Grid(dt=1e-4, T=1.0),

@@ -414,6 +414,7 @@ class CLoop:
 
     backend = "c"
     checked = False
+    note = ""
 
     def __init__(self, source: str) -> None:
         self.source = source

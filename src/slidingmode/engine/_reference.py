@@ -17,6 +17,7 @@ import numpy as np
 from slidingmode.blocks._base import BlockKind
 from slidingmode.blocks._contract import python_of
 from slidingmode.engine._plan import Plan
+from slidingmode.engine._prepare import RunArrays
 
 __all__ = ["run_reference"]
 
@@ -25,20 +26,19 @@ def _finite(a: np.ndarray) -> bool:
     return all(math.isfinite(v) for v in a)
 
 
-def run_reference(plan: Plan, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
-                  RSIG, RXC, RXD, BLO, BHI, BARR, BIDX, REC, STAT) -> None:
-    """Same arguments and outputs as the compiled ``run_batch``; runs the batch sequentially."""
+def run_reference(plan: Plan, arrays: RunArrays) -> None:
+    """The compiled loops' arguments and outputs (``arrays.REC``, ``arrays.STAT``); runs the batch sequentially."""
     kern = {s.index: tuple(python_of(k) for k in s.kernels) for s in plan.slots}
-    for i in range(P.shape[0]):
-        _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
-                 RSIG, RXC, RXD, BLO, BHI, BARR, BIDX, REC, STAT)
+    for i in range(arrays.P.shape[0]):
+        _run_one(plan, kern, i, arrays)
 
 
-def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, dt, MS, TAU, dec,
-             RSIG, RXC, RXD, BLO, BHI, BARR, BIDX, REC, STAT) -> None:
+def _run_one(plan: Plan, kern: dict, i: int, a: RunArrays) -> None:
+    EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, MS, TAU = a.EVSTEP, a.EVOFF, a.EVLEN, a.EVVOFF, a.EVV, a.MS, a.TAU
+    n, dt, dec, REC, STAT = a.n, a.dt, a.dec, a.REC, a.STAT
     tab = plan.tableau
     cont = [s for s in plan.slots if s.kind == BlockKind.CONTINUOUS]
-    p, xc, xd = P[i].copy(), X0C[i].copy(), X0D[i].copy()
+    p, xc, xd = a.P[i].copy(), a.X0C[i].copy(), a.X0D[i].copy()
     sig = np.zeros(plan.nsig)
     pt = {s.index: s.ktype(*s.kernel_args(p)) for s in plan.slots}  # named kernel parameters
 
@@ -85,14 +85,14 @@ def _run_one(plan, kern, i, P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, n, d
                 bad = s.index
                 break
         oob, value = -1, 0.0  # 3b. declared bounds (SimConfig.bounds)
-        for j in range(len(BLO)):
-            v = (sig, xc, xd)[BARR[j]][BIDX[j]]
-            if not (BLO[j] <= v <= BHI[j]):
+        for j in range(len(a.BLO)):
+            v = (sig, xc, xd)[a.BARR[j]][a.BIDX[j]]
+            if not (a.BLO[j] <= v <= a.BHI[j]):
                 oob, value = j, v
                 break
         r = REC.shape[1] - 1 if (k == n and k % dec) else k // dec  # the last row written
         if k % dec == 0 or k == n:  # 4. record (t = T always)
-            REC[i, r] = np.concatenate([sig[RSIG], xc[RXC], xd[RXD]])
+            REC[i, r] = np.concatenate([sig[a.RSIG], xc[a.RXC], xd[a.RXD]])
             STAT[i, 1] = k  # progress, as the compiled loop reports it
         if bad >= 0 or oob >= 0:
             STAT[i] = (1.0, k, bad, 0.0) if bad >= 0 else (2.0, k, oob, value)

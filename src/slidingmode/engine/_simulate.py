@@ -149,9 +149,10 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
         diagram, plan, params, x0, seeds, B, grid)
     STAT = np.zeros((B, 4))
     STAT[:, 0] = -1.0
-    arrays = RunArrays(P, X0C, X0D, EVSTEP, EVOFF, EVLEN, EVVOFF, EVV, grid.n, grid.dt, MS, TAU,
-                       config.decimation, rec.rsig, rec.rxc, rec.rxd, bnd.lo, bnd.hi, bnd.arr, bnd.idx,
-                       np.zeros((B, nlog, rec.ncol)), STAT)
+    arrays = RunArrays(P=P, X0C=X0C, X0D=X0D, EVSTEP=EVSTEP, EVOFF=EVOFF, EVLEN=EVLEN, EVVOFF=EVVOFF, EVV=EVV,
+                       n=grid.n, dt=grid.dt, MS=MS, TAU=TAU, dec=config.decimation, RSIG=rec.rsig, RXC=rec.rxc,
+                       RXD=rec.rxd, BLO=bnd.lo, BHI=bnd.hi, BARR=bnd.arr, BIDX=bnd.idx,
+                       REC=np.zeros((B, nlog, rec.ncol)), STAT=STAT)
     run_seeds = np.full(B, int(seeds), dtype=np.int64) if seeds.ndim == 0 else seeds.astype(np.int64)
     prepared = Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
     if backend != "numpy":
@@ -169,7 +170,7 @@ def execute(prepared: Prepared, *, progress: bool = False) -> None:
     """
     args = prepared.arrays.args()
     if prepared.backend == "numpy":
-        run_reference(prepared.plan, *args)
+        run_reference(prepared.plan, prepared.arrays)
         return
     runner = loop_of(prepared)
     if not runner.ready and progress:
@@ -485,14 +486,42 @@ class _Recording:
 
 def assemble(prepared: Prepared) -> SimResult:
     """Step 3 of :func:`simulate`: the :class:`SimResult` of an executed batch."""
-    p, a = prepared, prepared.arrays
-    res = _result(p.plan, p.diagram, p.grid, p.config, p.backend, p.batched, p.record.names, p.record.widths,
-                  a.REC, a.STAT, p.params, p.seeds, a.REC.shape[1],
-                  _cached_bounds(p.plan, p.config.bounds, p.diagram))
-    note = getattr(loop_of(p), "note", "") if p.backend != "numpy" else ""
+    p = prepared
+    plan, grid, config, REC, STAT = p.plan, p.grid, p.config, p.arrays.REC, p.arrays.STAT
+    bnd = _cached_bounds(plan, config.bounds, p.diagram)
+    signals = {}
+    col = 0
+    for (_, name), w in zip(p.record.names, p.record.widths):
+        v = REC[:, :, col:col + w]
+        signals[name] = v[..., 0] if w == 1 else v
+        col += w
+    codes = STAT[:, 0].astype(np.int64)
+    status = np.array([STATUS_MESSAGES[c] for c in range(len(STATUS_MESSAGES))])[codes]
+    messages = status.astype(object)
+    for i in np.flatnonzero(codes == 1):
+        k, b = int(STAT[i, 1]), int(STAT[i, 2])
+        messages[i] = (f"diverged: non-finite value in block '{plan.blocks[b].name}' at "
+                       f"t = {k * grid.dt:.10g} s (step {k})"
+                       + ("" if config.checked else "; if the block is new, SimConfig(checked=True) checks every "
+                                                    "array index its kernels use"))
+    for i in np.flatnonzero(codes == 2):
+        k, j, v = int(STAT[i, 1]), int(STAT[i, 2]), STAT[i, 3]
+        messages[i] = (f"out_of_bounds: {bnd.names[j]} = {v:.6g} left [{bnd.lo[j]:g}, {bnd.hi[j]:g}] at "
+                       f"t = {k * grid.dt:.10g} s (step {k})")
+    messages = messages.astype(str)
+    if not p.batched:
+        signals = {k: v[0] for k, v in signals.items()}
+        status, messages = status[0], messages[0]
+    meta = {"dt": grid.dt, "T": grid.T, "n": grid.n, "decimation": config.decimation,
+            "integrator": config.integrator, "backend": p.backend, **_structure_meta(plan, p.diagram),
+            "seeds": p.seeds.tolist()}
+    note = p.loop.note if p.loop is not None else ""
     if note:
-        res.meta["backend_note"] = note
-    return res
+        meta["backend_note"] = note
+    time = np.arange(REC.shape[1]) * config.decimation * grid.dt
+    if grid.n % config.decimation:
+        time[-1] = grid.T  # the last sample is t = T, closer to its predecessor than the decimation
+    return SimResult(time, signals, status, messages, p.params, meta)
 
 
 def _structure_meta(plan: Plan, diagram: Diagram) -> dict:
@@ -513,36 +542,3 @@ def _structure_meta(plan: Plan, diagram: Diagram) -> dict:
             "versions": {"slidingmode": __version__, "numpy": np.__version__, "numba": numba.__version__},
         }
     return {k: dict(v) for k, v in memo.meta.items()}  # each result owns its dicts
-
-
-def _result(plan, diagram, grid, config, backend, batched, names, widths, REC, STAT, used, seeds, nlog, bnd):
-    signals = {}
-    col = 0
-    for (_, name), w in zip(names, widths):
-        v = REC[:, :, col:col + w]
-        signals[name] = v[..., 0] if w == 1 else v
-        col += w
-    codes = STAT[:, 0].astype(np.int64)
-    status = np.array([STATUS_MESSAGES[c] for c in range(len(STATUS_MESSAGES))])[codes]
-    messages = status.astype(object)
-    for i in np.flatnonzero(codes == 1):
-        k, b = int(STAT[i, 1]), int(STAT[i, 2])
-        messages[i] = (f"diverged: non-finite value in block '{plan.blocks[b].name}' at "
-                       f"t = {k * grid.dt:.10g} s (step {k})"
-                       + ("" if config.checked else "; if the block is new, SimConfig(checked=True) checks every "
-                                                    "array index its kernels use"))
-    for i in np.flatnonzero(codes == 2):
-        k, j, v = int(STAT[i, 1]), int(STAT[i, 2]), STAT[i, 3]
-        messages[i] = (f"out_of_bounds: {bnd.names[j]} = {v:.6g} left [{bnd.lo[j]:g}, {bnd.hi[j]:g}] at "
-                       f"t = {k * grid.dt:.10g} s (step {k})")
-    messages = messages.astype(str)
-    if not batched:
-        signals = {k: v[0] for k, v in signals.items()}
-        status, messages = status[0], messages[0]
-    meta = {"dt": grid.dt, "T": grid.T, "n": grid.n, "decimation": config.decimation,
-            "integrator": config.integrator, "backend": backend, **_structure_meta(plan, diagram),
-            "seeds": seeds.tolist()}
-    time = np.arange(nlog) * config.decimation * grid.dt
-    if grid.n % config.decimation:
-        time[-1] = grid.T  # the last sample is t = T, closer to its predecessor than the decimation
-    return SimResult(time, signals, status, messages, used, meta)

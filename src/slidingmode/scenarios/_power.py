@@ -62,7 +62,7 @@ from slidingmode.results import SimResult
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._power_figures import event_times, mark_events
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
-from slidingmode.scenarios._registry import Check, ScenarioSpec, Skip, register
+from slidingmode.scenarios._registry import Check, Skip, family
 from slidingmode.scenarios._smib3 import machine_bounds
 
 __all__ = ["build_smib_cl", "build_smib_fault", "build_network_fault", "build_wscc9_fault", "build_wscc9_fault_noise",
@@ -884,7 +884,12 @@ _PLANT_ATOL_SMIB = {f"{PLANT}.x.delta": 1e-6, f"{PLANT}.x.omega": 1e-4, f"{PLANT
 _PLANT_ATOL_MULTI = {f"{PLANT}.x.{v}{i}": a for v, a in (("delta", 1e-6), ("omega", 1e-4), ("Eq", 1e-5))
                      for i in (1, 2, 3)}
 
-SMIB_CL = register(ScenarioSpec(
+#: registers a power scenario: the family's grids (10 s, quick 1.5 s at 0.1 ms), engine settings and machine
+#: bounds unless given
+power_spec = family(grid=Grid(dt=1e-4, T=10.0), quick_grid=Grid(dt=1e-4, T=1.5), config=_CONFIG,
+                    bounds=machine_bounds(PLANT))
+
+SMIB_CL = power_spec(
     id="smib-cl@v1",
     title="6th-order SMIB, output-feedback QC r=3 + RED n=2 on the rotor angle",
     figure="18.2",
@@ -894,16 +899,12 @@ SMIB_CL = register(ScenarioSpec(
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=_draw_smib,
     checks=with_reference_note(_smib_cl_checks),
-    grid=Grid(dt=1e-4, T=10.0),
-    quick_grid=Grid(dt=1e-4, T=1.5),
-    config=_CONFIG,
     # bang-bang E_fd: one ulp at a switch moves the control trace; the plant state stays within these bounds
     reference_atol=_PLANT_ATOL_SMIB,
-    bounds=machine_bounds(PLANT),
     references=lambda res: {DELTA_SIGNAL: SMIB_DELTA},
-))
+)
 
-SMIB_FAULT = register(ScenarioSpec(
+SMIB_FAULT = power_spec(
     id="smib-fault@v1",
     title="6th-order SMIB through a three-phase fault cleared by tripping line 2",
     figure="18.3",
@@ -913,15 +914,11 @@ SMIB_FAULT = register(ScenarioSpec(
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=_draw_smib,
     checks=with_reference_note(_smib_fault_checks),
-    grid=Grid(dt=1e-4, T=10.0),
-    quick_grid=Grid(dt=1e-4, T=1.5),
-    config=_CONFIG,
     reference_atol=_PLANT_ATOL_SMIB,
-    bounds=machine_bounds(PLANT),
     references=lambda res: {DELTA_SIGNAL: SMIB_DELTA},
-))
+)
 
-WSCC9_FAULT = register(ScenarioSpec(
+WSCC9_FAULT = power_spec(
     id="wscc9-fault@v1",
     title="WSCC 9-bus one-axis, decentralized QC r=3 + RED n=2 excitation, fault at bus 7 cleared by 5-7",
     figure="18.5",
@@ -932,14 +929,10 @@ WSCC9_FAULT = register(ScenarioSpec(
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=_draw_multi,
     checks=with_reference_note(_wscc9_fault_checks),
-    grid=Grid(dt=1e-4, T=10.0),
-    quick_grid=Grid(dt=1e-4, T=1.5),
-    config=_CONFIG,
     reference_atol=_PLANT_ATOL_MULTI,
-    bounds=machine_bounds(PLANT),
-))
+)
 
-WSCC9_FAULT_NOISE = register(ScenarioSpec(
+WSCC9_FAULT_NOISE = power_spec(
     id="wscc9-fault-noise@v1",
     title="wscc9-fault with uniform noise ±1e-3 rad on every measured rotor angle",
     figure="18.5 (noise claim)",
@@ -949,14 +942,10 @@ WSCC9_FAULT_NOISE = register(ScenarioSpec(
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=_draw_multi,
     checks=with_reference_note(_wscc9_fault_checks),
-    grid=Grid(dt=1e-4, T=10.0),
-    quick_grid=Grid(dt=1e-4, T=1.5),
-    config=_CONFIG,
     reference_atol=_PLANT_ATOL_MULTI,
-    bounds=machine_bounds(PLANT),
-))
+)
 
-WSCC9_CLASSICAL = register(ScenarioSpec(
+WSCC9_CLASSICAL = power_spec(
     id="wscc9-classical@v1",
     title="WSCC 9-bus classical model, fault at bus 7 at t = 0 cleared after 83 ms by 5-7 (open loop)",
     figure="cross-check",
@@ -967,6 +956,4 @@ WSCC9_CLASSICAL = register(ScenarioSpec(
     checks=with_reference_note(_classical_checks),
     grid=Grid(dt=1e-4, T=4.0),
     quick_grid=Grid(dt=1e-4, T=1.0),
-    config=_CONFIG,
-    bounds=machine_bounds(PLANT),
-))
+)

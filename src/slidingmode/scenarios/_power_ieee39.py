@@ -22,7 +22,6 @@ from slidingmode.engine import Grid
 from slidingmode.power import electrical_power
 from slidingmode.results import SimResult
 from slidingmode.scenarios._power import (
-    _CONFIG,
     CLEAR_EVENT,
     FAULT_EVENT,
     PLANT,
@@ -35,12 +34,12 @@ from slidingmode.scenarios._power import (
     _sep_deg,
     _synchronism,
     field_voltage,
+    power_spec,
     with_reference_note,
 )
 from slidingmode.scenarios._power_figures import draw_network
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING
-from slidingmode.scenarios._registry import Check, ScenarioSpec, register
-from slidingmode.scenarios._smib3 import machine_bounds
+from slidingmode.scenarios._registry import Check
 
 __all__ = ["build_ieee39_fault", "build_ieee39_classical", "IEEE39_FAULT", "IEEE39_CLASSICAL"]
 
@@ -193,7 +192,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
 _PLANT_ATOL = {f"{PLANT}.x.{v}{i}": a for v, a in (("delta", 1e-6), ("omega", 1e-4), ("Eq", 1e-5))
                for i in range(1, 11)}
 
-IEEE39_FAULT = register(ScenarioSpec(
+IEEE39_FAULT = power_spec(
     id="ieee39-fault@v1",
     title="IEEE 39-bus one-axis, decentralized QC r=3 + RED n=2 excitation, fault at bus 16 cleared by 16-17",
     figure="beyond the chapter",
@@ -203,14 +202,11 @@ IEEE39_FAULT = register(ScenarioSpec(
            "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
     draw=draw_network,
     checks=with_reference_note(_fault_checks),
-    grid=Grid(dt=1e-4, T=10.0),
     quick_grid=Grid(dt=1e-4, T=2.5),
-    config=_CONFIG,
     reference_atol=_PLANT_ATOL,
-    bounds=machine_bounds(PLANT),
-))
+)
 
-IEEE39_CLASSICAL = register(ScenarioSpec(
+IEEE39_CLASSICAL = power_spec(
     id="ieee39-classical@v1",
     title="IEEE 39-bus classical model, fault at bus 16 at t = 0 cleared after 0.1 s by 16-17 (open loop)",
     figure="cross-check",
@@ -221,6 +217,4 @@ IEEE39_CLASSICAL = register(ScenarioSpec(
     checks=with_reference_note(_classical_checks),
     grid=Grid(dt=1e-4, T=4.0),
     quick_grid=Grid(dt=1e-4, T=1.0),
-    config=_CONFIG,
-    bounds=machine_bounds(PLANT),
-))
+)

@@ -397,6 +397,20 @@ def register(spec: ScenarioSpec) -> ScenarioSpec:
     return spec
 
 
+def family(**shared: Any) -> Callable[..., ScenarioSpec]:
+    """A function that registers ``ScenarioSpec(**shared, **fields)``: the fields a family of scenarios shares
+    (grids, engine settings, bounds, the figure function) written once; a field given replaces the shared one.
+
+    >>> spec = family(figure="-", equations=())
+    >>> callable(spec)
+    True
+    """
+    def spec(**fields: Any) -> ScenarioSpec:
+        return register(ScenarioSpec(**{**shared, **fields}))
+
+    return spec
+
+
 def list_scenarios() -> list[ScenarioSpec]:
     """Every registered scenario, sorted by id."""
     return [_REGISTRY[k] for k in sorted(_REGISTRY)]

@@ -16,7 +16,7 @@ import numpy as np
 from slidingmode.diagram import Diagram
 from slidingmode.engine import Grid, SimConfig, simulate
 from slidingmode.results import SimResult
-from slidingmode.scenarios._registry import Check, ScenarioSpec, horizon, register
+from slidingmode.scenarios._registry import Check, family, horizon
 from slidingmode.scenarios._teleop import (
     BOUNDS,
     MAX_DELAY,
@@ -194,7 +194,12 @@ def _draw_mass(results, spec):
 # keep a 64-run batch at a few seconds; the sweeps' claims need the full 30 s
 _QUICK = Grid(dt=1e-4, T=0.02)
 
-TELEOP_DELAY = register(ScenarioSpec(
+#: registers a teleoperation sweep: 30 s (quick 20 ms), one batch per case; tolerances as teleop-free's
+#: (chattering loops) and its bounds
+sweep_spec = family(grid=Grid(dt=1e-4, T=30.0), quick_grid=_QUICK, config=SWEEP_CONFIG, reference_atol=REFERENCE_ATOL,
+                    bounds=BOUNDS)
+
+TELEOP_DELAY = sweep_spec(
     id="teleop-delay@v1",
     title="tracking error vs channel delay T in [0, 1.5] s: 2-SMC impedance slave and PD baseline (batches)",
     figure="delay sweep",
@@ -203,14 +208,9 @@ TELEOP_DELAY = register(ScenarioSpec(
     cases={"smc": {}, "pd": {"controller": "pd"}},
     draw=_draw_delay,
     checks=_delay_checks,
-    grid=Grid(dt=1e-4, T=30.0),
-    quick_grid=_QUICK,
-    config=SWEEP_CONFIG,
-    reference_atol=REFERENCE_ATOL,  # as teleop-free (chattering loops)
-    bounds=BOUNDS,
-))
+)
 
-TELEOP_MASS = register(ScenarioSpec(
+TELEOP_MASS = sweep_spec(
     id="teleop-mass@v1",
     title="slave mass uncertainty: true mass from 0.5 to 2 times the controller's model (one batch)",
     figure="mass sweep",
@@ -219,9 +219,4 @@ TELEOP_MASS = register(ScenarioSpec(
     cases={"smc": {}},
     draw=_draw_mass,
     checks=_mass_checks,
-    grid=Grid(dt=1e-4, T=30.0),
-    quick_grid=_QUICK,
-    config=SWEEP_CONFIG,
-    reference_atol=REFERENCE_ATOL,
-    bounds=BOUNDS,
-))
+)

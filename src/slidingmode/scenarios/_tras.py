@@ -66,7 +66,7 @@ from slidingmode.plants import TRAS, TRASParams, TRASSemiImplicit, tras_params, 
 from slidingmode.results import SimResult
 from slidingmode.scenarios._common import variant
 from slidingmode.scenarios._figures import Panel, compare_cases
-from slidingmode.scenarios._registry import Check, ScenarioSpec, horizon, register
+from slidingmode.scenarios._registry import Check, family, horizon
 from slidingmode.subsystem import Subsystem
 
 __all__ = ["build_tras", "build_tras_seed", "build_tras_inteco", "build_tras_inteco_r3", "tras_metrics",
@@ -642,50 +642,36 @@ _ATOL = {f"{PLANT}.theta": 1e-6, f"{PLANT}.psi": 1e-6}
 # the beam stands vertical at |θ| = π/2 and has turned half round at |ψ| = π (the rig stops it well before both)
 _BOUNDS = {f"{PLANT}.theta": (-math.pi / 2, math.pi / 2), f"{PLANT}.psi": (-math.pi, math.pi)}
 
-TRAS_SEED = register(ScenarioSpec(
+#: registers a TRAS scenario: the figure, grids (140 s, quick 1 s), engine settings, tolerances and bounds
+tras_spec = family(draw=_draw, grid=Grid(dt=1e-4, T=140.0), quick_grid=Grid(dt=1e-4, T=1.0), config=_CONFIG,
+                   reference_atol=_ATOL, bounds=_BOUNDS)
+
+TRAS_SEED = tras_spec(
     id="tras-seed@v1",
     title="TRAS seed set: STD + QC r=2 per angle, seed pairing",
     figure="18.7, 18.8",
     equations=("18.22", "18.23", "18.24"),
     build=build_tras_seed,
     cases={"hosm": {}, "hosm-10ms": {"Ts": 1e-2}, "pid": {"controller": "pid", "Ts": 1e-2}},
-    draw=_draw,
     checks=_seed_checks,
-    grid=Grid(dt=1e-4, T=140.0),
-    quick_grid=Grid(dt=1e-4, T=1.0),
-    config=_CONFIG,
-    reference_atol=_ATOL,
-    bounds=_BOUNDS,
-))
+)
 
-TRAS_INTECO = register(ScenarioSpec(
+TRAS_INTECO = tras_spec(
     id="tras-inteco@v1",
     title="TRAS inteco set: the r=2 law limit-cycles (rotor lag)",
     figure="18.7*, 18.8*",
     equations=("18.22", "18.23", "18.24"),
     build=build_tras_inteco,
     cases={"hosm": {}, "no-lag": {"K_v": 1e6, "K_h": 1e6}, "pid": {"controller": "pid", "Ts": 1e-2}},
-    draw=_draw,
     checks=_inteco_checks,
-    grid=Grid(dt=1e-4, T=140.0),
-    quick_grid=Grid(dt=1e-4, T=1.0),
-    config=_CONFIG,
-    reference_atol=_ATOL,
-    bounds=_BOUNDS,
-))
+)
 
-TRAS_INTECO_R3 = register(ScenarioSpec(
+TRAS_INTECO_R3 = tras_spec(
     id="tras-inteco-r3@v1",
     title="TRAS inteco set: QC r=3 + RED n=2 per angle",
     figure="18.7, 18.8 (realistic)",
     equations=("18.16", "18.18", "18.22"),
     build=build_tras_inteco_r3,
     cases={"hosm": {}, "hosm-10ms": {"Ts": 1e-2}, "pid": {"controller": "pid", "Ts": 1e-2}},
-    draw=_draw,
     checks=_r3_checks,
-    grid=Grid(dt=1e-4, T=140.0),
-    quick_grid=Grid(dt=1e-4, T=1.0),
-    config=_CONFIG,
-    reference_atol=_ATOL,
-    bounds=_BOUNDS,
-))
+)

@@ -14,6 +14,7 @@ RANKS = {
     "slidingmode._jit": 0,  # Numba decorator with the dependency-aware cache, used by every kernel module
     "slidingmode._version": 0, "slidingmode.params": 0, "slidingmode.algorithms": 0, "slidingmode.results": 0,
     "slidingmode._paths": 0, "slidingmode._store": 0,  # opening a resumable store (sweeps, screenings)
+    "slidingmode._plain": 0,  # NumPy values as plain Python (JSON, reports, recorded parameters), one rule
     "slidingmode._c99": 0,  # kernel source to C99 with Numba's semantics (the engine's C loop, the C export)
     "slidingmode.metrics": 0,  # metrics on sampled signals (plain NumPy): the scenarios' checks and analysis share them
     "slidingmode.power": 0,  # network data, PYPOWER power flow, faults and Kron reduction (plain NumPy/SciPy)

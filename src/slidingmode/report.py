@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._plain import plain
 from slidingmode._version import __version__
 
 __all__ = ["FIGURE_FORMATS", "SAVE_FORMATS", "output_dir", "output_paths", "output_stem", "run_changes", "save_outputs",
@@ -118,7 +119,7 @@ def run_changes(run) -> list[str]:
     for c in cases:
         own = spec.case_params(c)
         for k, v in run.params[c].items():
-            if k not in own or _plain_value(own[k]) != _plain_value(v):
+            if k not in own or plain(own[k]) != plain(v):
                 changed.setdefault(k, v)
         for k, v in run.overrides.get(c, {}).items():
             changed.setdefault(k, v)
@@ -149,12 +150,8 @@ def output_paths(prep, out: Path, *, fmt: str = "png", save: Sequence[str] = ())
     return paths
 
 
-def _plain_value(v: Any) -> Any:
-    return np.asarray(v).tolist() if isinstance(v, (np.ndarray, list, tuple)) else v
-
-
 def _short(v: Any) -> str:
-    v = _plain_value(v)
+    v = plain(v)
     text = ",".join(f"{x:g}" if isinstance(x, float) else str(x) for x in v) if isinstance(v, list) else (
         f"{v:g}" if isinstance(v, float) else str(v))
     return text
@@ -235,13 +232,9 @@ def save_outputs(sres, out: Path, *, fmt: str = "png", save: Sequence[str] = (),
 
 
 def _jsonable(obj: Any) -> Any:
-    import numpy as np
-
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        return obj.item()
-    return str(obj)
+    """:func:`~slidingmode._plain.plain`, and the text of anything else (a path, say): a report never fails on it."""
+    out = plain(obj)
+    return str(obj) if out is obj else out
 
 
 def metrics_rows(summary: Mapping[str, Any]) -> list[dict[str, Any]]:

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from slidingmode._paths import split_path
+from slidingmode._plain import json_default, plain
 
 __all__ = ["SimResult", "RunParams", "ScenarioInfo", "STATUS_MESSAGES"]
 
@@ -68,7 +69,7 @@ class RunParams(Sequence):
         if not -self.n <= i < self.n:
             raise IndexError(f"RunParams: run {i} out of range for {self.n} runs")
         out = dict(self.base)
-        out.update({k: _plain(v[i]) for k, v in self.columns.items()})
+        out.update({k: plain(v[i]) for k, v in self.columns.items()})
         return out
 
     def select(self, index) -> RunParams:
@@ -109,9 +110,6 @@ class RunParams(Sequence):
         return f"RunParams({self.n} runs, {len(self.base)} shared, batched: {sorted(self.columns)})"
 
 
-def _plain(v: Any) -> Any:
-    v = np.asarray(v)
-    return v.item() if v.ndim == 0 else v.tolist()
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -327,8 +325,8 @@ class SimResult:
             path = path.with_name(path.name + ".npz")
         arrays = {f"signal:{k}": v for k, v in self.signals.items()}
         np.savez_compressed(path, time=self.time, status=self.status, messages=self.messages,
-                            params=np.array(json.dumps(list(self.params), default=_jsonable)),
-                            meta=np.array(json.dumps(self.meta, default=_jsonable)), **arrays)
+                            params=np.array(json.dumps(list(self.params), default=json_default)),
+                            meta=np.array(json.dumps(self.meta, default=json_default)), **arrays)
         return path
 
     @classmethod
@@ -380,8 +378,8 @@ class SimResult:
                 comp = (dim,)
             data[k] = (bdims + ("time",) + comp, v, {"units": units[k]} if k in units else {})
         data["status"] = (bdims, self.status.astype(str))
-        attrs = {"meta": json.dumps(self.meta, default=_jsonable),
-                 "params": json.dumps(list(self.params), default=_jsonable)}
+        attrs = {"meta": json.dumps(self.meta, default=json_default),
+                 "params": json.dumps(list(self.params), default=json_default)}
         coords = {"time": xr.Variable(("time",), self.time, {"units": "s"})}
         coords.update({dim: np.arange(1, n + 1) for dim, n in sizes.items()})  # machine 1..n
         return xr.Dataset(data, coords=coords, attrs=attrs)
@@ -396,11 +394,3 @@ class SimResult:
 
 def _as_runparams(params: Sequence[dict]) -> RunParams:
     return params if isinstance(params, RunParams) else RunParams({}, _columns(list(params)), len(params))
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

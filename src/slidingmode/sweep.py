@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode._plain import json_default
 from slidingmode._store import existing_store
 from slidingmode._version import __version__
 from slidingmode.engine import Grid, simulate
@@ -182,7 +183,7 @@ class SweepPlan:
             "metrics": list(self.metrics) if self.metrics is not None else None, "signals": list(self.signals),
             "seed": self.seed, "dt": self.grid.dt, "T": self.grid.T, "quick": self.quick, "chunk": self.chunk,
             "record": list(self.record) if self.record is not None else None,
-            "n_chunks": len(self.chunks), "slidingmode": __version__}, default=_jsonable))
+            "n_chunks": len(self.chunks), "slidingmode": __version__}, default=json_default))
 
     def digest(self) -> str:
         return hashlib.sha256(json.dumps(self.fingerprint(), sort_keys=True).encode()).hexdigest()[:16]
@@ -204,16 +205,6 @@ def _native(v: Any) -> Any:
     if isinstance(v, (np.floating, np.integer, np.bool_)):
         return v.item()
     return v
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        return obj.item()
-    if isinstance(obj, tuple):
-        return list(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, monte_carlo: int | None = None,
@@ -309,7 +300,7 @@ def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, mon
     build_keys, diagram_keys = split_overrides({k: None for k in values})
     groups: dict[str, list[int]] = {}
     for r in range(n):
-        key = json.dumps({k: values[k][r] for k in build_keys}, sort_keys=True, default=_jsonable)
+        key = json.dumps({k: values[k][r] for k in build_keys}, sort_keys=True, default=json_default)
         groups.setdefault(key, []).append(r)
     for key, runs in groups.items():
         g = prepare_scenario(spec, {**params, **json.loads(key)}, cases=[case], grid=run_grid) if build_keys \
@@ -361,7 +352,7 @@ _BUILT: dict[str, tuple] = {}  # per process: (scenario, case, build, grid) -> p
 
 def _prepared(task: ChunkTask):
     key = json.dumps([task.scenario, task.case, task.build, task.grid.dt, task.grid.T], sort_keys=True,
-                     default=_jsonable)
+                     default=json_default)
     hit = _BUILT.get(key)
     if hit is None:
         prep = prepare_scenario(task.scenario, {**task.build, **task.fixed}, cases=[task.case], grid=task.grid)
@@ -647,7 +638,7 @@ def assemble(plan: SweepPlan, parts: Sequence[Mapping[str, Any]]):
     if any(k.startswith("signal:") for k in keys) and times:
         coords["time"] = np.asarray(times[0])
     attrs = {"scenario": plan.spec.id, "case": plan.case, "seed": plan.seed, "dt": plan.grid.dt, "T": plan.grid.T,
-             "params": json.dumps(plan.params, default=_jsonable), "slidingmode": __version__,
+             "params": json.dumps(plan.params, default=json_default), "slidingmode": __version__,
              "n_chunks": len(plan.chunks)}
     return xr.Dataset(data, coords=coords, attrs=attrs)
 

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from slidingmode._paths import split_path
+from slidingmode._plain import plain
 from slidingmode.blocks import DiscreteBlock
 from slidingmode.diagram import Diagram
 from slidingmode.engine import BACKENDS, Grid, Prepared, SimConfig, compile_loop, prepare, simulate
@@ -366,24 +367,14 @@ class ScenarioResult:
         return {
             "scenario": self.spec.id, "title": self.spec.title, "figure": self.spec.figure, "quick": self.quick,
             "passed": self.passed, "wall_time_s": round(self.wall_time, 3),
-            "cases": {c: {"params": {k: _plain(v) for k, v in self.params[c].items()},
-                          "overrides": {k: _plain(v) for k, v in self.overrides.get(c, {}).items()},
+            "cases": {c: {"params": {k: plain(v) for k, v in self.params[c].items()},
+                          "overrides": {k: plain(v) for k, v in self.overrides.get(c, {}).items()},
                           "status": [str(s) for s in np.atleast_1d(r.status)],
                           "checks": {n: ch.to_dict() for n, ch in self.checks[c].items()},
                           "skipped": dict(self.skipped.get(c, {})),
                           "wall_time_s": round(self.case_wall_times[c], 3)}
                       for c, r in self.results.items()},
         }
-
-
-def _plain(v: Any) -> Any:
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, (np.floating, np.integer, np.bool_)):
-        return v.item()
-    if isinstance(v, tuple):
-        return [_plain(x) for x in v]
-    return v
 
 
 _REGISTRY: dict[str, ScenarioSpec] = {}
@@ -544,9 +535,9 @@ class PreparedScenario:
             res = simulate(diagram, x0, grid=self.grid, params=dparams, config=spec.config, seed=self.seed,
                            backend=self.backend, progress=bars)
             res.meta.update(ScenarioInfo(spec.id, c, dict(self.params[c]),
-                                         {k: _plain(v) for k, v in self.overrides[c].items()}).to_meta())
+                                         {k: plain(v) for k, v in self.overrides[c].items()}).to_meta())
             if spec.references is not None:  # they may read the scenario's parameters, recorded above
-                res.meta["references"] = {k: _plain(v) for k, v in spec.references(res).items()}
+                res.meta["references"] = {k: plain(v) for k, v in spec.references(res).items()}
             checks[c], skipped[c] = evaluate_checks(spec, res)
             results[c], walls[c] = res, time.perf_counter() - t0
         return ScenarioResult(spec, bool(self.quick), results, dict(self.params), checks,

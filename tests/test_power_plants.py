@@ -109,7 +109,7 @@ def test_smib6_currents_solve_the_stator_equations_also_without_a_source():
 
 
 def test_smib6_parameter_chain_is_checked():
-    with pytest.raises(ValueError, match=r"SMIB6Params: X_dpp=0.5 \[pu\] must be <= X_dp=0.4245"):
+    with pytest.raises(ValueError, match=r"SMIB6Params.X_dpp=0.5 \[pu\] must be <= X_dp=0.4245"):
         SMIB6Params(X_dpp=0.5)
     with pytest.raises(ValueError, match=r"X_ls=0.3 \[pu\] must be < X_dpp=0.25"):
         SMIB6Params(X_ls=0.3)

@@ -28,11 +28,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-__all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "pack_params", "positive",
+__all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "check_order", "pack_params",
+           "positive",
            "is_boolean", "unit_text"]
 
 _BOUND_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
@@ -123,6 +125,28 @@ def positive(name: str, value: Any, unit: str = "", *, owner: str = "") -> float
     if not (math.isfinite(v) and v > 0.0):
         raise ValueError(f"{label}={value!r}{unit_text} must be > 0 and finite")
     return v
+
+
+def check_order(owner: str, obj: Any, chain: Sequence[str], unit: str, *, strict: Sequence[bool] | None = None,
+                rule: str = "") -> None:
+    """``obj.<chain[0]> < obj.<chain[1]> < ...`` (``<=`` where ``strict`` says False), element by element for
+    array fields, or the error naming the first pair and element that break it (and ``rule``, the whole order).
+
+    >>> from types import SimpleNamespace
+    >>> check_order("P", SimpleNamespace(a=np.array([1.0, 3.0]), b=np.array([2.0, 2.0])), ("a", "b"), "pu")
+    Traceback (most recent call last):
+    ...
+    ValueError: P.a[1]=3.0 [pu] must be < b[1]=2.0 [pu]
+    """
+    strict = [True] * (len(chain) - 1) if strict is None else list(strict)
+    for (lo, hi), st in zip(zip(chain, chain[1:]), strict):
+        a, b = np.asarray(getattr(obj, lo), dtype=float), np.asarray(getattr(obj, hi), dtype=float)
+        bad = np.flatnonzero(np.atleast_1d(a >= b if st else a > b))
+        if bad.size:
+            at = "" if a.ndim == 0 else f"[{int(bad[0])}]"
+            x, y = (float(a), float(b)) if a.ndim == 0 else (float(a[bad[0]]), float(b[bad[0]]))
+            raise ValueError(f"{owner}.{lo}{at}={x!r} [{unit}] must be {'<' if st else '<='} {hi}{at}={y!r} [{unit}]"
+                             + (f" ({rule})" if rule else ""))
 
 
 def unit_text(meta: dict) -> str:

@@ -30,7 +30,7 @@ import numpy as np
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock, StaticBlock
-from slidingmode.params import dims_of, param, paramclass
+from slidingmode.params import check_order, dims_of, param, paramclass
 
 __all__ = ["FieldCeiling", "FieldCeilingParams", "ExciterLag", "ExciterLagParams", "AVRPSS", "AVRPSSParams"]
 
@@ -66,11 +66,7 @@ class FieldCeilingParams:
     E_max: np.ndarray = param([6.0], unit="pu", doc="highest field voltage (V_RMAX)", shape=("n",))
 
     def _check(self) -> None:
-        bad = np.flatnonzero(self.E_min >= self.E_max)
-        if bad.size:
-            k = int(bad[0])
-            raise ValueError(f"FieldCeilingParams: E_min[{k}]={float(self.E_min[k])!r} [pu] must be < "
-                             f"E_max[{k}]={float(self.E_max[k])!r} [pu]")
+        check_order("FieldCeilingParams", self, ("E_min", "E_max"), "pu")
 
 
 @njit(cache=True, error_model="numpy")

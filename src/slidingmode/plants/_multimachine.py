@@ -31,7 +31,7 @@ import numpy as np
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock
-from slidingmode.params import param, paramclass
+from slidingmode.params import check_order, param, paramclass
 from slidingmode.plants._excitation import PerMachine
 from slidingmode.power import (
     MACHINE_FIELDS,
@@ -104,11 +104,7 @@ class MultiMachineParams:
                           shape=("n", "n"))
 
     def _check(self) -> None:
-        bad = np.flatnonzero(self.X_dp >= self.X_d)
-        if bad.size:
-            k = int(bad[0])
-            raise ValueError(f"MultiMachineParams: X_dp[{k}]={float(self.X_dp[k])!r} [pu] must be < "
-                             f"X_d[{k}]={float(self.X_d[k])!r} [pu]")
+        check_order("MultiMachineParams", self, ("X_dp", "X_d"), "pu")
 
 
 @paramclass

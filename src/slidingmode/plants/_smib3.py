@@ -14,7 +14,7 @@ import numpy as np
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock
-from slidingmode.params import param, paramclass
+from slidingmode.params import check_order, param, paramclass
 
 __all__ = ["SMIB3", "SMIB3Params", "smib3_equilibrium"]
 
@@ -38,8 +38,7 @@ class SMIB3Params:
     X_th: float = param(0.65, unit="pu", doc="Thevenin reactance X_ep (docs: models/smib#parameters, corrected)", gt=0)
 
     def _check(self) -> None:
-        if self.X_dp >= self.X_d:
-            raise ValueError(f"SMIB3Params: X_dp={self.X_dp} [pu] must be < X_d={self.X_d} [pu]")
+        check_order("SMIB3Params", self, ("X_dp", "X_d"), "pu")
 
 
 @njit(cache=True, error_model="numpy", inline="always")

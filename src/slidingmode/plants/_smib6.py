@@ -17,7 +17,7 @@ import numpy as np
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock
-from slidingmode.params import param, paramclass
+from slidingmode.params import check_order, param, paramclass
 from slidingmode.plants._smib3 import SMIB3Params, smib3_equilibrium
 
 __all__ = ["SMIB6", "SMIB6Params", "smib6_equilibrium", "CHAPTER_STATE"]
@@ -56,14 +56,9 @@ class SMIB6Params:
     X_th: float = param(0.65, unit="pu", doc="Thevenin reactance X_ep (docs: models/smib#parameters, corrected)", gt=0)
 
     def _check(self) -> None:
-        chains = (("X_ls", "X_dpp", "X_dp", "X_d"), ("X_ls", "X_qpp", "X_qp", "X_q"))
-        for chain in chains:
-            for lo, hi in zip(chain, chain[1:]):
-                a, b = getattr(self, lo), getattr(self, hi)
-                strict = lo == "X_ls" or hi in ("X_d",)
-                if a > b or (strict and a >= b):
-                    raise ValueError(f"SMIB6Params: {lo}={a} [pu] must be {'<' if strict else '<='} {hi}={b} [pu] "
-                                     "(X_ls < X''_d <= X'_d < X_d and X_ls < X''_q <= X'_q <= X_q)")
+        rule = "X_ls < X''_d <= X'_d < X_d and X_ls < X''_q <= X'_q <= X_q"
+        check_order("SMIB6Params", self, ("X_ls", "X_dpp", "X_dp", "X_d"), "pu", strict=(True, False, True), rule=rule)
+        check_order("SMIB6Params", self, ("X_ls", "X_qpp", "X_qp", "X_q"), "pu", strict=(True, False, False), rule=rule)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -39,6 +39,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from slidingmode.params import check_order
+
 __all__ = ["MachineTable", "PowerCase", "load_case", "case_from_ppc", "TYPICAL_MACHINE", "MACHINE_FIELDS",
            "MachineField", "SHIPPED_CASES", "case_from_json"]
 
@@ -142,11 +144,7 @@ class MachineTable:
                                  f"{lo:g} and finite")
             a.setflags(write=False)
             object.__setattr__(self, name, a)
-        bad = np.flatnonzero(self.X_dp >= self.X_d)
-        if bad.size:
-            k = int(bad[0])
-            raise ValueError(f"MachineTable.X_dp[{k}]={float(self.X_dp[k])!r} [pu] must be < "
-                             f"X_d[{k}]={float(self.X_d[k])!r} [pu]")
+        check_order("MachineTable", self, ("X_dp", "X_d"), "pu")
         names = tuple(str(s) for s in self.names) or tuple(f"G{i + 1}" for i in range(n))
         if len(names) != n:
             raise ValueError(f"MachineTable.names: {len(names)} names for {n} machines")

@@ -33,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "check_order", "pack_params",
+__all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "check_order", "check_interval",
+           "pack_params",
            "positive",
            "is_boolean", "unit_text"]
 
@@ -147,6 +148,28 @@ def check_order(owner: str, obj: Any, chain: Sequence[str], unit: str, *, strict
             x, y = (float(a), float(b)) if a.ndim == 0 else (float(a[bad[0]]), float(b[bad[0]]))
             raise ValueError(f"{owner}.{lo}{at}={x!r} [{unit}] must be {'<' if st else '<='} {hi}{at}={y!r} [{unit}]"
                              + (f" ({rule})" if rule else ""))
+
+
+def check_interval(what: str, value: Any, *, finite: bool = True, strict: bool = False) -> tuple[float, float]:
+    """``value`` as a pair ``(lo, hi)`` of floats with ``lo <= hi`` (``lo < hi`` if ``strict``; infinite ends
+    allowed unless ``finite``), or the error naming ``what`` and the rule: one rule for every range a user gives
+    (simulation bounds, plotted bands, design boxes).
+
+    >>> check_interval("bounds['x']", (2, 1), finite=False, strict=True)
+    Traceback (most recent call last):
+    ...
+    ValueError: bounds['x']=(2.0, 1.0) needs lo < hi (use +-inf for one side)
+    """
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}={value!r} must be a pair (lo, hi) of numbers") from None
+    ok = (lo < hi if strict else lo <= hi) and not (finite and not (math.isfinite(lo) and math.isfinite(hi)))
+    if not ok:  # NaN fails every comparison
+        rule = f"{'finite ' if finite else ''}lo {'<' if strict else '<='} hi" + ("" if finite else
+                                                                                 " (use +-inf for one side)")
+        raise ValueError(f"{what}=({lo!r}, {hi!r}) needs {rule}")
+    return lo, hi
 
 
 def unit_text(meta: dict) -> str:

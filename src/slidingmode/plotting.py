@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from slidingmode.params import check_interval
 from slidingmode.results import RunParams, SimResult
 
 __all__ = ["plot_signals"]
@@ -222,13 +223,7 @@ def _reference(name: str, value, what: str):
 
 
 def _band(name: str, value, what: str) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"plot_signals: {what}[{name!r}]={value!r} must be a pair (lo, hi) of numbers") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
-        raise ValueError(f"plot_signals: {what}[{name!r}]=({lo}, {hi}) needs finite lo <= hi")
-    return lo, hi
+    return check_interval(f"plot_signals: {what}[{name!r}]", value)
 
 
 # --------------------------------------------------------------------------- runs of a batch

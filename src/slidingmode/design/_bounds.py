@@ -19,6 +19,7 @@ import numpy as np
 from slidingmode.algorithms import suggest_gains
 from slidingmode.algorithms._levant import default_lam
 from slidingmode.design._dynamics import DesignWarning, SlidingDynamics, SlidingFunctions
+from slidingmode.params import check_interval
 
 __all__ = ["Bounds", "bounds", "Recommendation", "recommend"]
 
@@ -95,13 +96,7 @@ class Bounds:
 
 
 def _interval(name: str, v: Any) -> tuple[float, float]:
-    try:
-        lo, hi = (float(a) for a in v)
-    except (TypeError, ValueError):
-        raise ValueError(f"box: {name}={v!r} must be a pair (lo, hi) of numbers") from None
-    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-        raise ValueError(f"box: {name}=({lo!r}, {hi!r}) must be finite with lo <= hi")
-    return lo, hi
+    return check_interval(f"box: {name}", v)
 
 
 def _name(k: Any) -> str:

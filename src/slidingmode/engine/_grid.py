@@ -7,6 +7,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 from slidingmode.engine._integrators import TABLEAUX
+from slidingmode.params import check_interval
 
 __all__ = ["Grid", "SimConfig", "multiple_of"]
 
@@ -147,11 +148,5 @@ def _checked_bounds(bounds: object) -> tuple[tuple[str, float, float], ...]:
     for name, rng in bounds.items():
         if not isinstance(name, str):
             raise TypeError(f"SimConfig: bounds key {name!r} must be a signal name such as 'plant.x.delta'")
-        try:
-            lo, hi = (float(v) for v in rng)
-        except (TypeError, ValueError):
-            raise ValueError(f"SimConfig: bounds[{name!r}]={rng!r} must be a pair (lo, hi) of numbers") from None
-        if math.isnan(lo) or math.isnan(hi) or not lo < hi:
-            raise ValueError(f"SimConfig: bounds[{name!r}]=({lo!r}, {hi!r}) needs lo < hi (use +-inf for one side)")
-        out.append((name, lo, hi))
+        out.append((name, *check_interval(f"SimConfig: bounds[{name!r}]", rng, finite=False, strict=True)))
     return tuple(sorted(out))

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from slidingmode._plain import json_default
+from slidingmode._plain import json_default, plain
 from slidingmode._store import existing_store
 from slidingmode._version import __version__
 from slidingmode.engine import Grid, simulate
@@ -193,18 +193,10 @@ class SweepPlan:
         runs = self.chunks[i]
         build_keys, diagram_keys = split_overrides(self.values)
         fixed_build, fixed_diagram = split_overrides(self.params)
-        build = {**fixed_build, **{k: _native(self.values[k][runs[0]]) for k in build_keys}}
+        build = {**fixed_build, **{k: plain(self.values[k][runs[0]]) for k in build_keys}}
         columns = {k: np.asarray([self.values[k][r] for r in runs], dtype=float) for k in diagram_keys}
         return ChunkTask(i, self.spec.id, self.case, build, columns, fixed_diagram, np.asarray(runs),
                          self.seeds[runs], self.grid, self.metrics, self.signals, threads, self.record)
-
-
-def _native(v: Any) -> Any:
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, (np.floating, np.integer, np.bool_)):
-        return v.item()
-    return v
 
 
 def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, monte_carlo: int | None = None,

@@ -148,3 +148,17 @@ def test_a_kernel_whose_source_is_not_found_is_not_translated_from_other_text(tm
     res = simulate(Diagram([Decay("d")], connect={}), {"d": [1.0]}, grid=Grid(dt=0.01, T=1.0))
     assert res.meta["backend"] == "numba" and "not the source it was compiled from" in res.meta["backend_note"]
     assert abs(res["d.y"][-1] - math.exp(-1.0)) < 1e-9  # what was compiled ran, not the file's text
+
+
+def test_work_arrays_too_big_for_the_stack_are_allocated_once_per_call():
+    """A 3000-wide signal and parameter vector: the loop's buffers come from malloc, with the same results."""
+    from slidingmode.blocks import Constant, ConstantParams
+
+    wide = Constant("wide", ConstantParams(value=np.linspace(0.0, 1.0, 3000)))
+    loop = Diagram([Integrator("x"), Gain("k", GainParams(k=-1.0)), wide], connect={"k.u": "x.y", "x.u": "k.y"})
+    grid, cfg = Grid(dt=0.01, T=0.5), SimConfig(record=["x.y", "wide.y"])
+    res = simulate(loop, {"x": [[1.0], [2.0]]}, grid=grid, config=cfg, backend="c")
+    ref = simulate(loop, {"x": [[1.0], [2.0]]}, grid=grid, config=cfg, backend="numpy")
+    np.testing.assert_array_equal(res["x.y"], ref["x.y"])
+    np.testing.assert_array_equal(res["wide.y"][:, -1], np.linspace(0.0, 1.0, 3000)[None].repeat(2, 0))
+    assert res.meta["backend"] == "c" and "malloc(sizeof(real) * 3001)" in generate_c(make_plan(loop, "rk4"))

@@ -9,7 +9,9 @@ import slidingmode
 
 ROOT = Path(slidingmode.__file__).parent
 
-# rank of each layer; a module may import modules of its own rank or lower
+# rank of each layer; a module may import modules of its own rank or lower. A layer is a package or module of
+# slidingmode; a module belongs to the most specific layer that names it (blocks' foundation, _base and
+# _contract, sits below subsystem, and the rest of blocks above it: output_feedback builds a Subsystem)
 RANKS = {
     "slidingmode._jit": 0,  # Numba decorator with the dependency-aware cache, used by every kernel module
     "slidingmode._version": 0, "slidingmode.params": 0, "slidingmode.algorithms": 0, "slidingmode.results": 0,
@@ -18,23 +20,26 @@ RANKS = {
     "slidingmode._c99": 0,  # kernel source to C99 with Numba's semantics (the engine's C loop, the C export)
     "slidingmode.metrics": 0,  # metrics on sampled signals (plain NumPy): the scenarios' checks and analysis share them
     "slidingmode.power": 0,  # network data, PYPOWER power flow, faults and Kron reduction (plain NumPy/SciPy)
-    "slidingmode.blocks": 1, "slidingmode.plants": 1, "slidingmode._differentiate": 1, "slidingmode.subsystem": 1,
-    "slidingmode.diagram": 2,
-    "slidingmode.engine": 3,
-    "slidingmode.scenarios": 4,
-    "slidingmode.analysis": 5, "slidingmode.plotting": 5, "slidingmode.design": 5,
-    "slidingmode.codegen": 5,  # C99 export of the sampled blocks, host builds and software in the loop
-    "slidingmode.report": 6,  # scenario outputs and the index.html report (slidingmode run / reproduce)
-    "slidingmode.sweep": 6,  # sweeps in chunks, locally or on Dask, into a store (slidingmode sweep)
-    "slidingmode.cli": 7, "slidingmode.__main__": 7,  # all command-line syntax; nothing below imports it
+    "slidingmode.blocks._base": 1, "slidingmode.blocks._contract": 1,  # the block classes and the kernel contract
+    "slidingmode.subsystem": 2,  # named groups of blocks
+    "slidingmode.blocks": 3, "slidingmode.plants": 3, "slidingmode._differentiate": 3,  # the library's blocks
+    "slidingmode.diagram": 4,
+    "slidingmode.engine": 5,
+    "slidingmode.scenarios": 6,
+    "slidingmode.analysis": 7, "slidingmode.plotting": 7, "slidingmode.design": 7,
+    "slidingmode.codegen": 7,  # C99 export of the sampled blocks, host builds and software in the loop
+    "slidingmode.report": 8,  # scenario outputs and the index.html report (slidingmode run / reproduce)
+    "slidingmode.sweep": 8,  # sweeps in chunks, locally or on Dask, into a store (slidingmode sweep)
+    "slidingmode.cli": 9, "slidingmode.__main__": 9,  # all command-line syntax; nothing below imports it
 }
+_BLOCKS = {"slidingmode.blocks", "slidingmode.blocks._base", "slidingmode.blocks._contract"}
 FORBIDDEN = {"slidingmode.plotting": {"slidingmode.engine", "slidingmode.scenarios"},
-             "slidingmode.results": {"slidingmode.blocks", "slidingmode.diagram", "slidingmode.engine"}}
+             "slidingmode.results": {*_BLOCKS, "slidingmode.diagram", "slidingmode.engine"}}
 
 
 def _layer(module: str) -> str:
     parts = module.split(".")
-    for k in (".".join(parts[:2]), module):
+    for k in [".".join(parts[:n]) for n in range(len(parts), 1, -1)]:  # the most specific first
         if k in RANKS:
             return k
     raise KeyError(f"{module} belongs to no layer: add it to RANKS")
@@ -67,6 +72,65 @@ def test_every_import_points_down():
                 if RANKS[theirs] > RANKS[mine] or theirs in FORBIDDEN.get(mine, ()):
                     bad.append(f"{name} imports {t} ({mine} rank {RANKS[mine]} -> {theirs} rank {RANKS[theirs]})")
     assert not bad, "\n".join(bad)
+
+
+def _imports() -> dict[str, set[str]]:
+    """Each module's imports of other slidingmode modules (``from pkg import submodule`` included)."""
+    names = {name for name, _ in _modules()} | {"slidingmode"}
+    graph: dict[str, set[str]] = {}
+    for name, path in _modules():
+        deps = set()
+        for n in ast.walk(ast.parse(path.read_text())):
+            if isinstance(n, ast.ImportFrom) and n.module and n.level == 0 and n.module.startswith("slidingmode."):
+                deps |= {n.module} & names | {f"{n.module}.{a.name}" for a in n.names} & names
+            elif isinstance(n, ast.Import):
+                deps |= {a.name for a in n.names} & names
+        graph[name] = deps - {name, "slidingmode"}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one node (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycles_between_modules_or_layers():
+    """Neither two modules nor two layers import each other, directly or around a loop."""
+    modules = _imports()
+    assert not _cycles(modules), _cycles(modules)
+    layers: dict[str, set[str]] = {}
+    for name, deps in modules.items():
+        layers.setdefault(_layer(name), set()).update(_layer(d) for d in deps)
+    for k in layers:
+        layers[k].discard(k)
+    assert not _cycles(layers), _cycles(layers)
 
 
 #: private attributes of third-party objects the engine must use, each with its reason

@@ -491,7 +491,7 @@ def test_a_scenario_run_that_leaves_its_bounds_fails_naming_the_signal():
         return _growth(k), {"x": [1.0]}
 
     spec = ScenarioSpec(id="growth-test@v1", title="x' = k x", figure="-", equations=(), build=build,
-                        cases={"slow": {"k": 0.1}, "fast": {}}, draw=lambda results, spec: None,
+                        cases={"slow": {"k": 0.1}, "fast": {}}, draw=lambda results: len(results),  # the earlier form
                         checks=lambda res: [Check("final x", float(res["x.y"][-1]), hi=1e9, unit="-")],
                         grid=Grid(dt=0.01, T=3.0), quick_grid=Grid(dt=0.01, T=3.0), bounds={"x.y": (-5.0, 5.0)},
                         references=lambda res: {"x.y": 1.0})
@@ -500,6 +500,7 @@ def test_a_scenario_run_that_leaves_its_bounds_fails_naming_the_signal():
     assert slow.status == "ok" and slow.meta["references"] == {"x.y": 1.0}
     assert fast.status == "out_of_bounds" and fast.messages.startswith("out_of_bounds: x.y = 5.0")
     assert not sres.passed
+    assert sres.figure() == 2  # a figure function of the results alone is called with them alone
 
 
 def test_a_boolean_where_a_number_is_expected_is_refused_naming_the_field():

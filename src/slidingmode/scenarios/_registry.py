@@ -177,7 +177,8 @@ class ScenarioSpec:
         The figure function ``draw(results, spec) -> matplotlib.figure.Figure``
         over the mapping case name -> :class:`~slidingmode.SimResult` (any
         subset of :attr:`cases`, in the order they ran) and this spec (its
-        title, figure and cases).
+        title, figure and cases); a function of ``results`` alone, the
+        earlier form, is called with them alone.
     checks : callable
         ``checks(result) -> iterable of Check`` for one case's result: the
         claims that apply to it (names unique; the result keys them by name).
@@ -345,7 +346,14 @@ class ScenarioResult:
 
     def figure(self):
         """The scenario's figure over the cases that ran (a ``matplotlib.figure.Figure``)."""
-        return self.spec.draw(self.results, self.spec)
+        draw = self.spec.draw
+        try:  # a figure function written before draw took the spec: draw(results)
+            inspect.signature(draw).bind(self.results, self.spec)
+        except TypeError:
+            return draw(self.results)
+        except ValueError:  # no signature to read (a builtin): the current form
+            pass
+        return draw(self.results, self.spec)
 
     def save_figure(self, path: str | Path, *, dpi: int = 110) -> Path:
         """Draw :meth:`figure` into ``path`` (format from the suffix) and close it."""

@@ -43,7 +43,7 @@ D. Contingency screening of the 39-bus system (``slidingmode.analysis.screen``, 
 Timing: ``time.thread_time`` for single-threaded parts (the machine may be shared); wall clock for
 the CCT (parallel); engine and floor alternated A B A B, medians of 5 (3 with ``--quick``).
 
-Run: python benchmarks/power.py [--quick] [--no-table] [--screen-only] [--no-dask] [--hosm]
+Run: python benchmarks/power.py [--quick] [--no-table] [--screen-only] [--no-dask] [--hosm] [--backend auto|numba]
 """
 
 from __future__ import annotations
@@ -55,14 +55,21 @@ import time
 
 import numba
 import numpy as np
+from engine import LoopClock  # benchmarks/engine.py: times the compiled call inside simulate (either backend)
 from numba import njit
 
-from slidingmode import Grid, SimConfig, simulate
+from slidingmode import Grid, SimConfig
+from slidingmode import simulate as _simulate
 from slidingmode.analysis import critical_clearing_time
-from slidingmode.engine import _codegen
 from slidingmode.scenarios import build_wscc9_fault
 
 clock = time.thread_time
+BACKEND = "auto"  # simulate's backend for the engine runs here (--backend)
+
+
+def simulate(*args, **kw):
+    """:func:`slidingmode.simulate` on :data:`BACKEND`."""
+    return _simulate(*args, backend=BACKEND, **kw)
 DT, T, DEC = 1e-4, 20.0, 10
 B0, B1 = 1.0 / 6.0, 1.0 / 3.0  # the RK4 weights as the engine's tableau holds them
 RECORD = ["plant.x.delta1", "plant.x.delta2", "plant.x.delta3", "plant.x.omega1", "plant.x.omega2",
@@ -210,20 +217,6 @@ def floor(x0, z0, n, dec, dt, m, tau, NET, PL, C, Q, beta, dstar, steps, ws, REC
     return 0.0
 
 
-def _timed_compiled_call():
-    """Wrap the engine's compiled call so its thread time is measured apart from simulate's Python set-up."""
-    spent = []
-    orig = _codegen.CompiledLoop.__call__
-
-    def timed(self, *a, **k):
-        t0 = clock()
-        out = orig(self, *a, **k)
-        spent.append(clock() - t0)
-        return out
-
-    return orig, timed, spent
-
-
 def bench_engine(repeats: int) -> dict:
     diagram, x0 = build_wscc9_fault()
     grid = Grid(dt=DT, T=T)
@@ -241,21 +234,16 @@ def bench_engine(repeats: int) -> dict:
         bad = np.argwhere(eng != REC)[0]
         raise SystemExit(f"engine and floor differ first at sample {bad[0]} (t = {res.time[bad[0]]:.4f} s), column "
                          f"{RECORD[bad[1]]}: {eng[tuple(bad)]!r} vs {REC[tuple(bad)]!r}")
-    orig, timed, spent = _timed_compiled_call()
     t_eng, t_floor, t_sim = [], [], []
-    _codegen.CompiledLoop.__call__ = timed
-    try:
+    with LoopClock(clock) as lc:  # the compiled call's thread time, apart from simulate's Python set-up
         for _ in range(repeats):
-            spent.clear()
             t0 = clock()
             simulate(diagram, x0, grid=grid, config=cfg)
             t_sim.append(clock() - t0)
-            t_eng.append(spent[-1])
+            t_eng.append(lc.last())
             t0 = clock()
             floor(*fargs)
             t_floor.append(clock() - t0)
-    finally:
-        _codegen.CompiledLoop.__call__ = orig
     med = statistics.median
     return {"steps": n, "engine_ns": med(t_eng) / n * 1e9, "floor_ns": med(t_floor) / n * 1e9,
             "simulate_ms": med(t_sim) * 1e3, "ratio": med(t_eng) / med(t_floor)}
@@ -354,9 +342,12 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-table", action="store_true", help="skip the CCT table (C)")
     ap.add_argument("--screen-only", action="store_true", help="only the 39-bus screening (D)")
+    ap.add_argument("--backend", default="auto", help="the engine's backend for A: auto (the C loop) or numba")
     ap.add_argument("--no-dask", action="store_true", help="D without the 2-worker Dask cluster")
     ap.add_argument("--hosm", action="store_true", help="D also for ieee39-fault's HOSM case (minutes)")
     args = ap.parse_args()
+    global BACKEND
+    BACKEND = args.backend
     reps = 3 if args.quick else 5
     print(f"threads: {numba.config.NUMBA_NUM_THREADS}")
     if args.screen_only:

@@ -18,7 +18,7 @@ sample).
 
 Timing: ``time.thread_time`` (CPU time of this thread; the machine may be shared), engine and hand loop
 alternated, medians of 5 (3 with ``--quick``, which also shortens the horizon to 20 s). The engine is timed
-on its compiled call inside ``simulate`` (``CompiledLoop.__call__`` wrapped) and on the whole ``simulate``
+on its compiled call inside ``simulate`` (``LoopClock``: the loop's call wrapped) and on the whole ``simulate``
 call; a third row runs the scenario's own recording (every signal and state every 1 ms).
 
 Target (issue 9): engine <= 1.5x the hand loop.

@@ -182,6 +182,7 @@ class Unit:
     order: list[Any] = field(default_factory=list)
     helpers: set[str] = field(default_factory=set)
     ops: dict[str, int] = field(default_factory=dict)
+    linkage: str = "static"  # written before every function (the engine's loop asks for SM_INLINE)
 
     @property
     def fsuf(self) -> str:
@@ -240,7 +241,7 @@ class Unit:
         """Every function written, helpers first, callees before callers."""
         huge = "HUGE_VALF" if self.real == "float" else "HUGE_VAL"
         parts = [_HELPERS[h].replace("real", self.real).replace("RSUF", self.fsuf).replace("HUGEV", huge)
-                 for h in sorted(self.helpers)]
+                 .replace("static ", f"{self.linkage} ", 1) for h in sorted(self.helpers)]
         parts += [self.functions[k][1] for k in self.order]
         return "\n\n".join(parts)
 
@@ -898,7 +899,7 @@ class _Function:
             rtype = "void"
         else:
             rtype = "void" if ret is None else self.unit.ctype(ret)
-        head = f"static {rtype} {self.cname}({', '.join(params) or 'void'})"
+        head = f"{self.unit.linkage} {rtype} {self.cname}({', '.join(params) or 'void'})"
         src = f"/* {_who(self.fn)}, line {self.first} */"
         return "\n".join([src, head, "{", *decls, *lines, "}"]), ret
 

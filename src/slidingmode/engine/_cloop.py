@@ -69,7 +69,7 @@ class _Emitter:
 
     def __init__(self, plan: Plan) -> None:
         self.plan = plan
-        self.unit = Unit("sm")
+        self.unit = Unit("sm", linkage="SM_INLINE")
         self.records: dict[tuple, Record] = {}  # one struct per field layout
         self.calls: dict[tuple[int, int], str] = {}  # (slot, kernel) -> C function name
         self.heap: list[tuple[str, int]] = []
@@ -288,7 +288,11 @@ class _Emitter:
             structs.append("typedef struct {\n" + "\n".join(fields or ["    int empty_;"]) + f"\n}} {rec.ctype};")
         head = ["/* slidingmode fused loop (C backend), generated from the kernels' Python source. */",
                 "#include <math.h>", "#include <stdint.h>", "#include <stdlib.h>", "#include <string.h>", "",
-                "typedef double real;", "", *structs, "",
+                "typedef double real;", "",
+                "/* every kernel inlined into the loop, as Numba inlines them (inlining changes no value) */",
+                "#if defined(__GNUC__) || defined(__clang__)",
+                "#define SM_INLINE static inline __attribute__((always_inline))", "#else",
+                "#define SM_INLINE static inline", "#endif", "", *structs, "",
                 "static int sm_finite(const real *a, int64_t lo, int64_t hi)\n{\n    int64_t q;\n"
                 "    for (q = lo; q < hi; q++) {\n        if (!isfinite(a[q])) return 0;\n    }\n    return 1;\n}", "",
                 self.unit.code(), ""]
@@ -331,7 +335,9 @@ def _compiler() -> tuple[str, str]:
 
 #: -O3, not the export's -O2: complete unrolling of the kernels' short constant loops lets the compiler keep the
 #: work arrays in registers, as Numba's LLVM does (the SMIB3 loop of benchmarks/engine.py: 212 ns/step at -O2,
-#: 123 at -O3; no flag that changes a value: no -ffast-math, no FMA contraction, no -march)
+#: 123 at -O3), and every kernel is ``always_inline`` (``SM_INLINE``), as Numba inlines them (the 9-bus HOSM
+#: loop: 374 ns/step without, 325 with, Numba 298). No flag changes a value: no -ffast-math, no FMA
+#: contraction, no -march (a cached library also runs on another CPU model).
 FLAGS = (*MANDATORY_FLAGS, "-O3", "-fno-math-errno", "-fPIC", "-shared")
 
 

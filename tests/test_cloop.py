@@ -150,15 +150,107 @@ def test_a_kernel_whose_source_is_not_found_is_not_translated_from_other_text(tm
     assert abs(res["d.y"][-1] - math.exp(-1.0)) < 1e-9  # what was compiled ran, not the file's text
 
 
-def test_work_arrays_too_big_for_the_stack_are_allocated_once_per_call():
-    """A 3000-wide signal and parameter vector: the loop's buffers come from malloc, with the same results."""
-    from slidingmode.blocks import Constant, ConstantParams
+def test_work_arrays_over_the_stack_budget_are_allocated_once_per_call():
+    """A delay line of 20,000 samples (a discrete state) and a 20,000-wide signal: over the 128 KiB stack budget,
+    the loop's buffers come from malloc, and the delay is exact (the output is the input 20,000 steps back)."""
+    from slidingmode.blocks import Constant, ConstantParams, Delay, DelayParams, Sine, SineParams
 
-    wide = Constant("wide", ConstantParams(value=np.linspace(0.0, 1.0, 3000)))
-    loop = Diagram([Integrator("x"), Gain("k", GainParams(k=-1.0)), wide], connect={"k.u": "x.y", "x.u": "k.y"})
-    grid, cfg = Grid(dt=0.01, T=0.5), SimConfig(record=["x.y", "wide.y"])
-    res = simulate(loop, {"x": [[1.0], [2.0]]}, grid=grid, config=cfg, backend="c")
-    ref = simulate(loop, {"x": [[1.0], [2.0]]}, grid=grid, config=cfg, backend="numpy")
-    np.testing.assert_array_equal(res["x.y"], ref["x.y"])
-    np.testing.assert_array_equal(res["wide.y"][:, -1], np.linspace(0.0, 1.0, 3000)[None].repeat(2, 0))
-    assert res.meta["backend"] == "c" and "malloc(sizeof(real) * 3001)" in generate_c(make_plan(loop, "rk4"))
+    n, dt = 20_000, 1e-6
+    loop = Diagram([Sine("s", SineParams(amplitude=1.0, frequency=40.0)),
+                    Delay("d", DelayParams(delay=n * dt, initial=0.5), sample_period=dt),
+                    Constant("wide", ConstantParams(value=np.linspace(0.0, 1.0, n)))], connect={"d.u": "s.y"})
+    res = simulate(loop, grid=Grid(dt=dt, T=0.03), config=SimConfig(record=["s.y", "d.y"]), backend="c")
+    assert res.meta["backend"] == "c" and res.ok
+    u, y = res["s.y"], res["d.y"]
+    np.testing.assert_array_equal(y[:n], 0.5)
+    np.testing.assert_array_equal(y[n:], u[:len(u) - n])
+    src = generate_c(make_plan(loop, "rk4"), record=(("sig", 0),))
+    assert "free(sig);" in src and "free(x1);" in src  # the wide signal and the delay line: on the heap
+
+
+def test_auto_takes_numba_when_the_c_compiler_fails_and_c_says_so(monkeypatch):
+    import slidingmode.engine._cloop as cloop
+
+    monkeypatch.setattr(cloop, "c_compiler", lambda: "/bin/false")  # runs, prints nothing, fails every build
+
+    def chain(n: int) -> Diagram:
+        gains = [Gain(f"h{j}", GainParams(k=-1.0)) for j in range(n)]
+        connect = {"h0.u": "z.y", "z.u": f"h{n - 1}.y", **{f"h{j}.u": f"h{j - 1}.y" for j in range(1, n)}}
+        return Diagram([Integrator("z"), *gains], connect=connect)
+
+    res = simulate(chain(7), {"z": [1.0]}, grid=Grid(dt=0.01, T=1.0))
+    assert res.meta["backend"] == "numba" and "did not build" in res.meta["backend_note"]
+    assert abs(res["z.y"][-1] - math.exp(-1.0)) < 1e-9
+    with pytest.raises(CompilerError, match="failed on the generated loop"):
+        simulate(chain(9), {"z": [1.0]}, grid=Grid(dt=0.01, T=1.0), backend="c")
+
+
+def finite(v):  # a kernel helper named like the loop's own helpers (sm_finite, sm_square): no clash in C
+    return v if math.isfinite(v) else 0.0
+
+
+def square(v):
+    return v * v
+
+
+def helper_output(t, u, p, y):
+    y[0] = finite(u[0]) + square(u[0])
+
+
+def test_kernel_helpers_named_like_the_loop_s_own_do_not_clash():
+    from slidingmode.blocks import StaticBlock
+
+    class Helpers(StaticBlock):
+        output = staticmethod(helper_output)
+
+        def __init__(self, name):
+            self.inputs, self.outputs = {"u": 1}, {"y": 1}
+            super().__init__(name)
+
+    loop = Diagram([Integrator("x"), Helpers("h"), Gain("k", GainParams(k=-0.5))],
+                   connect={"h.u": "x.y", "k.u": "h.y", "x.u": "k.y"})
+    res = simulate(loop, {"x": [0.5]}, grid=Grid(dt=0.01, T=0.5), backend="c")
+    ref = simulate(loop, {"x": [0.5]}, grid=Grid(dt=0.01, T=0.5), backend="numpy")
+    np.testing.assert_array_equal(res["h.y"], ref["h.y"])
+
+
+def u64_compare(z):
+    return 1.0 if np.uint64(z) > -1 else 0.0  # Numba compares uint64 with int64 as float64
+
+
+def u64_min(z):
+    return float(min(np.uint64(z), np.uint64(1)))
+
+
+def writes_and_reads(y):
+    return y[0] + _bump(y)  # C evaluates the operands in either order; Python left to right
+
+
+def _bump(y):
+    y[0] += 1.0
+    return 0.0
+
+
+@pytest.mark.parametrize("fn, args, what", [
+    (u64_compare, "real", "comparison of np.uint64 with another kind"),
+    (u64_min, "real", r"min\(\) of np.uint64"),
+    (writes_and_reads, "array", "_bump writes an array it is given"),
+])
+def test_translator_refuses_what_c_would_compute_otherwise(fn, args, what):
+    from slidingmode._c99 import REAL, Array, Unit
+
+    spec = (REAL,) if args == "real" else (Array((1,), True),)
+    with pytest.raises(TranslationError, match=what):
+        Unit("t").translate(fn, spec)
+
+
+def test_source_check_tells_minus_zero_and_integer_constants_apart():
+    from slidingmode._c99 import _source_matches
+
+    def kern(x):
+        return x * 0.0 + sum((3, 5))
+
+    text = "def kern(x):\n    return x * 0.0 + sum((3, 5))\n"
+    assert _source_matches(kern, text)
+    assert not _source_matches(kern, text.replace("0.0", "-0.0"))
+    assert not _source_matches(kern, text.replace("(3, 5)", "(3.0, 5.0)"))

@@ -183,6 +183,7 @@ class Unit:
     helpers: set[str] = field(default_factory=set)
     ops: dict[str, int] = field(default_factory=dict)
     linkage: str = "static"  # written before every function (the engine's loop asks for SM_INLINE)
+    writers: set = field(default_factory=set)  # keys of the functions that write into an array they are given
 
     @property
     def fsuf(self) -> str:
@@ -229,7 +230,16 @@ class Unit:
                 k += 1
                 name = f"{base}_{k}"
             self.functions[key] = (name, "", None)  # recursion guard
-            code, ret = _Function(self, py, args, name, where).emit()
+            try:
+                fn_ = _Function(self, py, args, name, where)
+                code, ret = fn_.emit()
+                if fn_.writes:
+                    self.writers.add(key)
+            except TranslationError:
+                raise
+            except (TypeError, ValueError, KeyError, AttributeError, IndexError, OverflowError) as err:
+                raise TranslationError(f"{_who(py)}{where}: outside the translatable subset ({type(err).__name__}: "
+                                       f"{err})") from None
             self.functions[key] = (name, code, ret)
             self.order.append(key)
         name, code, ret = self.functions[key]
@@ -336,7 +346,7 @@ def _same_code(a: types.CodeType, b: types.CodeType) -> bool:
         elif isinstance(x, str) and isinstance(y, str):  # a docstring, indented once more in the check
             if inspect.cleandoc(x) != inspect.cleandoc(y):
                 return False
-        elif type(x) is not type(y) or x != y and not (x != x and y != y):
+        elif type(x) is not type(y) or repr(x) != repr(y):  # 0.0 and -0.0, 1 and 1.0 differ
             return False
     return True
 
@@ -351,8 +361,14 @@ def _source_matches(fn: Callable, text: str) -> bool:
     code = fn.__code__
     free = code.co_freevars
     # module names stay imports (CPython compiles `math.sin(x)` differently for a name bound by an import)
-    imports = "".join(f"import {v.__name__} as {k}\n" for k, v in fn.__globals__.items()
-                      if isinstance(v, types.ModuleType) and k.isidentifier())
+    names = set()
+    stack = [code]
+    while stack:
+        c = stack.pop()
+        names.update(c.co_names)
+        stack += [x for x in c.co_consts if isinstance(x, types.CodeType)]
+    imports = "".join(f"import sys as {k}\n" for k in sorted(names)
+                      if isinstance(fn.__globals__.get(k), types.ModuleType))
     head = imports + "def sm_outer():\n" + (f"    {', '.join(free)} = {', '.join(['None'] * len(free))}\n"
                                              if free else "")
     try:
@@ -407,6 +423,7 @@ class _Function:
         self.locals: dict[str, Any] = {}
         self.tmp = 0
         self.loop_depth = 0
+        self.writes = False  # stores into an array it is given (directly or through a callee)
 
     # -- errors ----------------------------------------------------------------
     def fail(self, node: ast.AST | None, why: str) -> TranslationError:
@@ -639,6 +656,8 @@ class _Function:
     def expr(self, node: ast.AST, want: Any = None) -> str:
         """C text of ``node``, converted to ``want`` (a scalar type) when given."""
         t = self.typeof(node)
+        if want in SCALARS and t not in SCALARS and not isinstance(t, Const):
+            raise self.fail(node, f"an array ({t}) where a number is expected")
         code = self._expr(node, t)
         return self.cast(code, t, want) if want is not None else code
 
@@ -656,7 +675,7 @@ class _Function:
         if isinstance(node, ast.Subscript):
             base = self.typeof(node.value)
             if isinstance(base, tuple):  # f(...)[k]: the call writes every element, the expression is one
-                call = self._call_stmt(node.value)
+                call = self._call_stmt(node.value, in_expression=True)
                 tmps = list(self.locals)[-len(base):]
                 return f"({call}, {tmps[self.const(node.slice)]})"
             idx = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
@@ -773,7 +792,10 @@ class _Function:
             if type(op) not in _CMPOPS:
                 raise self.fail(node, f"comparison {type(op).__name__} is outside the subset")
             ta, tb = self.typeof(a), self.typeof(b)
-            want = REAL if REAL in (ta, tb) else INT
+            if (UINT in (ta, tb)) and ta != tb:
+                raise self.fail(node, "a comparison of np.uint64 with another kind of number (Numba compares them "
+                                      "as float64): convert one side")
+            want = REAL if REAL in (ta, tb) else UINT if ta == UINT else INT
             parts.append(f"({self.expr(a, want)} {_CMPOPS[type(op)]} {self.expr(b, want)})")
         return parts[0] if len(parts) == 1 else "(" + " && ".join(parts) + ")"
 
@@ -786,6 +808,11 @@ class _Function:
         if isinstance(f, ast.Name) and isinstance(self.lookup(f), types.ModuleType):
             raise self.fail(node, "call of the math module itself")
         if mod is np and f.attr == "uint64" and len(node.args) == 1:  # Numba: fptoui / a bit cast of an int64
+            c = self.const(node.args[0])
+            if isinstance(c, int) and not isinstance(c, bool):
+                if not 0 <= c < 2**64:
+                    raise self.fail(node, f"np.uint64({c}) is out of range")
+                return (self.unit.literal(np.uint64(c)) if emit else "", UINT)
             return (self.expr(node.args[0], UINT) if emit else "", UINT)
         if mod is not None:
             if mod is not math:
@@ -830,6 +857,8 @@ class _Function:
         if fn is int and len(ts) == 1:
             return (f"((int64_t)({self.expr(node.args[0])}))" if emit else "", INT)
         if fn in (min, max) and len(ts) >= 2:
+            if UINT in ts:
+                raise self.fail(node, f"{fn.__name__}() of np.uint64 values is outside the subset")
             t = REAL if REAL in ts else INT
             name = ("" if t == REAL else "i") + fn.__name__
             self.unit.helpers.add(name)
@@ -864,12 +893,22 @@ class _Function:
                 raise self.fail(node, f"{py.__name__}: argument {prm.name!r} missing")
             specs.append(Const(prm.default))
         cname, ret = self.unit.translate(py, tuple(specs), where=self.where)
+        self._check_writer(node, py, specs, in_expression=True)
         if isinstance(ret, tuple) and emit:
             raise self.fail(node, f"{py.__name__} returns a tuple: unpack it in an assignment (a, b = f(...))")
         if not emit:
             return "", ret
         args = [self.expr(a) for a, s in zip(given, specs) if not isinstance(s, Const)]
         return f"{cname}({', '.join(args)})", ret
+
+    def _check_writer(self, node: ast.AST, py: Callable, specs: list, *, in_expression: bool) -> None:
+        """A callee that writes an array given to it: this function writes too; inside an expression, refused
+        (C leaves the order of an expression's operands open, Python reads them left to right)."""
+        if (py, tuple(specs)) in self.unit.writers and any(isinstance(s, Array) and s.mutable for s in specs):
+            if in_expression:
+                raise self.fail(node, f"{py.__name__} writes an array it is given and is called inside an "
+                                      "expression: call it in a statement of its own")
+            self.writes = True
 
     # -- statements --------------------------------------------------------------
     def emit(self) -> tuple[str, Any]:
@@ -1112,7 +1151,7 @@ class _Function:
             return f"({self.expr(node)} != {self.unit.literal(0.0)})"
         raise self.fail(node, "a condition must be a number or a comparison")
 
-    def _call_stmt(self, node: ast.Call) -> str:
+    def _call_stmt(self, node: ast.Call, in_expression: bool = False) -> str:
         f = node.func
         target = self.lookup(f) if isinstance(f, ast.Name) else None
         if target is None or not callable(target) or target in (abs, min, max, float, int, len):
@@ -1126,6 +1165,7 @@ class _Function:
                 raise self.fail(node, f"{py.__name__}: argument {prm.name!r} missing")
             specs.append(Const(prm.default))
         cname, ret = self.unit.translate(py, tuple(specs), where=self.where)
+        self._check_writer(node, py, specs, in_expression=in_expression)
         args = [self.expr(a) for a, s in zip(given, specs) if not isinstance(s, Const)]
         if isinstance(ret, tuple):
             args += [f"&{self.new_tmp(t)}" for t in ret]
@@ -1143,7 +1183,9 @@ class _Function:
             if not isinstance(base, Array):
                 raise self.fail(node, "assignment to a subscript of something that is not an array")
             if not base.mutable:
-                raise self.fail(node, "assignment to an input array (u and p are read-only in the contract)")
+                raise self.fail(node, "assignment to an array the kernel only reads (u, p and a plant's x in its "
+                                      "output are read-only in the contract)")
+            self.writes = True
             out.append(f"{ind}{self.expr(tgt)} = {self.cast(code, t, REAL)};")
             return
         raise self.fail(node, f"assignment target {ast.unparse(tgt)} is outside the subset")

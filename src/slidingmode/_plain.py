@@ -10,16 +10,21 @@ import numpy as np
 __all__ = ["plain", "json_default"]
 
 
-def plain(v: Any) -> Any:
-    """``v`` with arrays as (nested) lists, NumPy scalars as Python numbers, tuples as lists, recursively.
+def plain(v: Any, *, tuples: bool = True) -> Any:
+    """``v`` with arrays as (nested) lists, NumPy scalars as Python numbers, tuples as lists, recursively
+    (``tuples=False``: a tuple is kept as it is, as a recorded parameter value keeps the type it was given).
 
     >>> plain({"a": np.arange(2), "b": (np.float64(0.5), 1), "c": "x"})
     {'a': [0, 1], 'b': [0.5, 1], 'c': 'x'}
+    >>> plain((1, 2), tuples=False)
+    (1, 2)
     """
     if isinstance(v, np.ndarray):
         return v.tolist()
     if isinstance(v, np.generic):
         return v.item()
+    if isinstance(v, tuple) and not tuples:
+        return v
     if isinstance(v, (list, tuple)):
         return [plain(x) for x in v]
     if isinstance(v, Mapping):

@@ -23,11 +23,14 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
 import warnings
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -56,8 +59,9 @@ _ARG_TYPES = {"P": "const real *", "X0C": "const real *", "X0D": "const real *",
               "REC": "real *", "STAT": "real *"}
 #: Sizes the C loop needs that the Numba loop reads from array shapes (appended after RUN_ARGS).
 _SHAPES = ("nev", "nevv", "nlog", "nrs", "nrc", "nrd", "ncol")
-#: Work arrays up to this many values live on the stack; larger ones are allocated once per call.
-_STACK = 2048
+#: Work arrays live on the stack while they total at most this many values (128 KiB, as the Numba loop's
+#: budget); the others are allocated once per call (a thread's stack may be as small as 512 KiB).
+_STACK = 16384
 
 
 def _n(size: int) -> int:
@@ -69,10 +73,11 @@ class _Emitter:
 
     def __init__(self, plan: Plan) -> None:
         self.plan = plan
-        self.unit = Unit("sm", linkage="SM_INLINE")
+        self.unit = Unit("smk", linkage="SM_INLINE")  # kernels smk_*, apart from the helpers' sm_* names
         self.records: dict[tuple, Record] = {}  # one struct per field layout
         self.calls: dict[tuple[int, int], str] = {}  # (slot, kernel) -> C function name
         self.heap: list[tuple[str, int]] = []
+        self.stack = 0  # values on the stack so far
         for s in plan.slots:
             self._translate(s)
 
@@ -102,8 +107,9 @@ class _Emitter:
 
     # -- pieces of the loop -----------------------------------------------------------------------------
     def array(self, name: str, size: int, ind: str) -> str:
-        """Declare a zeroed work array (stack if small, else a buffer allocated once per call)."""
-        if size <= _STACK:
+        """Declare a zeroed work array (on the stack within the budget, else a buffer allocated once per call)."""
+        if self.stack + size <= _STACK:
+            self.stack += _n(size)
             return f"{ind}real {name}[{_n(size)}] = {{0}};"
         self.heap.append((name, size))
         return f"{ind}memset({name}, 0, sizeof(real) * {size});"
@@ -229,10 +235,10 @@ class _Emitter:
             i = s.index
             body.append(f"{I1}{self.record(s).ctype} p{i};")
             body += self.struct_fill(s, I1)
-            body.append(f"{I1}real u{i}[{_n(len(s.u))}] = {{0}};")
+            body.append(self.array(f"u{i}", len(s.u), I1))
             if s.kind == BlockKind.DISCRETE:
                 nx = s.x[1] - s.x[0]
-                body += [f"{I1}real x{i}[{_n(nx)}] = {{0}};",
+                body += [self.array(f"x{i}", nx, I1),
                          f"{I1}for (q = 0; q < {nx}; q++) x{i}[q] = X0D[i * {plan.nxd} + {s.x[0]} + q];",
                          f"{I1}int64_t m{i} = MS[{i}], c{i} = 0;", f"{I1}real tau{i} = TAU[{i}];", f"{I1}int s{i} = 0;"]
         body += [f"{I1}int64_t rc = 0, r = -1, bad = -1, oob = -1;", f"{I1}int ended = 0, rec = 0, fired = 0;",
@@ -269,7 +275,7 @@ class _Emitter:
             body.append(f"{I2}for (q = 0; q < {plan.nxc}; q++) xc[q] += dt * ({upd});")
         body += [f"{I1}}}", f"{I1}if (!ended) STAT[i * 4 + 0] = 0.0;"]
         args = ", ".join(f"{_ARG_TYPES[a]}{a}" for a in RUN_ARGS) + ", " + ", ".join(f"int64_t {a}" for a in _SHAPES)
-        heap = [f"    real *{name} = malloc(sizeof(real) * {size});" for name, size in self.heap]
+        heap = [f"    real *{name} = malloc(sizeof(real) * {_n(size)});" for name, size in self.heap]
         check = ["    if (" + " || ".join(f"!{name}" for name, _ in self.heap) + ") return -1;"] if self.heap else []
         free = [f"    free({name});" for name, _ in self.heap]
         fn = [f"int {ENTRY}(int64_t start, int64_t stop, int64_t step, {args})", "{",
@@ -313,11 +319,13 @@ def generate_c(plan: Plan, *, every: frozenset[int] = frozenset(),
 
 
 def _compiler_id(cc: str) -> str:
+    """The compiler's version line and target triple, and this machine's architecture (the library's key)."""
     try:
-        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
+        version = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
+        target = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True, timeout=30).stdout
     except (OSError, subprocess.SubprocessError) as err:
         raise CompilerError(f"the C compiler {cc} does not run: {err}") from None
-    return out.splitlines()[0] if out else cc
+    return " | ".join([version.splitlines()[0] if version else cc, target.strip(), platform.machine()])
 
 
 _COMPILER: dict[str, tuple[str, str]] = {}
@@ -341,15 +349,17 @@ def _compiler() -> tuple[str, str]:
 FLAGS = (*MANDATORY_FLAGS, "-O3", "-fno-math-errno", "-fPIC", "-shared")
 
 
-def _key(source: str) -> str:
+def _library(source: str) -> tuple[Path | None, str]:
+    """(the cache's file for ``source``, or None with the cache off; its key)."""
     _, ident = _compiler()
-    return hashlib.sha256("\0".join([ident, " ".join(FLAGS), source]).encode()).hexdigest()[:32]
+    key = hashlib.sha256("\0".join([ident, " ".join(FLAGS), source]).encode()).hexdigest()[:32]
+    root = cache_dir()
+    return (None if root is None else root / "loops" / f"cloop_{key}.so"), key
 
 
 def cached_library(source: str) -> Path | None:
     """The cached library of ``source`` if an earlier build left it in the cache directory, else None."""
-    root = cache_dir()
-    lib = None if root is None else root / "loops" / f"cloop_{_key(source)}.so"
+    lib, _ = _library(source)
     return lib if lib is not None and lib.exists() else None
 
 
@@ -362,7 +372,10 @@ def _compile(source: str, folder: Path, key: str, keep_source: bool) -> Path:
         f.write(source)
     out = tmp[:-2] + ".so.tmp"
     try:
-        proc = subprocess.run([cc, *FLAGS, "-o", out, tmp, "-lm"], capture_output=True, text=True)
+        try:
+            proc = subprocess.run([cc, *FLAGS, "-o", out, tmp, "-lm"], capture_output=True, text=True)
+        except OSError as err:
+            raise CompilerError(f"the C compiler {cc} does not run: {err}") from None
         if proc.returncode != 0:
             raise CompilerError(f"{cc} failed on the generated loop {tmp} (kept):\n{proc.stderr[-4000:]}")
         os.replace(out, lib)
@@ -382,22 +395,22 @@ def build(source: str) -> tuple[Path, bool]:
     From the cache directory when an earlier build is there, else compiled into it; with the cache off
     (or unusable, with a :class:`~slidingmode._jit.CacheWarning`) into a fresh temporary directory.
     """
-    key = _key(source)
-    root = cache_dir()
-    if root is not None:
-        folder = root / "loops"
-        lib = folder / f"cloop_{key}.so"
+    lib, key = _library(source)
+    if lib is not None:
         if lib.exists():
             STATS["c_reused"] += 1
             return lib, False
         try:
-            folder.mkdir(parents=True, exist_ok=True)
-            lib = _compile(source, folder, key, keep_source=True)
+            lib.parent.mkdir(parents=True, exist_ok=True)
+            usable = os.access(lib.parent, os.W_OK)
+        except OSError:
+            usable = False
+        if usable:
+            lib = _compile(source, lib.parent, key, keep_source=True)
             STATS["c_built"] += 1
             return lib, False
-        except OSError as exc:
-            warnings.warn(f"slidingmode: the loop cache in {root} is unusable ({type(exc).__name__}: {exc}); "
-                          "building the C loop in a temporary directory", CacheWarning, stacklevel=3)
+        warnings.warn(f"slidingmode: the loop cache in {lib.parent.parent} is unusable (not a writable directory);"
+                      " building the C loop in a temporary directory", CacheWarning, stacklevel=3)
     STATS["c_built"] += 1
     return _compile(source, Path(tempfile.mkdtemp(prefix="slidingmode-cloop-")), key, keep_source=False), True
 
@@ -486,6 +499,63 @@ class CLoop:
         del keep
 
 
+class AutoLoop:
+    """``backend="auto"``: the C loop, or Numba's where the C loop does not build or load here.
+
+    The choice is made when the loop is first built (the C compiler fails, a library does not load); the
+    Numba loop then carries the reason as :attr:`note`, and :attr:`backend` says which runs.
+    """
+
+    def __init__(self, c: CLoop, numba: Callable[[], Any]) -> None:
+        self.c, self._numba, self.current = c, numba, c
+        self.blocks, self.source = c.blocks, c.source
+
+    @property
+    def backend(self) -> str:
+        return self.current.backend
+
+    @property
+    def note(self) -> str:
+        return self.current.note
+
+    @property
+    def ready(self) -> bool:
+        return self.current.ready
+
+    def _fall_back(self, err: BaseException) -> None:
+        self.current = self._numba().with_note(f"the C loop did not build or load: {type(err).__name__}: {err}")
+
+    def load(self, *args) -> bool:
+        """Load what an earlier process built (never compiles)."""
+        if self.current is self.c:
+            try:
+                return self.c.load(*args)
+            except (CompilerError, OSError) as err:
+                self._fall_back(err)
+        return self.current.load(*args)
+
+    def compile(self, *args) -> None:
+        if self.current is self.c:
+            try:
+                self.c.compile(*args)
+                return
+            except (CompilerError, OSError) as err:
+                self._fall_back(err)
+        self.current.compile(*args)
+
+    def __call__(self, *args, threads: int = 1) -> None:
+        self.compile(*args)
+        self.current(*args, threads=threads)
+
+
+def auto_loop(c: CLoop, numba: Callable[[], Any]) -> AutoLoop:
+    """The one :class:`AutoLoop` around ``c`` in this process (diagrams of one structure share it)."""
+    key = c.key._replace(backend="auto")
+    if key not in LOOPS:
+        LOOPS[key] = AutoLoop(c, numba)
+    return LOOPS[key]
+
+
 def c_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
              record: tuple[tuple[str, int], ...] | None = None,
              bounds: tuple[tuple[str, int], ...] = ()) -> CLoop:
@@ -503,6 +573,6 @@ def c_runner(plan: Plan, *, every: frozenset[int] = frozenset(),
     if loop is None:
         _compiler()
         loop = LOOPS[key] = CLoop(generate_c(plan, every=every, record=record, bounds=bounds))
-        loop.blocks = plan.blocks
+        loop.blocks, loop.key = plan.blocks, key
     return loop
 

@@ -18,7 +18,7 @@ from slidingmode._version import __version__
 from slidingmode.blocks._base import BlockKind
 from slidingmode.diagram import Diagram, DiagramParams
 from slidingmode.engine._cache import cache_dir
-from slidingmode.engine._cloop import CLoop, CompilerError, c_runner
+from slidingmode.engine._cloop import AutoLoop, CLoop, CompilerError, auto_loop, c_runner
 from slidingmode.engine._codegen import CompiledLoop, compiled_runner
 from slidingmode.engine._grid import Grid, SimConfig, multiple_of
 from slidingmode.engine._memo import plans_of
@@ -118,13 +118,15 @@ class Prepared:
     record: _Recording
     params: RunParams
     seeds: np.ndarray
-    loop: CompiledLoop | CLoop | None = None  # the loop that runs it (None: the NumPy reference)
+    loop: CompiledLoop | CLoop | AutoLoop | None = None  # the loop that runs it (None: the NumPy reference)
 
 
 def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid,
             params: DiagramParams | None = None, config: SimConfig = SimConfig(),
             seed: int | Any = 0, backend: str = "auto") -> Prepared:
     """Step 1 of :func:`simulate`: validate and pack a batch into the compiled loop's arrays (no run)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"prepare: backend={backend!r}; expected one of {list(BACKENDS)}")
     params = diagram.params if params is None else params
     if not isinstance(params, DiagramParams):
         raise TypeError(f"simulate: params must be DiagramParams (diagram.params.with_values(...)), "
@@ -188,7 +190,7 @@ def execute(prepared: Prepared, *, progress: bool = False) -> None:
         runner(*args, threads=threads)
 
 
-def loop_of(prepared: Prepared) -> CompiledLoop | CLoop:
+def loop_of(prepared: Prepared) -> CompiledLoop | CLoop | AutoLoop:
     """The loop that runs ``prepared`` (looked up once per plan, backend, sampling, recording and bounds).
 
     ``auto`` takes the C loop unless ``SimConfig.checked`` asks for Numba's bounds checks, there is no C
@@ -219,10 +221,15 @@ def loop_of(prepared: Prepared) -> CompiledLoop | CLoop:
                     if want == "c":
                         raise type(err)(f"simulate(backend='c'): {err}") from None
                     note = f"not the C loop: {err}"
+
+        def numba() -> CompiledLoop:
+            return compiled_runner(prepared.plan, every=every, record=rec.columns, bounds=bnd.columns,
+                                   checked=checked)
+
         if runner is None:
-            runner = compiled_runner(prepared.plan, every=every, record=rec.columns, bounds=bnd.columns,
-                                     checked=checked)
-            runner = runner.with_note(note) if note else runner
+            runner = numba().with_note(note) if note else numba()
+        elif want == "auto":  # built later: where the build or the load fails, Numba's loop runs
+            runner = auto_loop(runner, numba)
         runners[key] = runner
     return runner
 
@@ -513,7 +520,8 @@ def assemble(prepared: Prepared) -> SimResult:
         signals = {k: v[0] for k, v in signals.items()}
         status, messages = status[0], messages[0]
     meta = {"dt": grid.dt, "T": grid.T, "n": grid.n, "decimation": config.decimation,
-            "integrator": config.integrator, "backend": p.backend, **_structure_meta(plan, p.diagram),
+            "integrator": config.integrator, "backend": p.loop.backend if p.loop is not None else p.backend,
+            **_structure_meta(plan, p.diagram),
             "seeds": p.seeds.tolist()}
     note = p.loop.note if p.loop is not None else ""
     if note:

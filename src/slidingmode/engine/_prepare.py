@@ -290,7 +290,8 @@ def _event_values(events, apps, order, sets, runs, i, plan, slot_of, EVVOFF, EVL
 
 def _record(diagram: Diagram, params: DiagramParams, runs: _Runs) -> RunParams:
     """``block.field`` at t = 0, ``event.at`` and ``event.set.block.field``: shared values plus batched columns."""
-    base = {f"{b}.{f.name}": plain(getattr(p, f.name), tuples=False) for b, p in runs.base.items() for f in fields_of(type(p))}
+    base = {f"{b}.{f.name}": plain(getattr(p, f.name), tuples=False)
+            for b, p in runs.base.items() for f in fields_of(type(p))}
     columns: dict[str, np.ndarray] = {f"{b}.{f}": v for b, fields in runs.varying.items() for f, v in fields.items()}
     for ev in diagram.events:
         t = params[f"{ev.name}.at"]

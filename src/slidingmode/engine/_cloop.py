@@ -550,7 +550,7 @@ class AutoLoop:
 
 def auto_loop(c: CLoop, numba: Callable[[], Any]) -> AutoLoop:
     """The one :class:`AutoLoop` around ``c`` in this process (diagrams of one structure share it)."""
-    key = c.key._replace(backend="auto")
+    key = LoopKey("auto", *c.key[1:])
     if key not in LOOPS:
         LOOPS[key] = AutoLoop(c, numba)
     return LOOPS[key]

@@ -879,7 +879,9 @@ class _Function:
             return t
         return t
 
-    def _helper(self, node: ast.Call, target: Callable, emit: bool) -> tuple[str, Any]:
+    def _callee(self, node: ast.Call, target: Callable, in_expression: bool) -> tuple[str, Any, list]:
+        """A kernel helper called at ``node``: its C name and return type (translated for the argument types,
+        defaults folded as constants) and the C text of the arguments that are not constants."""
         py = getattr(target, "py_func", target)
         if not isinstance(py, types.FunctionType):
             raise self.fail(node, f"call of {target!r}, which is not a Python function")
@@ -893,13 +895,17 @@ class _Function:
                 raise self.fail(node, f"{py.__name__}: argument {prm.name!r} missing")
             specs.append(Const(prm.default))
         cname, ret = self.unit.translate(py, tuple(specs), where=self.where)
-        self._check_writer(node, py, specs, in_expression=True)
+        self._check_writer(node, py, specs, in_expression=in_expression)
+        return cname, ret, [(a, s) for a, s in zip(given, specs) if not isinstance(s, Const)]
+
+    def _helper(self, node: ast.Call, target: Callable, emit: bool) -> tuple[str, Any]:
+        cname, ret, args = self._callee(node, target, in_expression=True)
         if isinstance(ret, tuple) and emit:
-            raise self.fail(node, f"{py.__name__} returns a tuple: unpack it in an assignment (a, b = f(...))")
+            raise self.fail(node, f"{getattr(target, '__name__', target)} returns a tuple: unpack it in an "
+                                  "assignment (a, b = f(...))")
         if not emit:
             return "", ret
-        args = [self.expr(a) for a, s in zip(given, specs) if not isinstance(s, Const)]
-        return f"{cname}({', '.join(args)})", ret
+        return f"{cname}({', '.join(self.expr(a) for a, _ in args)})", ret
 
     def _check_writer(self, node: ast.AST, py: Callable, specs: list, *, in_expression: bool) -> None:
         """A callee that writes an array given to it: this function writes too; inside an expression, refused
@@ -1156,17 +1162,8 @@ class _Function:
         target = self.lookup(f) if isinstance(f, ast.Name) else None
         if target is None or not callable(target) or target in (abs, min, max, float, int, len):
             raise self.fail(node, "a call statement must call a kernel helper")
-        py = getattr(target, "py_func", target)
-        given = list(node.args)
-        specs = [self._arg_spec(a) for a in given]
-        params = list(inspect.signature(py).parameters.values())
-        for prm in params[len(given):]:
-            if prm.default is inspect.Parameter.empty:
-                raise self.fail(node, f"{py.__name__}: argument {prm.name!r} missing")
-            specs.append(Const(prm.default))
-        cname, ret = self.unit.translate(py, tuple(specs), where=self.where)
-        self._check_writer(node, py, specs, in_expression=in_expression)
-        args = [self.expr(a) for a, s in zip(given, specs) if not isinstance(s, Const)]
+        cname, ret, given = self._callee(node, target, in_expression)
+        args = [self.expr(a) for a, _ in given]
         if isinstance(ret, tuple):
             args += [f"&{self.new_tmp(t)}" for t in ret]
         return f"{cname}({', '.join(args)})"

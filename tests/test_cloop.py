@@ -30,7 +30,7 @@ def _run(prep: PreparedScenario, case: str) -> tuple[np.ndarray, np.ndarray, str
 
     p = prep.engine_prepared(case)
     execute(p)
-    return p.arrays.REC, p.arrays.STAT, p.backend
+    return p.arrays.REC, p.arrays.STAT, p.loop.backend
 
 
 @pytest.mark.parametrize("scenario, case", CASES)

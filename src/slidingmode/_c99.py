@@ -214,6 +214,16 @@ class Unit:
         """The C type of a scalar type."""
         return {REAL: self.real, INT: "int64_t", BOOL: "int", UINT: "uint64_t"}[t]
 
+    def declaration(self, name: str, t: Any) -> str:
+        """``name`` declared as a parameter or struct field holding ``t``: a scalar, or an array as a pointer to
+        its first element (its rows, for more than one axis; ``const`` unless mutable)."""
+        if t in SCALARS:
+            return f"{self.ctype(t)} {name}"
+        const = "" if t.mutable else "const "
+        if len(t.shape) == 1:
+            return f"{const}{self.real} *{name}"
+        return f"{const}{self.real} (*{name})" + "".join(f"[{n}]" for n in t.shape[1:])
+
     def math(self, name: str) -> str:
         self.ops[name] = self.ops.get(name, 0) + 1
         return name + self.fsuf
@@ -449,20 +459,8 @@ class _Function:
                 self.params.append((cid(name), t))
 
     def _cparam(self, name: str, t: Any) -> str:
-        r = self.unit.real
-        if isinstance(t, Real):
-            return f"{r} {name}"
-        if isinstance(t, Int):
-            return f"int64_t {name}"
-        if isinstance(t, Bool):
-            return f"int {name}"
-        if isinstance(t, UInt):
-            return f"uint64_t {name}"
-        if isinstance(t, Array):
-            const = "" if t.mutable else "const "
-            if len(t.shape) == 1:
-                return f"{const}{r} *{name}"
-            return f"{const}{r} (*{name})" + "".join(f"[{n}]" for n in t.shape[1:])
+        if t in SCALARS or isinstance(t, Array):
+            return self.unit.declaration(name, t)
         if isinstance(t, Record):
             return f"const {t.ctype} *{name}"
         raise self.fail(self.node, f"argument {name} of type {t} is not translatable")
@@ -642,9 +640,10 @@ class _Function:
         return None
 
     # -- expressions -----------------------------------------------------------
-    def cast(self, code: str, have: Any, want: Any) -> str:
+    def cast(self, code: str, have: Any, want: Any, node: ast.AST | None = None) -> str:
+        """``code`` (of type ``have``) converted to ``want``; an array where a number goes is refused (at ``node``)."""
         if want in SCALARS and have not in SCALARS and not isinstance(have, Const):
-            raise TranslationError(f"{_who(self.fn)}{self.where}: `{code}` is {have} where a number is expected")
+            raise self.fail(node, f"an array ({have}) where a number is expected")
         if want == UINT and have != UINT:
             return f"((uint64_t)({code}))"
         if want == REAL and have in (INT, BOOL, UINT):
@@ -656,10 +655,8 @@ class _Function:
     def expr(self, node: ast.AST, want: Any = None) -> str:
         """C text of ``node``, converted to ``want`` (a scalar type) when given."""
         t = self.typeof(node)
-        if want in SCALARS and t not in SCALARS and not isinstance(t, Const):
-            raise self.fail(node, f"an array ({t}) where a number is expected")
         code = self._expr(node, t)
-        return self.cast(code, t, want) if want is not None else code
+        return self.cast(code, t, want, node) if want is not None else code
 
     def _expr(self, node: ast.AST, t: Any) -> str:
         c = self.const(node)
@@ -1173,7 +1170,7 @@ class _Function:
             v = self.env.get(tgt.id)
             if not isinstance(v, _Var):
                 raise self.fail(node, f"cannot assign to {tgt.id!r}")
-            out.append(f"{ind}{v.code} = {self.cast(code, t, v.type)};")
+            out.append(f"{ind}{v.code} = {self.cast(code, t, v.type, node)};")
             return
         if isinstance(tgt, ast.Subscript):
             base = self.typeof(tgt.value)
@@ -1183,7 +1180,7 @@ class _Function:
                 raise self.fail(node, "assignment to an array the kernel only reads (u, p and a plant's x in its "
                                       "output are read-only in the contract)")
             self.writes = True
-            out.append(f"{ind}{self.expr(tgt)} = {self.cast(code, t, REAL)};")
+            out.append(f"{ind}{self.expr(tgt)} = {self.cast(code, t, REAL, node)};")
             return
         raise self.fail(node, f"assignment target {ast.unparse(tgt)} is outside the subset")
 

@@ -10,8 +10,9 @@ compiler builds such a loop in a fraction of a second where Numba's front end
 takes seconds, which is the whole point: a first result without the wait.
 
 Built with ``-std=c99 -ffp-contract=off`` (no fused multiply-add, which would
-change bits) and ``-O3 -fno-math-errno``, as a shared library named by a hash
-of the C text, the compiler and its flags, in the loop cache directory
+change bits) and ``-O3 -fno-math-errno``, every kernel inlined, as a shared
+library named by a hash of the C text, the compiler (its version and target),
+the machine and the flags, in the loop cache directory
 (``loops/``, :func:`~slidingmode.engine.cache_dir`). The text holds every
 kernel it runs, so an edited kernel is another file: the disk cache never
 serves stale code. It is called through :mod:`ctypes`, which releases the GIL,
@@ -38,10 +39,11 @@ from slidingmode._c99 import MANDATORY_FLAGS, REAL, Array, Record, Unit, c_compi
 from slidingmode._jit import CacheWarning
 from slidingmode.blocks._base import BlockKind
 from slidingmode.engine._cache import STATS, cache_dir
-from slidingmode.engine._codegen import ENTRY, _checked_ranges, _discrete_state, _merged, on_threads
+from slidingmode.engine._codegen import ENTRY, _checked_ranges, _merged, on_threads, value_at
 from slidingmode.engine._memo import LOOPS, LoopKey
 from slidingmode.engine._plan import Plan, Slot
 from slidingmode.engine._prepare import RUN_ARGS
+from slidingmode.engine._stack import STACK_BUDGET
 
 __all__ = ["CLoop", "c_runner", "generate_c", "CompilerError"]
 
@@ -59,9 +61,6 @@ _ARG_TYPES = {"P": "const real *", "X0C": "const real *", "X0D": "const real *",
               "REC": "real *", "STAT": "real *"}
 #: Sizes the C loop needs that the Numba loop reads from array shapes (appended after RUN_ARGS).
 _SHAPES = ("nev", "nevv", "nlog", "nrs", "nrc", "nrd", "ncol")
-#: Work arrays live on the stack while they total at most this many values (128 KiB, as the Numba loop's
-#: budget); the others are allocated once per call (a thread's stack may be as small as 512 KiB).
-_STACK = 16384
 
 
 def _n(size: int) -> int:
@@ -108,7 +107,7 @@ class _Emitter:
     # -- pieces of the loop -----------------------------------------------------------------------------
     def array(self, name: str, size: int, ind: str) -> str:
         """Declare a zeroed work array (on the stack within the budget, else a buffer allocated once per call)."""
-        if self.stack + size <= _STACK:
+        if self.stack + size <= STACK_BUDGET:  # the Numba loop's budget; a thread's stack may be 512 KiB
             self.stack += _n(size)
             return f"{ind}real {name}[{_n(size)}] = {{0}};"
         self.heap.append((name, size))
@@ -166,7 +165,7 @@ class _Emitter:
         return out
 
     def checks(self, ind: str) -> list[str]:
-        ranges = [(i, "xc" if a == "xc" else a, r) for i, a, r in _checked_ranges(self.plan)]
+        ranges = _checked_ranges(self.plan)
         out = [f"{ind}bad = -1;", f"{ind}acc = 0.0;"]
         for arr, (lo, hi) in _merged([(a, r) for _, a, r in ranges]):
             out.append(f"{ind}for (q = {lo}; q < {hi}; q++) acc += {arr}[q] * 0.0;")
@@ -199,7 +198,7 @@ class _Emitter:
     def record_lines(self, record: tuple[tuple[str, int], ...] | None, ind: str) -> list[str]:
         at = "REC[(i * nlog + r) * ncol + {}]"
         if record is not None:
-            return [f"{ind}{at.format(j)} = {_discrete_state(self.plan, q) if arr == 'xd' else f'{arr}[{q}]'};"
+            return [f"{ind}{at.format(j)} = {value_at(self.plan, arr, q)};"
                     for j, (arr, q) in enumerate(record)]
         out = []
         for s in self.plan.slots:
@@ -214,7 +213,7 @@ class _Emitter:
             return []
         out = [f"{ind}oob = -1;"]
         for j, (arr, q) in enumerate(bounds):
-            v = _discrete_state(self.plan, q) if arr == "xd" else f"{arr}[{q}]"
+            v = value_at(self.plan, arr, q)
             out += [f"{ind}if (oob < 0 && !({v} >= BLO[{j}] && {v} <= BHI[{j}])) {{",
                     f"{ind}    oob = {j};", f"{ind}    oobv = {v};", f"{ind}}}"]
         return out
@@ -286,11 +285,7 @@ class _Emitter:
         for rec in self.records.values():
             fields = []
             for name, t in rec.fields:
-                if t == REAL:
-                    fields.append(f"    real {cid(name)};")
-                else:
-                    rows = "".join(f"[{d}]" for d in t.shape[1:])
-                    fields.append(f"    const real (*{cid(name)}){rows};" if rows else f"    const real *{cid(name)};")
+                fields.append(f"    {self.unit.declaration(cid(name), t)};")
             structs.append("typedef struct {\n" + "\n".join(fields or ["    int empty_;"]) + f"\n}} {rec.ctype};")
         head = ["/* slidingmode fused loop (C backend), generated from the kernels' Python source. */",
                 "#include <math.h>", "#include <stdint.h>", "#include <stdlib.h>", "#include <string.h>", "",

@@ -49,7 +49,7 @@ from slidingmode.engine._plan import Plan, Slot
 from slidingmode.engine._prepare import RUN_ARGS
 from slidingmode.engine._stack import STACK_BUDGET, stack_array
 
-__all__ = ["compiled_runner", "generate_source", "on_threads"]
+__all__ = ["compiled_runner", "generate_source", "on_threads", "value_at"]
 
 
 @njit(cache=True, error_model="numpy")
@@ -174,7 +174,7 @@ def _bound_checks(plan: Plan, bounds: tuple[tuple[str, int], ...]) -> list[str]:
     ind = "        "
     out = [f"{ind}oob = -1"]
     for j, (arr, q) in enumerate(bounds):
-        v = _discrete_state(plan, q) if arr == "xd" else f"{arr}[{q}]"
+        v = value_at(plan, arr, q)
         out += [f"{ind}if oob < 0 and not ({v} >= blo{j} and {v} <= bhi{j}):",
                 f"{ind}    oob = {j}", f"{ind}    oobv = {v}"]
     return out
@@ -248,8 +248,11 @@ def _derivs(plan: Plan, st: str, tname: str, xname: str, ind: str = "        ") 
     return out
 
 
-def _discrete_state(plan: Plan, q: int) -> str:
-    """The expression of discrete state ``q`` (an index into the packed ``X0D``) in the block's own array."""
+def value_at(plan: Plan, arr: str, q: int) -> str:
+    """The expression of value ``q`` of ``arr`` (``sig``, ``xc``, or ``xd``: a discrete state, an index into the
+    packed ``X0D``, read from its block's own array), the same text in the Python and the C loop."""
+    if arr != "xd":
+        return f"{arr}[{q}]"
     s = next(s for s in plan.slots if s.kind == BlockKind.DISCRETE and s.x[0] <= q < s.x[1])
     return f"x{s.index}[{q - s.x[0]}]"
 
@@ -262,7 +265,7 @@ def _record_lines(plan: Plan, record: tuple[tuple[str, int], ...] | None) -> lis
     """
     ind = "            "
     if record is not None:
-        return [f"{ind}REC[i, r, {j}] = {_discrete_state(plan, q) if arr == 'xd' else f'{arr}[{q}]'}"
+        return [f"{ind}REC[i, r, {j}] = {value_at(plan, arr, q)}"
                 for j, (arr, q) in enumerate(record)]
     gather = [f"{ind}xd = np.zeros({plan.nxd})"] + [  # the discrete states side by side, as X0D packs them
         f"{ind}xd[{s.x[0]}:{s.x[1]}] = x{s.index}" for s in plan.slots

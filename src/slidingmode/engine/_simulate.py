@@ -112,7 +112,7 @@ class Prepared:
     plan: Plan
     grid: Grid
     config: SimConfig
-    backend: str
+    backend: str  # as asked ("auto" stays "auto"; what runs it: loop.backend)
     batched: bool
     arrays: RunArrays
     record: _Recording
@@ -158,8 +158,7 @@ def prepare(diagram: Diagram, x0: Mapping[str, Any] | None = None, *, grid: Grid
     run_seeds = np.full(B, int(seeds), dtype=np.int64) if seeds.ndim == 0 else seeds.astype(np.int64)
     prepared = Prepared(diagram, plan, grid, config, backend, batched, arrays, rec, used, run_seeds)
     if backend != "numpy":
-        prepared.loop = loop_of(prepared)
-        prepared.backend = prepared.loop.backend  # "auto" resolved: "c" or "numba"
+        prepared.loop = loop_of(prepared)  # which backend runs it: prepared.loop.backend (auto decides on build)
     return prepared
 
 

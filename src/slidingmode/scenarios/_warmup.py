@@ -17,8 +17,9 @@ import multiprocessing
 import os
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
-from slidingmode.engine import CLoop, CompiledLoop, loop_of
+from slidingmode.engine import loop_of
 from slidingmode.scenarios._registry import PreparedScenario, get_scenario, list_scenarios, prepare_scenario
 
 __all__ = ["WarmEntry", "warmup", "default_workers"]
@@ -92,7 +93,7 @@ def warmup(names: Sequence[str] | None = None, *, quick: bool = False, workers: 
         specs = [get_scenario(n) for n in names] if names else list_scenarios()
         prepared = [prepare_scenario(spec, quick=quick) for spec in specs]
     groups: dict[int, list[tuple[str, str]]] = {}  # one entry per distinct loop (same structure, same loop)
-    first: dict[int, tuple[PreparedScenario, str, CompiledLoop | CLoop]] = {}  # the case that compiles it
+    first: dict[int, tuple[PreparedScenario, str, Any]] = {}  # the case that compiles it, its loop (any backend)
     for prep in prepared:
         for case in prep.cases:
             engine_prep = prep.engine_prepared(case)
@@ -118,8 +119,8 @@ def warmup(names: Sequence[str] | None = None, *, quick: bool = False, workers: 
 
         def build(key: int) -> WarmEntry:
             t0 = time.perf_counter()
-            first[key][2].compile()
-            return WarmEntry(tuple(groups[key]), True, time.perf_counter() - t0, "c")
+            first[key][2].compile()  # auto: Numba's loop where the C one does not build
+            return WarmEntry(tuple(groups[key]), True, time.perf_counter() - t0, first[key][2].backend)
 
         with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
             for fut in concurrent.futures.as_completed([pool.submit(build, key) for key in c_todo]):

@@ -109,7 +109,7 @@ def test_checked_runs_are_numba_s_and_no_compiler_is_said(monkeypatch):
         simulate(loop, {"x": [1.0]}, grid=Grid(dt=0.01, T=0.1), config=SimConfig(checked=True), backend="c")
     import slidingmode.engine._cloop as cloop
 
-    monkeypatch.setattr(cloop, "c_compiler", lambda: None)
+    monkeypatch.setattr(cloop, "c_command", lambda: None)
 
     def chain(n: int) -> Diagram:  # structures no other test builds, so their loops are looked up afresh
         gains = [Gain(f"g{j}", GainParams(k=-1.0)) for j in range(n)]
@@ -171,7 +171,7 @@ def test_work_arrays_over_the_stack_budget_are_allocated_once_per_call():
 def test_auto_takes_numba_when_the_c_compiler_fails_and_c_says_so(monkeypatch):
     import slidingmode.engine._cloop as cloop
 
-    monkeypatch.setattr(cloop, "c_compiler", lambda: "/bin/false")  # runs, prints nothing, fails every build
+    monkeypatch.setattr(cloop, "c_command", lambda: ["/bin/false"])  # runs, prints nothing, fails every build
 
     def chain(n: int) -> Diagram:
         gains = [Gain(f"h{j}", GainParams(k=-1.0)) for j in range(n)]
@@ -183,6 +183,29 @@ def test_auto_takes_numba_when_the_c_compiler_fails_and_c_says_so(monkeypatch):
     assert abs(res["z.y"][-1] - math.exp(-1.0)) < 1e-9
     with pytest.raises(CompilerError, match="failed on the generated loop"):
         simulate(chain(9), {"z": [1.0]}, grid=Grid(dt=0.01, T=1.0), backend="c")
+
+
+def test_a_cc_with_arguments_is_split_and_its_words_key_the_library(monkeypatch):
+    """``CC="ccache gcc"`` or ``CC="gcc -m64"``: the program and its words run the build, and the words are part
+    of the library's key (they may change the code)."""
+    import slidingmode.engine._cloop as cloop
+    from slidingmode._c99 import c_command
+
+    cc = c_command()
+    if cc is None:
+        pytest.skip("no C compiler")
+    src = generate_c(make_plan(_growth(-1.0), "rk4"))
+    monkeypatch.setenv("CC", f"{cc[0]} -DSM_UNUSED_WORD=1")
+    assert c_command() == [cc[0], "-DSM_UNUSED_WORD=1"]
+    key_words = cloop._library(src)[1]
+    monkeypatch.setenv("CC", cc[0])
+    assert cloop._library(src)[1] != key_words
+    monkeypatch.setenv("CC", f"{cc[0]} -DSM_UNUSED_WORD=1")
+    gains = [Gain(f"w{j}", GainParams(k=-0.5 if j == 0 else 1.0)) for j in range(4)]  # a structure of its own
+    connect = {"w0.u": "v.y", "v.u": "w3.y", **{f"w{j}.u": f"w{j - 1}.y" for j in range(1, 4)}}
+    res = simulate(Diagram([Integrator("v"), *gains], connect=connect), {"v": [1.0]}, grid=Grid(dt=0.01, T=1.0),
+                   backend="c")
+    assert res.meta["backend"] == "c" and abs(res["v.y"][-1] - math.exp(-0.5)) < 1e-9
 
 
 def finite(v):  # a kernel helper named like the loop's own helpers (sm_finite, sm_square): no clash in C

@@ -44,6 +44,7 @@ import inspect
 import math
 import os
 import re
+import shlex
 import shutil
 import textwrap
 import types
@@ -114,12 +115,20 @@ MANDATORY_FLAGS = ("-std=c99", "-ffp-contract=off")
 OPT_FLAGS = ("-O2", "-fno-math-errno")
 
 
-def c_compiler() -> str | None:
-    """The system C compiler (``$CC``, else ``cc``/``gcc``/``clang`` on the PATH), or None."""
+def c_command() -> list[str] | None:
+    """The command that runs the system C compiler: ``$CC`` split as a shell splits it (``"ccache gcc"``,
+    ``"gcc -m64"``), else ``cc``, ``gcc`` or ``clang``; its program resolved on the PATH. None if none runs."""
     for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if cand and shutil.which(cand):
-            return shutil.which(cand)
+        words = shlex.split(cand) if cand else []
+        if words and shutil.which(words[0]):
+            return [shutil.which(words[0]), *words[1:]]
     return None
+
+
+def c_compiler() -> str | None:
+    """The system C compiler's program (the first word of :func:`c_command`), or None."""
+    cmd = c_command()
+    return cmd[0] if cmd else None
 
 
 REAL, INT, BOOL, UINT = Real(), Int(), Bool(), UInt()

@@ -519,31 +519,23 @@ def _cmd_screen(args: argparse.Namespace) -> int:
 
 # -- main --------------------------------------------------------------------------------------------------------
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return v
+def _number(kind: type, lo: float, *, strict: bool = False, what: str):
+    """An argparse type: ``kind(text)``, finite and ``>= lo`` (``> lo`` when ``strict``)."""
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not math.isfinite(v) or v < lo or (strict and v == lo):
+            raise argparse.ArgumentTypeError(f"must be a finite number {'>' if strict else '>='} {lo:g}, got {text!r}")
+        return v
+
+    return parse
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    v = _nonneg_int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
+_positive_float = _number(float, 0.0, strict=True, what="a number of seconds")
+_nonneg_int = _number(int, 0, what="an integer")
+_positive_int = _number(int, 1, what="an integer")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -42,7 +42,20 @@ from slidingmode.blocks._base import Block
 from slidingmode.params import check_value, fields_of
 from slidingmode.subsystem import Network, Subsystem, flattened
 
-__all__ = ["Diagram", "Event", "DiagramParams", "BatchView", "Setting", "SignalRef", "Subsystem"]
+__all__ = ["Diagram", "block_signals", "Event", "DiagramParams", "BatchView", "Setting", "SignalRef", "Subsystem"]
+
+def block_signals(path: str, block: Block) -> tuple[dict[str, int], list[str]]:
+    """The names a result holds for one block at ``path``: its outputs ``{"<path>.<port>": width}`` in port
+    order and its states ``["<path>.x.<state>", ...]`` (the one naming rule of the diagram and the engine).
+
+    Examples
+    --------
+    >>> from slidingmode.blocks import Integrator
+    >>> block_signals("plant.x1", Integrator("x1"))
+    ({'plant.x1.y': 1}, ['plant.x1.x.x0'])
+    """
+    return {f"{path}.{port}": w for port, w in block.outputs.items()}, [f"{path}.x.{st}" for st in block.states]
+
 
 @dataclasses.dataclass(frozen=True)
 class Event:
@@ -451,12 +464,9 @@ class Diagram:
         >>> Diagram([Integrator("x"), Gain("k")], connect={"k.u": "x.y", "x.u": "k.y"}).signal_names()
         ['x.y', 'k.y', 'x.x.x0']
         """
-        out = []
-        for path, block in self.blocks.items():
-            out += [f"{path}.{port}" for port in block.outputs]
-        for path, block in self.blocks.items():
-            out += [f"{path}.x.{st}" for st in block.states]
-        return out + list(self.aliases)
+        signals = [block_signals(path, block) for path, block in self.blocks.items()]
+        return [n for outputs, _ in signals for n in outputs] + [n for _, states in signals for n in states] + list(
+            self.aliases)
 
     def signal_units(self) -> dict[str, str]:
         """Units of the diagram's signals that the blocks declare (:attr:`Block.units <slidingmode.blocks.Block>`).

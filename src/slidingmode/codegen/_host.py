@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from slidingmode._c99 import c_compiler
+from slidingmode._c99 import c_command, c_compiler
 from slidingmode._jit import njit
 from slidingmode.blocks._base import BlockKind, DiscreteBlock
 from slidingmode.codegen._export import MANDATORY_FLAGS, OPT_FLAGS, WARNING_FLAGS, Model, write_sources
@@ -116,8 +116,9 @@ def one_step_errors(host: HostBuild, U: np.ndarray, Y: np.ndarray, X: np.ndarray
 compiler = c_compiler
 
 
-def _need_compiler() -> str:
-    cc = compiler()
+def _need_compiler() -> list[str]:
+    """The command that runs the C compiler (``$CC`` with its words, split as a shell splits them)."""
+    cc = c_command()
     if cc is None:
         raise RuntimeError("slidingmode.codegen: no C compiler found (set CC, or install gcc: "
                            "`apt install gcc`); the export itself needs none, its host checks do")
@@ -174,7 +175,7 @@ class HostBuild:
         (self.dir / f"{n}_host.c").write_text(_SHIM.format(n=n, N=n.upper()))
         lib = self.dir / f"lib{n}.so"
         # -fno-semantic-interposition: in a shared library the exported step may still be inlined into the loop
-        cmd = [_need_compiler(), *flags, *MANDATORY_FLAGS, *WARNING_FLAGS, "-Werror", "-fPIC",
+        cmd = [*_need_compiler(), *flags, *MANDATORY_FLAGS, *WARNING_FLAGS, "-Werror", "-fPIC",
                "-fno-semantic-interposition", "-shared",
                "-o", str(lib), str(self.dir / f"{n}_host.c"), "-lm"]
         done = subprocess.run(cmd, capture_output=True, text=True)
@@ -224,7 +225,7 @@ def measure(model: Model, real: str) -> dict[str, Any]:
             Path(tmp, fname).write_text(text)
         n = model.name
         obj = Path(tmp, f"{n}.o")
-        cmd = [_need_compiler(), *OPT_FLAGS, *MANDATORY_FLAGS, "-fstack-usage", "-c", "-o", str(obj),
+        cmd = [*_need_compiler(), *OPT_FLAGS, *MANDATORY_FLAGS, "-fstack-usage", "-c", "-o", str(obj),
                str(Path(tmp, f"{n}.c"))]
         subprocess.run(cmd, check=True, capture_output=True)
         sizes = subprocess.run(["size", "-A", str(obj)], capture_output=True, text=True).stdout
@@ -236,7 +237,7 @@ def measure(model: Model, real: str) -> dict[str, Any]:
             where, nbytes, _ = line.rsplit("\t", 2)
             frames[where.rsplit(":", 1)[-1]] = int(nbytes)
     step = frames.get(f"{n}_step", max(frames.values(), default=0))
-    return {"host": f"{os.uname().machine}, {Path(_need_compiler()).name} {' '.join(OPT_FLAGS)}", "code_bytes": code,
+    return {"host": f"{os.uname().machine}, {Path(_need_compiler()[0]).name} {' '.join(OPT_FLAGS)}", "code_bytes": code,
             "stack_bytes_step": step, "stack_bytes_max_frame": max(frames.values(), default=0),
             "stack_note": "the step function's frame with its static callees inlined at -O2 (gcc -fstack-usage)"}
 

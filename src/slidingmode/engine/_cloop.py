@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from slidingmode._c99 import MANDATORY_FLAGS, REAL, Array, Record, Unit, c_compiler, cid
+from slidingmode._c99 import MANDATORY_FLAGS, REAL, Array, Record, Unit, c_command, cid
 from slidingmode._jit import CacheWarning
 from slidingmode.blocks._base import BlockKind
 from slidingmode.engine._cache import STATS, cache_dir
@@ -313,27 +313,29 @@ def generate_c(plan: Plan, *, every: frozenset[int] = frozenset(),
     return _Emitter(plan).source(every, record, bounds)
 
 
-def _compiler_id(cc: str) -> str:
-    """The compiler's version line and target triple, and this machine's architecture (the library's key)."""
+def _compiler_id(cmd: tuple[str, ...]) -> str:
+    """The compiler's version line and target triple, the words ``$CC`` adds to the program, and this machine's
+    architecture (the library's key)."""
     try:
-        version = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
-        target = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True, timeout=30).stdout
+        version = subprocess.run([*cmd, "--version"], capture_output=True, text=True, timeout=30).stdout
+        target = subprocess.run([*cmd, "-dumpmachine"], capture_output=True, text=True, timeout=30).stdout
     except (OSError, subprocess.SubprocessError) as err:
-        raise CompilerError(f"the C compiler {cc} does not run: {err}") from None
-    return " | ".join([version.splitlines()[0] if version else cc, target.strip(), platform.machine()])
+        raise CompilerError(f"the C compiler {' '.join(cmd)} does not run: {err}") from None
+    return " | ".join([version.splitlines()[0] if version else cmd[0], target.strip(), *cmd[1:], platform.machine()])
 
 
-_COMPILER: dict[str, tuple[str, str]] = {}
+_COMPILER: dict[tuple[str, ...], tuple[tuple[str, ...], str]] = {}
 
 
-def _compiler() -> tuple[str, str]:
-    """(path, identity) of the C compiler, or :class:`CompilerError`."""
-    cc = c_compiler()
-    if cc is None:
+def _compiler() -> tuple[tuple[str, ...], str]:
+    """(the command that runs the C compiler, its identity), or :class:`CompilerError`."""
+    cmd = c_command()
+    if cmd is None:
         raise CompilerError("no C compiler found (set CC, or install gcc); the 'c' backend needs one")
-    if cc not in _COMPILER:
-        _COMPILER[cc] = (cc, _compiler_id(cc))
-    return _COMPILER[cc]
+    cmd = tuple(cmd)
+    if cmd not in _COMPILER:
+        _COMPILER[cmd] = (cmd, _compiler_id(cmd))
+    return _COMPILER[cmd]
 
 
 #: -O3, not the export's -O2: complete unrolling of the kernels' short constant loops lets the compiler keep the
@@ -360,7 +362,8 @@ def cached_library(source: str) -> Path | None:
 
 def _compile(source: str, folder: Path, key: str, keep_source: bool) -> Path:
     """Compile ``source`` into ``folder/cloop_<key>.so`` (written under a temporary name, then renamed)."""
-    cc, _ = _compiler()
+    cmd, _ = _compiler()
+    cc = " ".join(cmd)
     lib = folder / f"cloop_{key}.so"
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=f"cloop_{key}", suffix=".c")
     with os.fdopen(fd, "w", encoding="utf-8") as f:
@@ -368,7 +371,7 @@ def _compile(source: str, folder: Path, key: str, keep_source: bool) -> Path:
     out = tmp[:-2] + ".so.tmp"
     try:
         try:
-            proc = subprocess.run([cc, *FLAGS, "-o", out, tmp, "-lm"], capture_output=True, text=True)
+            proc = subprocess.run([*cmd, *FLAGS, "-o", out, tmp, "-lm"], capture_output=True, text=True)
         except OSError as err:
             raise CompilerError(f"the C compiler {cc} does not run: {err}") from None
         if proc.returncode != 0:

@@ -16,7 +16,7 @@ from slidingmode._c99 import TranslationError
 from slidingmode._paths import split_path
 from slidingmode._version import __version__
 from slidingmode.blocks._base import BlockKind
-from slidingmode.diagram import Diagram, DiagramParams
+from slidingmode.diagram import Diagram, DiagramParams, block_signals
 from slidingmode.engine._cache import cache_dir
 from slidingmode.engine._cloop import AutoLoop, CLoop, CompilerError, auto_loop, c_runner
 from slidingmode.engine._codegen import CompiledLoop, compiled_runner
@@ -361,15 +361,15 @@ def _signal_table(plan: Plan, diagram: Diagram | None):
     if memo.signals is None:
         outputs, states, internal = {}, {}, set()
         for s, b in zip(plan.slots, plan.blocks):
+            outs, names = block_signals(b.name, b)
             at = s.y[0]
-            for port, w in b.outputs.items():
-                outputs[f"{b.name}.{port}"] = list(range(at, at + w))
+            for name, w in outs.items():
+                outputs[name] = list(range(at, at + w))
                 at += w
             if s.watched:
-                for j, st in enumerate(b.states):
-                    states[f"{b.name}.x.{st}"] = (s.kind, s.x[0] + j)
-                    if getattr(b, "internal_states", False):
-                        internal.add(f"{b.name}.x.{st}")
+                states.update({name: (s.kind, s.x[0] + j) for j, name in enumerate(names)})
+                if getattr(b, "internal_states", False):
+                    internal.update(names)
         memo.signals = (outputs, states, internal)
     return memo.signals
 

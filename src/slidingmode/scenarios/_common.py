@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import functools
 import inspect
-from collections.abc import Callable
+import numbers
+from collections.abc import Callable, Mapping
 from typing import Any
 
-__all__ = ["variant"]
+__all__ = ["variant", "near", "matches", "reference_run", "row_near"]
+
+REL_TOL = 1e-12  # a parameter equals a reference value to this relative tolerance (3e-4 vs 3 * 1e-4)
 
 
 def variant(build: Callable[..., Any], name: str, doc: str, **defaults: Any) -> Callable[..., Any]:
@@ -39,3 +42,54 @@ def variant(build: Callable[..., Any], name: str, doc: str, **defaults: Any) -> 
     wrapper.__doc__ = doc
     wrapper.__name__ = wrapper.__qualname__ = name
     return wrapper
+
+
+def near(value: float, ref: float) -> bool:
+    """``value`` equals the reference number ``ref`` to :data:`REL_TOL` (relative, absolute below 1).
+
+    A reference band holds for the parameters it was measured with; a value computed on the way (a grid
+    ``np.linspace(1e-4, 1e-2, 5)``, ``3 * 1e-4``) differs from the written one in the last digits.
+
+    Examples
+    --------
+    >>> 3 * 1e-4 == 3e-4, near(3 * 1e-4, 3e-4), near(3.001e-4, 3e-4)
+    (False, True, False)
+    """
+    return abs(value - ref) <= REL_TOL * max(1.0, abs(ref))
+
+
+def matches(params: Mapping[str, Any], **want: Any) -> bool:
+    """Every ``want`` entry equals the run's parameter of that name: numbers by :func:`near`, anything else
+    (names, ``None``, tuples) by ``==``; a parameter the run lacks matches ``None`` only.
+
+    Examples
+    --------
+    >>> sp = {"controller": "hosm", "Ts": 3 * 1e-4, "efd_limits": None}
+    >>> matches(sp, controller="hosm", Ts=3e-4, efd_limits=None), matches(sp, controller="hosm", Ts=1e-4)
+    (True, False)
+    """
+    def same(have: Any, ref: Any) -> bool:
+        numeric = (isinstance(have, numbers.Real) and isinstance(ref, numbers.Real)
+                   and not isinstance(have, bool) and not isinstance(ref, bool))
+        return near(float(have), float(ref)) if numeric else have == ref
+
+    return all(same(params.get(k), v) for k, v in want.items())
+
+
+def reference_run(res: Any, **want: Any) -> bool:
+    """The result's scenario parameters :func:`match <matches>` the ones its reference values were measured
+    with, and no block parameter was set by path over them (``--set g2.exc.ctrl.alpha=8`` leaves the build's
+    ``alpha`` as it was, so the reference does not hold)."""
+    return not res.scenario.overrides and matches(res.scenario.params, **want)
+
+
+def row_near(table: Mapping[float, Any], value: float) -> Any:
+    """The row of a reference table keyed by the number ``value`` :func:`near <near>` to it; ``None`` if none.
+
+    Examples
+    --------
+    >>> bands = {500.0: (7.5, 10.0), 150.0: (4.0, 5.5)}
+    >>> row_near(bands, 5 * 100.0), row_near(bands, 50.0)
+    ((7.5, 10.0), None)
+    """
+    return next((row for key, row in table.items() if near(value, key)), None)

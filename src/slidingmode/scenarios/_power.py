@@ -59,6 +59,7 @@ from slidingmode.power import (
     smib_thevenin,
 )
 from slidingmode.results import SimResult
+from slidingmode.scenarios._common import matches, near, reference_run
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._power_figures import event_times, mark_events
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
@@ -518,13 +519,6 @@ def _columns(v: np.ndarray) -> np.ndarray:
     return v[:, None] if v.ndim == 1 else v
 
 
-def _matches(res: SimResult, **want) -> bool:
-    """The run's scenario parameters equal the ones the reference values were produced with, and no block
-    parameter was set by path over them (``--set g2.exc.ctrl.alpha=8`` leaves the build's ``alpha`` as it was)."""
-    sp = res.scenario.params
-    return not res.scenario.overrides and all(sp.get(k) == v for k, v in want.items())
-
-
 def with_reference_note(checks):
     """``checks`` and, for a run with block parameters set by path, the :class:`Skip` that says why its
     reference values (the bands measured for the registered parameters) are left out."""
@@ -575,9 +569,9 @@ def _smib_cl_checks(res: SimResult) -> list[Check]:
     if sp["controller"] == "hosm" and T >= 3.0:
         out.append(Check(f"settling time |δ − δ*| < {SETTLE_TOL:g} rad", ts, hi=2.0 if T >= 4 else math.inf,
                          unit="s", note="finite-time convergence of the r = 3 sliding mode"))
-    ref = _matches(res, controller="hosm", alpha=20.0, L=200.0, kick=0.2, discretization="euler", efd_limits=None,
+    ref = reference_run(res, controller="hosm", alpha=20.0, L=200.0, kick=0.2, discretization="euler", efd_limits=None,
                    exciter_lag=0.0)
-    if ref and sp["Ts"] == 1e-3 and T >= 2.0:
+    if ref and near(sp["Ts"], 1e-3) and T >= 2.0:
         k = int(np.argmin(d))
         out += [_band("undershoot min δ", d[k], 0.7225, 0.003, "rad",
                       "docs: models/scenarios#smib-cl [ref]: 0.7225 rad"),
@@ -613,13 +607,13 @@ def _smib_fault_checks(res: SimResult) -> list[Check]:
     base = dict(t_fault=1.0, clear_after=0.1, fault_at=0.0, fault_r=0.0, fault_x=0.0, trip="line2",
                 efd_limits=None, exciter_lag=0.0)
     after = t >= float(sp["t_fault"])
-    if _matches(res, controller="hosm", alpha=20.0, L=200.0, discretization="euler", **base) and T >= 4.0:
+    if reference_run(res, controller="hosm", alpha=20.0, L=200.0, discretization="euler", **base) and T >= 4.0:
         k = int(np.argmax(d))
         back = t > t[k]
         kb = int(np.argmin(np.where(back, d, np.inf)))
         Ts = float(sp["Ts"])
         note = "docs: models/scenarios#smib-fault [ref]"
-        if Ts in (1e-3, 1e-4):
+        if near(Ts, 1e-3) or near(Ts, 1e-4):
             out += [_band("first swing max δ", d[k], 1.153, 0.01, "rad", f"{note}: 1.153 rad"),
                     _band("time of the first swing", t[k], 1.23, 0.03, "s", f"{note}: t ≈ 1.23 s"),
                     _band("back-swing min δ", d[kb], 0.176, 0.01, "rad", f"{note}: 0.176 rad"),
@@ -630,17 +624,17 @@ def _smib_fault_checks(res: SimResult) -> list[Check]:
                           f"{note}: ≈ 4.1 rad/s")]
             if T >= 6.0:
                 x_post, efd_post = _smib_postfault_equilibrium(sp)
-                if Ts == 1e-3 and res.meta["decimation"] * res.meta["dt"] == Ts:  # one record per hold period
+                if near(Ts, 1e-3) and near(res.meta["decimation"] * res.meta["dt"], Ts):  # one record per hold period
                     out.append(_band("post-fault mean E_fd (last 2 s)", field_voltage(res)[t >= T - 2.0].mean(),
                                      efd_post, 0.03, "pu", f"{note}: ≈ 2.32, the post-fault equilibrium's "
                                      f"E_fd* = {efd_post:.4f} that holds δ* on the weaker network (prefault 2.08)"))
                 out.append(_band("post-fault E'_q (end)", res[f"{PLANT}.x.Eqp"][-1], x_post[2], 0.01, "pu",
                                  f"{note}: ≈ 1.53, the post-fault equilibrium's E'_q* = {x_post[2]:.4f} "
                                  "(prefault 1.33)"))
-        elif Ts == 1e-2 and T >= 6.0:
+        elif near(Ts, 1e-2) and T >= 6.0:
             out.append(Check("Ts = 10 ms: last 2 s max |δ − δ*|", e[t >= T - 2.0].max(), lo=2e-3, hi=5e-2,
                              unit="rad", note=f"{note}: settles only to ≈ 1e-2 rad at Ts = 10 ms"))
-    if _matches(res, controller="open-loop", **base) and T >= 2.0:
+    if reference_run(res, controller="open-loop", **base) and T >= 2.0:
         out.append(_band("open loop: first swing max δ", d[after].max(), 1.40, 0.02, "rad",
                          "docs: models/scenarios#smib-fault [ref]: 1.40 rad"))
         if T >= 10.0:
@@ -668,10 +662,10 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
                 fault_x=0.0, equilibrium="chapter", efd_limits=None, exciter_lag=0.0, discretization="euler",
                 L=500.0)
     note = "docs: models/scenarios#wscc9-fault [ref]"
-    hosm_ref = _matches(res, controller="hosm", **base)
+    hosm_ref = reference_run(res, controller="hosm", **base)
     if hosm_ref and not sp["noise"] and T >= 1.5:  # the first swing peaks at 1.37 s
         k = int(np.argmax(d21))
-        if sp["alpha"] == 5.0 and sp["Ts"] == 1e-3:
+        if matches(sp, alpha=5.0, Ts=1e-3):
             out += [_band("peak δ2 − δ1", d21[k], 69.6, 0.5, "deg", f"{note}: 69.6°"),
                     _band("time of the peak δ2 − δ1", t[k], 1.37, 0.03, "s", f"{note}: t ≈ 1.37 s")]
             if T >= 8.0:  # the E_fd range and the settling are properties of the whole run
@@ -690,18 +684,18 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
                 for i, v in enumerate((0.86, 1.37, 1.18)):
                     out.append(_band(f"post-fault E'_q{i + 1} (end)", res[f"{PLANT}.x.Eq{i + 1}"][-1], v, 0.05, "pu",
                                      f"{note}: ≈ (0.86, 1.37, 1.18), the values that hold δ* post-fault"))
-        if sp["alpha"] == 5.0 and sp["Ts"] == 1e-4 and T >= 8.0:
+        if matches(sp, alpha=5.0, Ts=1e-4) and T >= 8.0:
             out.append(Check("Ts = 0.1 ms: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), hi=2e-5, unit="rad",
                              note=f"{note}: <= 2e-5 at Ts = 0.1 ms"))
-        if sp["alpha"] == 10.0 and sp["Ts"] == 1e-3:
+        if matches(sp, alpha=10.0, Ts=1e-3):
             out.append(_band("alpha 10: peak δ2 − δ1", d21[k], 56.0, 1.0, "deg", f"{note}: alpha 10, 56°"))
             if T >= 5.0:
                 out.append(Check("alpha 10: last settling time", float(_settling(t, e).max()), hi=3.6,
                                  unit="s", note=f"{note}: alpha 10 settled by 3.4 s"))
-        if sp["alpha"] == 2.0 and sp["Ts"] == 1e-3 and T >= 10.0:
+        if matches(sp, alpha=2.0, Ts=1e-3) and T >= 10.0:
             out.append(Check("alpha 2: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), lo=SETTLE_TOL,
                              unit="rad", note=f"{note}: alpha 2 not settled in 10 s"))
-    if hosm_ref and sp["noise"] == 1e-3 and sp["alpha"] == 5.0 and sp["Ts"] == 1e-3 and T >= 2.0:
+    if hosm_ref and matches(sp, noise=1e-3, alpha=5.0, Ts=1e-3) and T >= 2.0:
         nn = "docs: models/scenarios#wscc9-fault-noise"
         out.append(Check("noise: peak δ2 − δ1", d21.max(), lo=65.0, hi=78.0, unit="deg",
                          note=f"{nn} [ref]: ≈ 74° (one noise realization; 67.5-73.6° over seeds 0-15 here)"))
@@ -709,7 +703,8 @@ def _wscc9_fault_checks(res: SimResult) -> list[Check]:
             out.append(Check("noise: last 2 s max |δ_i − δ_i*|", e[:, t >= T - 2.0].max(), hi=0.05, unit="rad",
                              note=f"{nn}: <= 0.035 rad for its realization; 0.017-0.047 over seeds 0-15 here "
                                   "(the noise law of docs: models/differentiators#accuracy, ≈ 35-50 ε)"))
-    if _matches(res, controller="open-loop", **{k: v for k, v in base.items() if k not in ("discretization", "L")}):
+    open_base = {k: v for k, v in base.items() if k not in ("discretization", "L")}
+    if reference_run(res, controller="open-loop", **open_base):
         if T >= 1.2:
             kc = int(np.searchsorted(t, t_c - 1e-9))
             out.append(_band("open loop: E'_q2 at clearing", res[f"{PLANT}.x.Eq2"][kc], 0.994, 0.003, "pu",
@@ -759,7 +754,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
     T = res.time[-1]
     d = _deltas(res)
     out = []
-    if T >= 1.0 and _matches(res, t_fault=0.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full",
+    if T >= 1.0 and reference_run(res, t_fault=0.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full",
                              fault_r=0.0, fault_x=0.0):
         note = "docs: models/scenarios#wscc9-classical [verified]; ANDES GENCLS 85.527°, 60.735°"
         out.append(_band("peak δ2 − δ1", np.degrees(d[1] - d[0]).max(), 85.53, 0.05, "deg", f"{note}: 85.53°"))
@@ -886,63 +881,57 @@ _PLANT_ATOL_MULTI = {f"{PLANT}.x.{v}{i}": a for v, a in (("delta", 1e-6), ("omeg
 
 #: registers a power scenario: the family's grids (10 s, quick 1.5 s at 0.1 ms), engine settings and machine
 #: bounds unless given
-power_spec = family(grid=Grid(dt=1e-4, T=10.0), quick_grid=Grid(dt=1e-4, T=1.5), config=_CONFIG,
-                    bounds=machine_bounds(PLANT))
+_POWER = dict(grid=Grid(dt=1e-4, T=10.0), quick_grid=Grid(dt=1e-4, T=1.5), config=_CONFIG,
+              bounds=machine_bounds(PLANT))
+power_spec = family(**_POWER)
 
-SMIB_CL = power_spec(
+#: the baselines every fault scenario runs beside its HOSM case: no exciter control, and the IEEE AC4A
+#: regulator with the tuned stabilizer inside the exciter's ceiling
+BASELINE_CASES = {"open-loop": {"controller": "open-loop"},
+                  "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}}
+
+#: registers a 6th-order SMIB scenario: the chapter's SMIB equations and figure; the plant state as the
+#: reference (bang-bang E_fd: one ulp at a switch moves the control trace; the state stays within these bounds)
+smib_spec = family(**_POWER, equations=("18.1", "18.2", "18.15", "18.16", "18.18"), draw=_draw_smib,
+                   reference_atol=_PLANT_ATOL_SMIB, references=lambda res: {DELTA_SIGNAL: SMIB_DELTA})
+
+#: registers a WSCC 9-bus fault scenario (the chapter's Fig. 18.5 and its noise claim)
+wscc9_spec = family(**_POWER, equations=("18.17", "18.19", "18.20"), draw=_draw_multi,
+                    checks=with_reference_note(_wscc9_fault_checks), reference_atol=_PLANT_ATOL_MULTI)
+
+SMIB_CL = smib_spec(
     id="smib-cl@v1",
     title="6th-order SMIB, output-feedback QC r=3 + RED n=2 on the rotor angle",
     figure="18.2",
-    equations=("18.1", "18.2", "18.15", "18.16", "18.18"),
     build=build_smib_cl,
-    cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "open-loop": {"controller": "open-loop"},
-           "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
-    draw=_draw_smib,
+    cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, **BASELINE_CASES},
     checks=with_reference_note(_smib_cl_checks),
-    # bang-bang E_fd: one ulp at a switch moves the control trace; the plant state stays within these bounds
-    reference_atol=_PLANT_ATOL_SMIB,
-    references=lambda res: {DELTA_SIGNAL: SMIB_DELTA},
 )
 
-SMIB_FAULT = power_spec(
+SMIB_FAULT = smib_spec(
     id="smib-fault@v1",
     title="6th-order SMIB through a three-phase fault cleared by tripping line 2",
     figure="18.3",
-    equations=("18.1", "18.2", "18.15", "18.16", "18.18"),
     build=build_smib_fault,
-    cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "hosm-slow": {"Ts": 1e-2}, "open-loop": {"controller": "open-loop"},
-           "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
-    draw=_draw_smib,
+    cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "hosm-slow": {"Ts": 1e-2}, **BASELINE_CASES},
     checks=with_reference_note(_smib_fault_checks),
-    reference_atol=_PLANT_ATOL_SMIB,
-    references=lambda res: {DELTA_SIGNAL: SMIB_DELTA},
 )
 
-WSCC9_FAULT = power_spec(
+WSCC9_FAULT = wscc9_spec(
     id="wscc9-fault@v1",
     title="WSCC 9-bus one-axis, decentralized QC r=3 + RED n=2 excitation, fault at bus 7 cleared by 5-7",
     figure="18.5",
-    equations=("18.17", "18.19", "18.20"),
     build=build_wscc9_fault,
     cases={"hosm": {}, "hosm-fast": {"Ts": 1e-4}, "hosm-a10": {"alpha": 10.0}, "hosm-a2": {"alpha": 2.0},
-           "open-loop": {"controller": "open-loop"},
-           "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
-    draw=_draw_multi,
-    checks=with_reference_note(_wscc9_fault_checks),
-    reference_atol=_PLANT_ATOL_MULTI,
+           **BASELINE_CASES},
 )
 
-WSCC9_FAULT_NOISE = power_spec(
+WSCC9_FAULT_NOISE = wscc9_spec(
     id="wscc9-fault-noise@v1",
     title="wscc9-fault with uniform noise ±1e-3 rad on every measured rotor angle",
     figure="18.5 (noise claim)",
-    equations=("18.17", "18.19", "18.20"),
     build=build_wscc9_fault_noise,
-    cases={"hosm": {}, "open-loop": {"controller": "open-loop"},
-           "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
-    draw=_draw_multi,
-    checks=with_reference_note(_wscc9_fault_checks),
-    reference_atol=_PLANT_ATOL_MULTI,
+    cases={"hosm": {}, **BASELINE_CASES},
 )
 
 WSCC9_CLASSICAL = power_spec(

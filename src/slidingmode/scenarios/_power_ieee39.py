@@ -21,7 +21,9 @@ import numpy as np
 from slidingmode.engine import Grid
 from slidingmode.power import electrical_power
 from slidingmode.results import SimResult
+from slidingmode.scenarios._common import reference_run
 from slidingmode.scenarios._power import (
+    BASELINE_CASES,
     CLEAR_EVENT,
     FAULT_EVENT,
     PLANT,
@@ -30,7 +32,6 @@ from slidingmode.scenarios._power import (
     _deltas,
     _instance,
     _law_checks,
-    _matches,
     _sep_deg,
     _synchronism,
     field_voltage,
@@ -79,8 +80,8 @@ def _fault_checks(res: SimResult) -> list[Check]:
     sep = _sep_deg(res)
     sep0 = float(sep[0])
     limits = sp.get("efd_limits")
-    ours = _matches(res, **_BASE) and {
-        "hosm": _matches(res, alpha=5.0, L=500.0, Ts=1e-3, discretization="euler", noise=0.0, efd_limits=None),
+    ours = reference_run(res, **_BASE) and {
+        "hosm": reference_run(res, alpha=5.0, L=500.0, Ts=1e-3, discretization="euler", noise=0.0, efd_limits=None),
         "avr-pss": limits is not None and tuple(float(v) for v in limits) == EXCITER_CEILING,
         "open-loop": True}[ctrl]
     if ctrl == "avr-pss" and limits is not None:
@@ -179,7 +180,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
         out.append(Check("post-fault energy balance (range)", _classical_energy_residual(res), hi=1e-6, unit="pu",
                          note="D = 0: kinetic + potential energy + transfer-conductance work is constant between "
                               "events (RK4; Simpson's rule on the 1 ms record)"))
-    if _matches(res, t_fault=0.0, clear_after=0.1, fault_bus=16, trip_line="16-17", trip_mode="full", fault_r=0.0,
+    if reference_run(res, t_fault=0.0, clear_after=0.1, fault_bus=16, trip_line="16-17", trip_mode="full", fault_r=0.0,
                 fault_x=0.0, case="ieee39") and T >= 1.0:
         peak, when = _first_swing(res, 1.0)
         note = "[ref] of this implementation, the SciPy cross-check agreeing to 1e-10 rad"
@@ -198,8 +199,7 @@ IEEE39_FAULT = power_spec(
     figure="beyond the chapter",
     equations=("18.17", "18.19", "18.20"),
     build=build_ieee39_fault,
-    cases={"hosm": {}, "open-loop": {"controller": "open-loop"},
-           "avr-pss": {"controller": "avr-pss", "efd_limits": EXCITER_CEILING}},
+    cases={"hosm": {}, **BASELINE_CASES},
     draw=draw_network,
     checks=with_reference_note(_fault_checks),
     quick_grid=Grid(dt=1e-4, T=2.5),

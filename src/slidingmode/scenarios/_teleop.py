@@ -44,6 +44,7 @@ from slidingmode.plants import (
     MassDamperSemiImplicit,
 )
 from slidingmode.results import SimResult
+from slidingmode.scenarios._common import near, row_near
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
 from slidingmode.subsystem import Subsystem
 
@@ -358,8 +359,8 @@ def _checks(res: SimResult) -> list[Check]:
     m = teleop_metrics(res)
     ctrl, env = sp.get("controller", "smc"), sp.get("environment", "free")
     full = res.time[-1] >= FULL_HORIZON
-    chapter = (res.meta["sample_periods"]["slave.obs"] == 1e-4 and sp.get("position_noise", 0.0) == 0.0
-               and sp.get("slave_mass", 7.0) == 7.0 and sp.get("feedforward", "model") == "model")
+    chapter = (near(res.meta["sample_periods"]["slave.obs"], 1e-4) and sp.get("position_noise", 0.0) == 0.0
+               and near(sp.get("slave_mass", 7.0), 7.0) and sp.get("feedforward", "model") == "model")
     out = []
     if ctrl == "smc":
         kg, cbar = float(run_values(res, "slave.ctrl.K_g")), float(run_values(res, "slave.ctrl.Cbar_s"))
@@ -372,18 +373,18 @@ def _checks(res: SimResult) -> list[Check]:
         out.append(Check("slave vs undelayed master / pure delay (RMS ratio)",
                          m["undelayed_rms"] / m["pure_delay_rms"], lo=0.95, hi=1.05, unit="-",
                          note="x_s − x_m is the pure delay x_m^d − x_m: the slave follows the delayed master"))
-        if chapter and cbar == 0.5:
+        if chapter and near(cbar, 0.5):
             out.append(Check("x_s − K_p x_m^d RMS", _mm(m["slave_rms"]), lo=0.45 if full else 0.0,
                              hi=0.9 if full else 2.0,
                              unit="mm", note="[ref] 0.67 mm (K_g = 500), 0.59 (50), 0.69 (150); chattering "
                                              "spreads the value by ±10 % for 1e-12 changes"))
             out.append(Check("max |x_s − K_p x_m^d|", _mm(m["slave_max"]), hi=2.2, unit="mm",
                              note="[ref] 1.55 mm (K_g = 500), 1.53 (50), 1.58 (150)"))
-        if chapter and cbar == 0.1 and full:
+        if chapter and near(cbar, 0.1) and full:
             out.append(Check("x_s − K_p x_m^d RMS", _mm(m["slave_rms"]), lo=0.9, hi=1.4, unit="mm",
                              note="[ref] 1.14 mm with C̄_s = 0.1"))
-        if chapter and full and kg in (50.0, 150.0, 500.0):
-            band = {500.0: (7.5, 10.0), 150.0: (4.0, 5.5), 50.0: (3.5, 4.8)}[kg]
+        band = row_near({500.0: (7.5, 10.0), 150.0: (4.0, 5.5), 50.0: (3.5, 4.8)}, kg)
+        if chapter and full and band is not None:
             out.append(Check("u_s RMS", m["u_s_rms"], lo=band[0], hi=band[1], unit="N",
                              note="[ref] 8.9 N (K_g = 500), 4.8 (150), 4.1 (50); with true states 4.0"))
     if env == "free" and ctrl == "pd":
@@ -400,7 +401,7 @@ def _checks(res: SimResult) -> list[Check]:
     if env == "wall" and full:
         ke = float(run_values(res, "env.K_e"))
         if ctrl == "smc":
-            band = {1000.0: (7.0, 8.8, 7.9), 1e4: (22.0, 27.0, 24.4)}.get(ke)
+            band = row_near({1000.0: (7.0, 8.8, 7.9), 1e4: (22.0, 27.0, 24.4)}, ke)
             if band is not None:
                 out.append(Check("max f_e", m["f_e_max"], lo=band[0], hi=band[1], unit="N",
                                  note=f"[ref] {band[2]} N at K_e = {ke:g} N/m: the slave complies through its "
@@ -411,7 +412,7 @@ def _checks(res: SimResult) -> list[Check]:
                     Check("18.32 residual RMS (1 ms mean) / max f_e", m["residual_rms"] / m["f_e_max"], hi=0.03,
                           unit="-", note="the target impedance holds to 3 % of the contact force [ref 0.068 N "
                                          "of 7.9 N; 0.45 of 24.4 N stiff]")]
-        elif ke == 1000.0:
+        elif near(ke, 1000.0):
             out += [Check("max f_e", m["f_e_max"], lo=42.0, hi=51.0, unit="N",
                           note="[ref] 46.6 N: the PD slave pushes into the wall"),
                     Check("x_m − x_d RMS", _mm(m["master_rms"]), lo=60.0, hi=76.0, unit="mm",

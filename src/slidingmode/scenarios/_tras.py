@@ -38,6 +38,7 @@ the ones they were produced with; this implementation's numbers, marked as such,
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -64,7 +65,7 @@ from slidingmode.engine import Grid, SimConfig
 from slidingmode.metrics import max_error, rms_error, settling_time
 from slidingmode.plants import TRAS, TRASParams, TRASSemiImplicit, tras_params, tras_rk4_stability_limit
 from slidingmode.results import SimResult
-from slidingmode.scenarios._common import variant
+from slidingmode.scenarios._common import matches, near, variant
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._registry import Check, family, horizon
 from slidingmode.subsystem import Subsystem
@@ -453,13 +454,14 @@ _EXPECTED = {
 }
 
 
-def _near(a: float, b: float) -> bool:
-    return abs(a - b) <= 1e-12 * max(1.0, abs(b))
+# the parameters the reference values were measured with: the chapter's r = 2 law and the rig's rotor lag
+_QC2_LAW = dict(alpha_pitch=18.02, alpha_azimuth=450.02, L=20.0, hover_bias=0.0)
+_LAGGED = dict(K_v=6100.0, K_h=37000.0)
 
 
 def _row(kind: str, Ts: float) -> dict | None:
     for (k, ts), row in _EXPECTED.items():
-        if k == kind and _near(Ts, ts):
+        if k == kind and near(Ts, ts):
             return row
     return None
 
@@ -493,20 +495,35 @@ def _law_checks(res: SimResult) -> list[Check]:
     return out
 
 
-def _seed_checks(res: SimResult) -> list[Check]:
-    sp = res.scenario.params
-    m = tras_metrics(res)
-    out = _law_checks(res)
-    T = float(res.time[-1])
-    if T < 40.0:
-        return out + [horizon(res, "the rig's reference values (RMS errors, chatter, saturation share)", 40.0)]
-    chapter = (sp["parameters"] == "seed" and sp["pairing"] == "seed" and sp["controller"] == "qc2"
-               and sp["alpha_pitch"] == 18.02 and sp["alpha_azimuth"] == 450.02 and sp["L"] == 20.0
-               and sp["hover_bias"] == 0.0 and sp["K_v"] == 6100.0 and sp["K_h"] == 37000.0)
+def _tras_checks(pid_set: tuple[str, str], horizon_note: str | None = None):
+    """A TRAS scenario's checks from its reference bands ``bands(sp, m)`` (the scenario parameters and
+    :func:`tras_metrics`; ``None`` where its parameters have no reference): the law's claims on every run,
+    and on a run of 40 s or more its bands, else the PID baseline's on ``pid_set`` (parameters, pairing).
+    A shorter run says why its bands are left out where ``horizon_note`` names them."""
+    def decorate(bands):
+        @functools.wraps(bands)
+        def checks(res: SimResult) -> list[Check]:
+            out = _law_checks(res)
+            if float(res.time[-1]) < 40.0:
+                return out + ([horizon(res, horizon_note, 40.0)] if horizon_note else [])
+            sp, m = res.scenario.params, tras_metrics(res)
+            ref = bands(sp, m)
+            if ref is None and _is_pid_baseline(sp, *pid_set):
+                ref = _pid_checks(m, pid_set[0])
+            return out + (ref or [])
+
+        return checks
+
+    return decorate
+
+
+@_tras_checks(("seed", "seed"), "the rig's reference values (RMS errors, chatter, saturation share)")
+def _seed_checks(sp: dict, m: dict) -> list[Check] | None:
+    chapter = matches(sp, parameters="seed", pairing="seed", controller="qc2", **_QC2_LAW, **_LAGGED)
     row = _row("seed", sp["Ts"]) if chapter else None
     if row is not None:
-        ms = "1 ms" if _near(sp["Ts"], 1e-3) else "10 ms"
-        out += [_band("pitch RMS error (t >= 10 s)", m["pitch_rms"], row["pitch_rms"], "mrad", MRAD),
+        ms = "1 ms" if near(sp["Ts"], 1e-3) else "10 ms"
+        return [_band("pitch RMS error (t >= 10 s)", m["pitch_rms"], row["pitch_rms"], "mrad", MRAD),
                 _band("pitch max error (t >= 10 s)", m["pitch_max"], row["pitch_max"], "mrad", MRAD),
                 _band("pitch chatter half peak-to-peak", m["pitch_chatter"], row["pitch_chatter"], "mrad", MRAD),
                 _band("azimuth RMS error, settled windows", m["azimuth_rms"], row["azimuth_rms"], "mrad", MRAD),
@@ -520,23 +537,16 @@ def _seed_checks(res: SimResult) -> list[Check]:
                 Check("saturated share of u_v and u_h (least)", min(m["sat_uv"], m["sat_uh"]), lo=0.9, unit="-",
                       note="docs: models/scenarios: 100 % (bang-bang); measured 92 % pitch (u_h), 99.4 % azimuth "
                            "at 1 ms, 100 % at 10 ms [ref: this library]")]
-    elif _is_pid_baseline(sp, "seed", "seed"):
-        out += _pid_checks(m, "seed")
-    return out
+    return None
 
 
-def _inteco_checks(res: SimResult) -> list[Check]:
-    sp = res.scenario.params
-    m = tras_metrics(res)
-    out = _law_checks(res)
-    if float(res.time[-1]) < 40.0:
-        return out
-    law = (sp["parameters"] == "inteco" and sp["pairing"] == "physical" and sp["controller"] in ("qc2", "nested")
-           and sp["alpha_pitch"] == 18.02 and sp["alpha_azimuth"] == 450.02 and sp["L"] == 20.0
-           and sp["hover_bias"] == 0.0 and _near(sp["Ts"], 1e-3))
-    lagged = sp["K_v"] == 6100.0 and sp["K_h"] == 37000.0
+@_tras_checks(("inteco", "physical"))
+def _inteco_checks(sp: dict, m: dict) -> list[Check] | None:
+    law = (sp["controller"] in ("qc2", "nested")
+           and matches(sp, parameters="inteco", pairing="physical", Ts=1e-3, **_QC2_LAW))
+    lagged = matches(sp, **_LAGGED)
     if law and lagged:
-        out += [Check("pitch limit-cycle frequency", m["pitch_cycle_hz"], lo=0.4, hi=0.62, unit="Hz",
+        return [Check("pitch limit-cycle frequency", m["pitch_cycle_hz"], lo=0.4, hi=0.62, unit="Hz",
                       note="docs: models/scenarios: ≈ 0.51 Hz"),
                 Check("pitch limit-cycle half amplitude", m["pitch_cycle_amp"], lo=0.34, hi=0.42, unit="rad",
                       note="docs: models/scenarios: 0.37–0.39 rad (half peak-to-peak over t >= 10 s; cycle by cycle "
@@ -549,41 +559,32 @@ def _inteco_checks(res: SimResult) -> list[Check]:
                       note="docs: models/scenarios: never stays within 0.04 rad"),
                 Check("saturated share of u_v and u_h (least)", min(m["sat_uv"], m["sat_uh"]), lo=0.95, unit="-",
                       note="docs: models/scenarios: 97–100 %")]
-    elif law and sp["K_v"] >= 1e6 and sp["K_h"] >= 1e6:
-        out += [Check("no rotor lag: pitch RMS error (t >= 10 s)", m["pitch_rms"] / MRAD, lo=0.4, hi=0.8,
+    if law and sp["K_v"] >= 1e6 and sp["K_h"] >= 1e6:
+        return [Check("no rotor lag: pitch RMS error (t >= 10 s)", m["pitch_rms"] / MRAD, lo=0.4, hi=0.8,
                       unit="mrad", note="docs: models/scenarios: 0.6 mrad (K_v = K_h = 1e6)"),
                 Check("no rotor lag: azimuth settling, fastest edge", m["settle_min"], lo=0.7, hi=1.6, unit="s",
                       note="docs: models/scenarios: 0.9–1.4 s"),
                 Check("no rotor lag: azimuth settling, slowest edge", m["settle_max"], lo=0.7, hi=1.6, unit="s",
                       note="docs: models/scenarios: 0.9–1.4 s")]
-    elif _is_pid_baseline(sp, "inteco", "physical"):
-        out += _pid_checks(m, "inteco")
-    return out
+    return None
 
 
-def _r3_checks(res: SimResult) -> list[Check]:
-    sp = res.scenario.params
-    m = tras_metrics(res)
-    out = _law_checks(res)
-    if float(res.time[-1]) < 40.0:
-        return out
-    law = (sp["parameters"] == "inteco" and sp["pairing"] == "physical" and sp["controller"] == "qc3"
-           and sp["alpha_pitch"] == 1.0 and sp["alpha_azimuth"] == 1.0 and sp["L"] == 20.0
-           and sp["hover_bias"] == 0.0 and sp["K_v"] == 6100.0 and sp["K_h"] == 37000.0)
+@_tras_checks(("inteco", "physical"))
+def _r3_checks(sp: dict, m: dict) -> list[Check] | None:
+    law = matches(sp, parameters="inteco", pairing="physical", controller="qc3", alpha_pitch=1.0, alpha_azimuth=1.0,
+                  L=20.0, hover_bias=0.0, **_LAGGED)
     row = _row("r3", sp["Ts"]) if law else None
     if row is not None:
-        out += [_band("pitch RMS error (t >= 10 s)", m["pitch_rms"], row["pitch_rms"], "mrad", MRAD),
+        return [_band("pitch RMS error (t >= 10 s)", m["pitch_rms"], row["pitch_rms"], "mrad", MRAD),
                 _band("pitch max error (t >= 10 s)", m["pitch_max"], row["pitch_max"], "mrad", MRAD,
-                      what=("docs: models/scenarios (semi-implicit Euler plant)" if _near(sp["Ts"], 1e-2)
+                      what=("docs: models/scenarios (semi-implicit Euler plant)" if near(sp["Ts"], 1e-2)
                             else "docs: models/scenarios")),
                 _band("azimuth RMS error, settled windows", m["azimuth_rms"], row["azimuth_rms"], "mrad", MRAD),
                 _band("azimuth settling, fastest edge", m["settle_min"], row["settle"], "s"),
                 _band("azimuth settling, slowest edge", m["settle_max"], row["settle"], "s"),
                 _band("saturated share, u_v", m["sat_uv"], row["sat"], "-"),
                 _band("saturated share, u_h", m["sat_uh"], row["sat"], "-")]
-    elif _is_pid_baseline(sp, "inteco", "physical"):
-        out += _pid_checks(m, "inteco")
-    return out
+    return None
 
 
 #: The PID baseline's numbers [ref: this library; TRAS_PID_TUNED at Ts = 10 ms, 140 s]: (value, lo, hi) per set.
@@ -594,8 +595,8 @@ _PID_EXPECTED = {
 
 
 def _is_pid_baseline(sp: dict, parameters: str, pairing: str) -> bool:
-    return (sp["controller"] == "pid" and sp["pid_gains"] == "tuned" and sp["parameters"] == parameters
-            and sp["pairing"] == pairing and _near(sp["Ts"], 1e-2) and sp["K_v"] == 6100.0 and sp["K_h"] == 37000.0)
+    return matches(sp, controller="pid", pid_gains="tuned", parameters=parameters, pairing=pairing, Ts=1e-2,
+                   **_LAGGED)
 
 
 def _pid_checks(m: dict, parameters: str) -> list[Check]:

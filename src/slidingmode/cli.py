@@ -538,16 +538,21 @@ _nonneg_int = _number(int, 0, what="an integer")
 _positive_int = _number(int, 1, what="an integer")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``slidingmode`` argument parser."""
-    common = _Parser(add_help=False)
-    common.add_argument("--debug", action="store_true", help="print the full traceback of an internal error")
-    parser = _Parser(prog="slidingmode", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
-                     parents=[common])
-    parser.add_argument("--version", action="version", version=f"slidingmode {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True,
-                                metavar="{list,show,run,reproduce,sweep,screen,warmup,export}")
+def _time_options(p: argparse.ArgumentParser) -> None:
+    """``--duration`` and ``--dt``: the run's grid instead of the scenario's."""
+    p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
+    p.add_argument("--dt", type=_positive_float, metavar="S", help="engine step [s]")
 
+
+def _dask_options(p: argparse.ArgumentParser, *, resume: str) -> None:
+    """``--scheduler``, ``--workers`` and ``--resume`` of a command that runs into a store."""
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
+    p.add_argument("--workers", type=_positive_int, metavar="K", help="start a local Dask cluster of K processes")
+    p.add_argument("--resume", action="store_true", help=resume)
+
+
+def _add_list_show(sub, common: argparse.ArgumentParser) -> None:
+    """``slidingmode list`` and ``slidingmode show``."""
     sub.add_parser("list", parents=[common], help="the registered scenarios: id, figure, cases, what it shows") \
         .set_defaults(func=_cmd_list)
     show = sub.add_parser("show", parents=[common],
@@ -555,6 +560,9 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("scenario", help="scenario id (see 'slidingmode list')")
     show.set_defaults(func=_cmd_show)
 
+
+def _add_run(sub, common: argparse.ArgumentParser) -> None:
+    """``slidingmode run``."""
     run = sub.add_parser("run", parents=[common],
                          help="simulate a scenario's cases; save its figure, metrics (.json) and, if asked, signals")
     run.add_argument("scenario", help="scenario id, e.g. smib3-cl or smib3-cl@v1 (see 'slidingmode list')")
@@ -563,8 +571,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override a build parameter (Ts=1e-4) or a diagram parameter by dotted path "
                           "(exc.ctrl.alpha=8); values are numbers, lists (1,2 or [1,2]) or words; repeatable")
-    run.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
-    run.add_argument("--dt", type=_positive_float, metavar="S", help="engine step [s]")
+    _time_options(run)
     run.add_argument("--seed", type=_nonneg_int, metavar="N", help="noise seed (default: the scenario's)")
     run.add_argument("--quick", action="store_true",
                      help="short grid (CI); results go to OUT/quick; checks the short run does not cover are left out")
@@ -574,6 +581,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="also write every case's signals (repeatable; nc needs the io extra)")
     run.set_defaults(func=_cmd_run)
 
+
+def _add_reproduce(sub, common: argparse.ArgumentParser) -> None:
+    """``slidingmode reproduce``."""
     rep = sub.add_parser("reproduce", parents=[common],
                          help="run every scenario (or those named): figures and an index.html report")
     rep.add_argument("names", nargs="*", metavar="NAME", help="scenario ids (default: every registered one)")
@@ -585,6 +595,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "processes; default: one per CPU, at most 8); 1 compiles each loop where it first runs")
     rep.set_defaults(func=_cmd_reproduce)
 
+
+def _add_warmup(sub, common: argparse.ArgumentParser) -> None:
+    """``slidingmode warmup``."""
     warm = sub.add_parser("warmup", parents=[common],
                           help="compile the loops of every scenario (or those named) into the cache, in parallel")
     warm.add_argument("names", nargs="*", metavar="NAME", help="scenario ids (default: every registered one)")
@@ -594,6 +607,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "CPU, at most 8)")
     warm.set_defaults(func=_cmd_warmup)
 
+
+def _add_export(sub, common: argparse.ArgumentParser) -> None:
+    """``slidingmode export``."""
     exp = sub.add_parser("export", parents=[common],
                          help="C99 code of a scenario's sampled controller, differentiator or observer (for the rig)")
     exp.add_argument("scenario", help="scenario id (see 'slidingmode list')")
@@ -606,6 +622,9 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--set", action="append", metavar="KEY=VALUE", help="build parameters, as for run")
     exp.set_defaults(func=_cmd_export)
 
+
+def _add_sweep(sub, common: argparse.ArgumentParser) -> None:
+    """``slidingmode sweep``."""
     sw = sub.add_parser("sweep", parents=[common],
                         help="a parameter grid and/or Monte-Carlo sweep of one scenario case, into a store")
     sw.add_argument("scenario", help="scenario id")
@@ -622,15 +641,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="metrics to keep: check keys (see the store) and FUNC:SIGNAL with FUNC in "
                          "max, min, maxabs, rms, mean, final, ptp (default: every check)")
     sw.add_argument("--quick", action="store_true", help="the scenario's quick grid")
-    sw.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
-    sw.add_argument("--dt", type=_positive_float, metavar="S", help="engine step [s]")
+    _time_options(sw)
     sw.add_argument("--chunk", type=_positive_int, metavar="K", help="runs per chunk (default: 64)")
     sw.add_argument("--out", required=True, metavar="STORE", help="the store folder (index.json + one file per chunk)")
-    sw.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
-    sw.add_argument("--workers", type=_positive_int, metavar="K", help="start a local Dask cluster of K processes")
-    sw.add_argument("--resume", action="store_true", help="continue an interrupted sweep: run only missing chunks")
+    _dask_options(sw, resume="continue an interrupted sweep: run only missing chunks")
     sw.set_defaults(func=_cmd_sweep)
 
+
+def _add_screen(sub, common: argparse.ArgumentParser) -> None:
+    """``slidingmode screen``."""
     sc = sub.add_parser("screen", parents=[common],
                         help="critical clearing time of every line fault of a network scenario, into a store")
     sc.add_argument("name", help="a network fault scenario (ieee39-fault, ieee39-classical, wscc9-classical, ...) "
@@ -653,10 +672,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="durations per contingency per round (1: bisection, the fewest runs)")
     sc.add_argument("--set", action="append", metavar="KEY=VALUE", help="build-parameter overrides, as for run")
     sc.add_argument("--out", required=True, metavar="DIR", help="the store folder (index.json + one file per round)")
-    sc.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
-    sc.add_argument("--workers", type=_positive_int, metavar="K", help="start a local Dask cluster of K processes")
-    sc.add_argument("--resume", action="store_true", help="continue an interrupted screening from its store")
+    _dask_options(sc, resume="continue an interrupted screening from its store")
     sc.set_defaults(func=_cmd_screen)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``slidingmode`` argument parser."""
+    common = _Parser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="print the full traceback of an internal error")
+    parser = _Parser(prog="slidingmode", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                     parents=[common])
+    parser.add_argument("--version", action="version", version=f"slidingmode {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True,
+                                metavar="{list,show,run,reproduce,sweep,screen,warmup,export}")
+    for add in (_add_list_show, _add_run, _add_reproduce, _add_warmup, _add_export, _add_sweep, _add_screen):
+        add(sub, common)
     return parser
 
 

@@ -53,7 +53,7 @@ from slidingmode._store import existing_store
 from slidingmode._version import __version__
 from slidingmode.engine import Grid, simulate
 from slidingmode.results import ScenarioInfo
-from slidingmode.scenarios import case_checks, get_scenario, prepare_scenario, split_overrides
+from slidingmode.scenarios import ScenarioSpec, case_checks, get_scenario, prepare_scenario, split_overrides
 
 __all__ = ["sweep", "plan_sweep", "SweepPlan", "SweepStore", "SweepError", "SweepWarning", "ChunkTask", "run_chunk",
            "run_chunks", "half_width", "metric_key", "connect", "describe", "SIGNAL_METRICS"]
@@ -243,49 +243,11 @@ def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, mon
         listed = sorted(k for k, v in params.items() if "." in k and np.ndim(v) > np.ndim(dparams[k][0]))
         raise SweepError(f"fixed values {listed or list(params)} hold {dparams.batch_size} values; a fixed value "
                          "(--set) is one value for every run: sweep several values with --grid KEY=v1,v2")
-    for k in perturb:
-        if "." in k:
-            dparams.split(k)  # raises naming the blocks
-        elif k not in spec.defaults:
-            raise KeyError(f"scenario {spec.id}: unknown parameter {k!r} in --perturb; known: "
-                           f"{', '.join(sorted(spec.defaults))}")
-    for m in metrics or ():
-        if ":" in m:
-            _, sig, start = _signal_metric(m)
-            if start >= run_grid.T:
-                raise SweepError(f"metric {m!r}: its window starts at {start:g} s, at or after the end of the run "
-                                 f"(T = {run_grid.T:g} s): every run would store NaN")
-            if sig not in diagram.signal_names():
-                raise SweepError(f"metric {m!r}: no signal {sig!r} in case {case!r}; signals: "
-                                 f"{sorted(diagram.signal_names())[:12]} ...")
-
-    # runs in C order over (axes..., sample)
-    shape = tuple(len(v) for v in axes.values()) + ((monte_carlo,) if monte_carlo else ())
-    n = math.prod(shape)
-    if n > MAX_RUNS:
-        raise SweepError(f"the sweep has {n:,} runs ({' x '.join(map(str, shape))}); at most {MAX_RUNS:,} in one "
-                         "sweep: split it into several stores")
-    index = np.indices(shape).reshape(len(shape), n)
-    values: dict[str, list] = {}
-    for j, (k, vals) in enumerate(axes.items()):
-        values[k] = [vals[i] for i in index[j]]
-    sample = index[-1] if monte_carlo else np.zeros(n, dtype=int)
-    rng = np.random.default_rng(seed)
-    for k, (kind, amount) in sorted(perturb.items()):
-        if k in values:
-            nominal = [np.asarray(v, dtype=float) for v in values[k]]
-        else:
-            v0 = dparams[k] if "." in k else prep.params[case][k]
-            try:
-                v0 = np.asarray(v0, dtype=float)
-            except (TypeError, ValueError):
-                raise SweepError(f"--perturb {k}: its value {v0!r} is not numeric") from None
-            nominal = [v0] * n
-        u = rng.uniform(-1.0, 1.0, size=(n, *np.shape(nominal[0])))
-        drawn = [nom * (1.0 + amount * u[i]) if kind == "rel" else nom + amount * u[i]
-                 for i, nom in enumerate(nominal)]
-        values[k] = [float(d) if np.ndim(d) == 0 else d.tolist() for d in drawn]
+    _check_names(spec, case, diagram, dparams, perturb, metrics, run_grid)
+    values, sample = _run_values(axes, monte_carlo, perturb, seed, lambda k: dparams[k] if "." in k
+                                 else prep.params[case][k])
     seeds = (int(seed) + sample).astype(np.int64)
+    n = len(seeds)
 
     # chunks: runs grouped by their build parameters (one build per group), at most `chunk` runs each;
     # every group is built and its diagram values checked (batched) before any run
@@ -308,6 +270,57 @@ def plan_sweep(scenario: str, grid: Mapping[str, Sequence] | None = None, *, mon
     return SweepPlan(spec, case, axes, monte_carlo, perturb, params, tuple(metrics) if metrics else None,
                      tuple(signals), int(seed), run_grid, bool(quick), chunk, values, seeds, chunks,
                      None if record is None else tuple(dict.fromkeys([*record, *signals])))
+
+
+def _check_names(spec: ScenarioSpec, case: str, diagram, dparams, perturb: dict, metrics, run_grid: Grid) -> None:
+    """The perturbed parameters and the signal metrics name what the built case has."""
+    for k in perturb:
+        if "." in k:
+            dparams.split(k)  # raises naming the blocks
+        elif k not in spec.defaults:
+            raise KeyError(f"scenario {spec.id}: unknown parameter {k!r} in --perturb; known: "
+                           f"{', '.join(sorted(spec.defaults))}")
+    for m in metrics or ():
+        if ":" in m:
+            _, sig, start = _signal_metric(m)
+            if start >= run_grid.T:
+                raise SweepError(f"metric {m!r}: its window starts at {start:g} s, at or after the end of the run "
+                                 f"(T = {run_grid.T:g} s): every run would store NaN")
+            if sig not in diagram.signal_names():
+                raise SweepError(f"metric {m!r}: no signal {sig!r} in case {case!r}; signals: "
+                                 f"{sorted(diagram.signal_names())[:12]} ...")
+
+
+def _run_values(axes: dict[str, list], monte_carlo: int | None, perturb: dict, seed: int,
+                nominal_of) -> tuple[dict[str, list], np.ndarray]:
+    """Every run's swept and perturbed values, in C order over (axes..., sample), and its sample number;
+    ``nominal_of(key)`` is the case's value of a perturbed key that is not swept."""
+    shape = tuple(len(v) for v in axes.values()) + ((monte_carlo,) if monte_carlo else ())
+    n = math.prod(shape)
+    if n > MAX_RUNS:
+        raise SweepError(f"the sweep has {n:,} runs ({' x '.join(map(str, shape))}); at most {MAX_RUNS:,} in one "
+                         "sweep: split it into several stores")
+    index = np.indices(shape).reshape(len(shape), n)
+    values: dict[str, list] = {}
+    for j, (k, vals) in enumerate(axes.items()):
+        values[k] = [vals[i] for i in index[j]]
+    sample = index[-1] if monte_carlo else np.zeros(n, dtype=int)
+    rng = np.random.default_rng(seed)
+    for k, (kind, amount) in sorted(perturb.items()):
+        if k in values:
+            nominal = [np.asarray(v, dtype=float) for v in values[k]]
+        else:
+            v0 = nominal_of(k)
+            try:
+                v0 = np.asarray(v0, dtype=float)
+            except (TypeError, ValueError):
+                raise SweepError(f"--perturb {k}: its value {v0!r} is not numeric") from None
+            nominal = [v0] * n
+        u = rng.uniform(-1.0, 1.0, size=(n, *np.shape(nominal[0])))
+        drawn = [nom * (1.0 + amount * u[i]) if kind == "rel" else nom + amount * u[i]
+                 for i, nom in enumerate(nominal)]
+        values[k] = [float(d) if np.ndim(d) == 0 else d.tolist() for d in drawn]
+    return values, sample
 
 
 def _perturbation(key: str, v: Any) -> tuple[str, float]:

@@ -158,31 +158,12 @@ def bounds(dyn: SlidingDynamics, box: Mapping[Any, Sequence[float]], *, params: 
     if not isinstance(box, Mapping):
         raise TypeError(f"bounds: box must be a mapping {{state: (lo, hi)}}, got {type(box).__name__}")
     fn = dyn.lambdify() if functions is None else functions
-    state_names = [s.name for s in dyn.x]
-    need = {s.name for s in (dyn.h.free_symbols | dyn.m.free_symbols)}
-    ranged: dict[str, tuple[float, float]] = {}
-    for k, v in box.items():
-        nm = _name(k)
-        if nm not in state_names and not (dyn.t is not None and nm == dyn.t.name) and nm != "t":
-            raise KeyError(f"box: {nm!r} is not a state; states: {state_names} (parameters go in params=)")
-        ranged[nm] = _interval(nm, v)
-    missing = [s for s in state_names if s in need and s not in ranged]
-    if missing:
-        raise ValueError(f"box: h or m depend on the states {missing}; give their ranges")
-    fixed: dict[str, float] = {}
-    pnames = set(fn.names)
-    for k, v in dict(params or {}).items():
-        nm = _name(k)
-        if nm not in pnames:
-            raise KeyError(f"params: {nm!r} is not a parameter of this σ^(r); parameters: {sorted(pnames)}")
-        if np.ndim(v) == 0:
-            fixed[nm] = float(v)
-        else:
-            ranged[nm] = _interval(nm, v)
+    ranged, fixed = _ranges(dyn, fn, box, params)
     var = list(ranged)
     lo = np.array([ranged[k][0] for k in var])
     hi = np.array([ranged[k][1] for k in var])
     d = len(var)
+    state_names = [s.name for s in dyn.x]
     col = {s: i for i, s in enumerate(state_names)}
 
     def evaluate(Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -215,24 +196,7 @@ def bounds(dyn: SlidingDynamics, box: Mapping[Any, Sequence[float]], *, params: 
     Z, h, m = Z[good], h[good], m[good]
 
     def extremum(values: np.ndarray, sign: float, which: int) -> tuple[float, np.ndarray]:
-        """max of sign·values: the best sample, refined by L-BFGS-B from the best few."""
-        order = np.argsort(-sign * values)
-        best_v, best_z = float(values[order[0]]), Z[order[0]]
-        if not optimize or d == 0:
-            return best_v, best_z
-        from scipy.optimize import minimize
-
-        def obj(z):
-            v = evaluate(np.asarray(z)[None, :])[which][0]
-            return -sign * v if np.isfinite(v) else np.inf
-
-        for i in order[:_STARTS]:
-            res = minimize(obj, Z[i], method="L-BFGS-B", bounds=[(0.0, 1.0)] * d)
-            z = np.clip(res.x, 0.0, 1.0)
-            v = float(evaluate(z[None, :])[which][0])
-            if np.isfinite(v) and sign * v > sign * best_v:
-                best_v, best_z = v, z
-        return best_v, best_z
+        return _extremum(lambda z: evaluate(z)[which], Z, values, sign, optimize)
 
     h_hi, z_hhi = extremum(h, 1.0, 0)
     h_lo, z_hlo = extremum(h, -1.0, 0)
@@ -267,6 +231,56 @@ def bounds(dyn: SlidingDynamics, box: Mapping[Any, Sequence[float]], *, params: 
                   h_range=(float(h_lo), float(h_hi)), m_range=(float(m_lo), float(m_hi)),
                   sign_change=sign_change, r=dyn.r, box=MappingProxyType(dict(ranged)),
                   fixed=MappingProxyType(fixed), samples=int(Z.shape[0]), u_ff=dyn.u_ff)
+
+
+def _ranges(dyn: SlidingDynamics, fn: SlidingFunctions, box: Mapping, params: Mapping | None
+            ) -> tuple[dict[str, tuple[float, float]], dict[str, float]]:
+    """The box's and the parameters' ranges ``{name: (lo, hi)}`` (states first) and the fixed parameters."""
+    state_names = [s.name for s in dyn.x]
+    need = {s.name for s in (dyn.h.free_symbols | dyn.m.free_symbols)}
+    ranged: dict[str, tuple[float, float]] = {}
+    for k, v in box.items():
+        nm = _name(k)
+        if nm not in state_names and not (dyn.t is not None and nm == dyn.t.name) and nm != "t":
+            raise KeyError(f"box: {nm!r} is not a state; states: {state_names} (parameters go in params=)")
+        ranged[nm] = _interval(nm, v)
+    missing = [s for s in state_names if s in need and s not in ranged]
+    if missing:
+        raise ValueError(f"box: h or m depend on the states {missing}; give their ranges")
+    fixed: dict[str, float] = {}
+    pnames = set(fn.names)
+    for k, v in dict(params or {}).items():
+        nm = _name(k)
+        if nm not in pnames:
+            raise KeyError(f"params: {nm!r} is not a parameter of this σ^(r); parameters: {sorted(pnames)}")
+        if np.ndim(v) == 0:
+            fixed[nm] = float(v)
+        else:
+            ranged[nm] = _interval(nm, v)
+    return ranged, fixed
+
+
+def _extremum(evaluate, Z: np.ndarray, values: np.ndarray, sign: float, optimize: bool) -> tuple[float, np.ndarray]:
+    """max of sign·values over the samples ``Z`` (unit-box coordinates): the best sample, refined by L-BFGS-B
+    from the best few; ``evaluate`` maps points ``(k, d)`` to the objective's values."""
+    order = np.argsort(-sign * values)
+    best_v, best_z = float(values[order[0]]), Z[order[0]]
+    d = Z.shape[1]
+    if not optimize or d == 0:
+        return best_v, best_z
+    from scipy.optimize import minimize
+
+    def obj(z):
+        v = evaluate(np.asarray(z)[None, :])[0]
+        return -sign * v if np.isfinite(v) else np.inf
+
+    for i in order[:_STARTS]:
+        res = minimize(obj, Z[i], method="L-BFGS-B", bounds=[(0.0, 1.0)] * d)
+        z = np.clip(res.x, 0.0, 1.0)
+        v = float(evaluate(z[None, :])[0])
+        if np.isfinite(v) and sign * v > sign * best_v:
+            best_v, best_z = v, z
+    return best_v, best_z
 
 
 def _fmt(point: Mapping) -> str:

@@ -1,7 +1,8 @@
 """Pure sliding-mode kernels and tables: plain functions of floats and arrays (NumPy and Numba).
 
 Nothing here knows about blocks, diagrams or grids. Engine kernels follow the
-contract of :mod:`slidingmode.blocks._base` (``update(x, u, p, tau, y)``).
+contract of :mod:`slidingmode.blocks._base` (``update(x, u, p, tau, y)``); to call one directly,
+build ``p`` with :func:`kernel_params`.
 """
 
 from slidingmode.algorithms._first_order import (
@@ -69,11 +70,11 @@ from slidingmode.algorithms._twisting import (
     twisting_implicit_update,
     twisting_update,
 )
-from slidingmode.algorithms._util import sat, sgn, spow, upow
+from slidingmode.algorithms._util import kernel_params, sat, sgn, spow, upow
 
 __all__ = [
-    # helpers
-    "sat", "sgn", "spow", "upow",
+    # helpers, and the parameter tuple to call a kernel directly
+    "sat", "sgn", "spow", "upow", "kernel_params",
     # Levant's robust exact differentiator and the super-twisting differentiator
     "RECURSIVE_SEQUENCE", "LEVANT_2003_SEQUENCE", "NONRECURSIVE_GAINS", "MAX_TABULATED_ORDER",
     "default_lam", "lam_to_k", "k_to_lam", "recursive_coefficients", "nonrecursive_coefficients",

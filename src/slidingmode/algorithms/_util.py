@@ -1,15 +1,20 @@
-"""Scalar helpers shared by the kernels: sign with ``sign(0) = 0`` and signed powers.
+"""Helpers shared by the kernels: sign with ``sign(0) = 0``, signed powers, and their parameter tuples.
 
-All helpers are Numba-compiled and also callable from Python.
+The scalar helpers are Numba-compiled and also callable from Python; :func:`kernel_params` builds
+the named parameter tuple ``p`` a kernel reads, to call one directly.
 """
 
 from __future__ import annotations
 
+import collections
 import math
+from typing import Any
+
+import numpy as np
 
 from slidingmode._jit import njit
 
-__all__ = ["sgn", "spow", "upow", "sat"]
+__all__ = ["sgn", "spow", "upow", "sat", "kernel_params"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -67,3 +72,46 @@ def sat(x: float) -> float:
     if x < -1.0:
         return -1.0
     return x
+
+
+def kernel_params(**values: Any) -> tuple:
+    """``p`` as the engine hands it to a kernel: a named tuple of ``values``, fields in the order given.
+
+    Numbers become floats and arrays float64 arrays (copies), as a block packs its parameters
+    (:meth:`Block.kernel_params <slidingmode.blocks.Block.kernel_params>`), so a kernel called
+    directly with it compiles for the types the engine uses. One class per field list, importable
+    by name, so Numba's on-disk cache finds a compiled kernel again in the next process.
+
+    >>> p = kernel_params(k=3, beta=[1.0, 2.0])
+    >>> p, type(p) is type(kernel_params(k=0.5, beta=(0, 0)))
+    (KernelParams(k=3.0, beta=array([1., 2.])), True)
+    """
+    arrays = [np.asarray(v, dtype=float) for v in values.values()]
+    return _params_class(tuple(values))(*[float(a) if a.ndim == 0 else a.copy() for a in arrays])
+
+
+_CLASSES: dict[tuple[str, ...], type] = {}
+_PREFIX = "_KernelParams_"
+
+
+def _params_class(names: tuple[str, ...]) -> type:
+    """The ``KernelParams`` class with fields ``names``, qualified ``_KernelParams_<len><name>...``."""
+    if names not in _CLASSES:
+        cls = collections.namedtuple("KernelParams", names)
+        cls.__qualname__ = _PREFIX + "".join(f"{len(n)}{n}" for n in names)
+        cls.__module__ = __name__
+        _CLASSES[names] = cls
+    return _CLASSES[names]
+
+
+def __getattr__(name: str) -> type:
+    """Rebuild a ``KernelParams`` class from its qualified name (how pickle and Numba's cache find it)."""
+    if not name.startswith(_PREFIX):
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    names, rest = [], name[len(_PREFIX):]
+    while rest:  # a field name never starts with a digit, so its length ends at the first non-digit
+        size = int(rest[:len(rest) - len(rest.lstrip("0123456789"))])
+        rest = rest[len(str(size)):]
+        names.append(rest[:size])
+        rest = rest[size:]
+    return _params_class(tuple(names))

@@ -46,13 +46,13 @@ def master_impedance_update(x, u, p, tau, y):
 
     Examples
     --------
+    At rest with ``f_h = 3``, ``f_e^d = 1``: ``u_m = -f_h + (M_m/M̄_m)(f_h - K_f f_e^d) = -3 + 2 (3 - 1)``.
+
     >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "M_m C_m Mbar_m Cbar_m Kbar_m K_f")
-    >>> p = P(M_m=2.0, C_m=1.0, Mbar_m=1.0, Cbar_m=0.0, Kbar_m=0.0, K_f=1.0)
+    >>> from slidingmode.algorithms import kernel_params
+    >>> p = kernel_params(M_m=2.0, C_m=1.0, Mbar_m=1.0, Cbar_m=0.0, Kbar_m=0.0, K_f=1.0)
     >>> y = np.zeros(1)
-    >>> master_impedance_update(np.zeros(0), np.array([0.0, 0.0, 3.0, 1.0]), p, 1e-4, y)
-    >>> float(y[0])   # -f_h + (M_m/M̄_m)(f_h - K_f f_e^d) = -3 + 2 (3 - 1)
+    >>> master_impedance_update(np.zeros(0), np.array([0.0, 0.0, 3.0, 1.0]), p, 1e-4, y); float(y[0])
     1.0
     """
     xm, vm, fh, fed = u[0], u[1], u[2], u[3]
@@ -92,16 +92,27 @@ def slave_impedance_update(x, u, p, tau, y):
 
     Examples
     --------
-    On the target (every error zero, no force) the law is zero and only ``S2`` stays at 0:
+    On the target (every error zero, no force) the law, ``I_e`` and ``Ω`` are zero and the state stays at 0:
 
     >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "M_s C_s Mbar_s Cbar_s Kbar_s K_p K_g K_i Mbar_m Cbar_m Kbar_m K_f")
-    >>> p = P(7.0, 0.9, 0.3, 0.5, 15.0, 1.0, 500.0, 0.1, 1.8641, 1.5, 0.01, 0.9)
+    >>> from slidingmode.algorithms import kernel_params
+    >>> p = kernel_params(M_s=7.0, C_s=0.9, Mbar_s=0.3, Cbar_s=0.5, Kbar_s=15.0, K_p=1.0, K_g=500.0, K_i=0.1,
+    ...                   Mbar_m=2.0, Cbar_m=0.0, Kbar_m=0.0, K_f=1.0)
     >>> x, y = np.zeros(3), np.zeros(3)
     >>> slave_impedance_update(x, np.zeros(9), p, 1e-4, y)
     >>> y.tolist(), x.tolist()
     ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+
+    With the master accelerating, ``f_h^d = 1`` gives the delayed 18.31 ``a_ff = f_h^d/M̄_m = 0.5``, so
+    ``u_s = M_s K_p a_ff = 3.5``; an acceleration â_m^d = 0.5 not yet followed gives ``I_e = -M̄_s K_p â_m^d``.
+    :func:`slave_impedance_acc_update`, whose feed-forward is â_m^d itself, agrees:
+
+    >>> u = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 0.0])
+    >>> y1, y2 = np.zeros(3), np.zeros(3)
+    >>> slave_impedance_update(np.zeros(3), u, p, 1e-4, y1)
+    >>> slave_impedance_acc_update(np.zeros(3), u, p, 1e-4, y2)
+    >>> np.round(y1, 12).tolist(), bool(np.allclose(y1, y2))
+    ([3.5, -0.15, 0.0], True)
     """
     _slave_impedance(x, u, p, tau, y, False)
 
@@ -110,20 +121,7 @@ def slave_impedance_update(x, u, p, tau, y):
 def slave_impedance_acc_update(x, u, p, tau, y):
     """Engine kernel: as :func:`slave_impedance_update` with the variant feed-forward ``M_s K_p â_m^d``.
 
-    Examples
-    --------
-    The two feed-forwards agree when â_m^d equals the delayed 18.31 (here both 0.5 m/s²):
-
-    >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "M_s C_s Mbar_s Cbar_s Kbar_s K_p K_g K_i Mbar_m Cbar_m Kbar_m K_f")
-    >>> p = P(7.0, 0.9, 0.3, 0.5, 15.0, 1.0, 500.0, 0.1, 2.0, 0.0, 0.0, 1.0)
-    >>> u = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 0.0])
-    >>> y1, y2 = np.zeros(3), np.zeros(3)
-    >>> slave_impedance_update(np.zeros(3), u, p, 1e-4, y1)
-    >>> slave_impedance_acc_update(np.zeros(3), u, p, 1e-4, y2)
-    >>> bool(np.allclose(y1, y2))
-    True
+    The two agree when â_m^d equals the delayed 18.31 (the example of :func:`slave_impedance_update`).
     """
     _slave_impedance(x, u, p, tau, y, True)
 
@@ -134,12 +132,13 @@ def slave_pd_update(x, u, p, tau, y):
 
     Examples
     --------
+    The slave at ``x_s = 0`` moving at 1 m/s, the delayed master at 0.01 m and at rest:
+    ``u_s = 200·0.01 + 40·(0 − 1) + 0.9·1``.
+
     >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "k_p k_d K_p C_s")
-    >>> y = np.zeros(1)
-    >>> slave_pd_update(np.zeros(0), np.array([0.0, 1.0, 0.01, 0.0]), P(200.0, 40.0, 1.0, 0.9), 1e-4, y)
-    >>> round(float(y[0]), 12)   # 200·0.01 + 40·(0 − 1) + 0.9·1
+    >>> from slidingmode.algorithms import kernel_params
+    >>> p, y = kernel_params(k_p=200.0, k_d=40.0, K_p=1.0, C_s=0.9), np.zeros(1)
+    >>> slave_pd_update(np.zeros(0), np.array([0.0, 1.0, 0.01, 0.0]), p, 1e-4, y); round(float(y[0]), 12)
     -37.1
     """
     xs, vs, xmd, vmd = u[0], u[1], u[2], u[3]

@@ -29,6 +29,25 @@ kernel                             ``p.k``        scheme (docs: models/discretiz
 The implicit kernel serves both forms (their right-hand sides are the same
 function). :func:`std_implicit_solve` is the closed-form implicit STD step,
 shared with the implicit super-twisting controller.
+
+Examples
+--------
+One step of each explicit kernel (n = 2, τ = 0.1, the default gains with L = 1) from the exact state
+``(f, f', f'') = (0, 0, 1)`` of ``f = t²/2`` at t = 0, reading ``f(0) = 0``. Both forms give the same
+step; the Taylor propagation lands on ``f(τ) = τ²/2`` exactly, the Euler one leaves z_0 behind:
+
+>>> from slidingmode.algorithms import kernel_params
+>>> lam = default_lam(2)
+>>> rec, non = (kernel_params(k=c(lam, 1.0)) for c in (recursive_coefficients, nonrecursive_coefficients))
+>>> for kernel, p in ((red_recursive_euler, rec), (red_recursive_taylor, rec),
+...                   (red_nonrecursive_euler, non), (red_nonrecursive_taylor, non)):
+...     x, y = np.array([0.0, 0.0, 1.0]), np.zeros(3)
+...     kernel(x, np.array([0.0]), p, 0.1, y)
+...     print(f"{kernel.__name__:23}", np.round(y, 6).tolist())
+red_recursive_euler     [0.0, 0.1, 1.0]
+red_recursive_taylor    [0.005, 0.1, 1.0]
+red_nonrecursive_euler  [0.0, 0.1, 1.0]
+red_nonrecursive_taylor [0.005, 0.1, 1.0]
 """
 
 from __future__ import annotations
@@ -275,16 +294,7 @@ def red_recursive_euler(x, u, p, tau, y):
     O(τ^(n-i+1)) (docs: models/discretizations#euler): z_i lags i half-steps, error
     ≈ (iτ/2)|f^(i+1)| (measured; for i = 1 half a step,
     e.g. n = 2, sin t, τ = 1e-4: 5.004e-5). For n = 1 it equals the Taylor
-    scheme bit for bit.
-
-    Examples
-    --------
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "k")
-    >>> x, y = np.zeros(2), np.zeros(2)
-    >>> red_recursive_euler(x, np.array([1.0]), P(k=np.array([1.5, 1.1])), 0.1, y)
-    >>> np.round(y, 4).tolist()
-    [0.15, 0.11]
+    scheme bit for bit. The module example compares the four explicit kernels.
     """
     _explicit_step(x, u, p.k, tau, y, x.shape[0] - 1, True, False)
 
@@ -296,16 +306,7 @@ def red_recursive_taylor(x, u, p, tau, y):
     ``z_j <- z_j + tau v_j + sum_(m=2..n-j) tau^m/m! z_(j+m)`` (old state on the
     right). This is the scheme for which Levant's accuracy
     ``|z_i - f^(i)| <= mu_i L tau^(n-i+1)`` holds (docs: models/differentiators#accuracy). Arguments as
-    :func:`red_recursive_euler`; output labelled t_(k+1).
-
-    Examples
-    --------
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "k")
-    >>> x, y = np.zeros(3), np.zeros(3)
-    >>> red_recursive_taylor(x, np.array([1.0]), P(k=np.array([2.0, 1.5, 1.1])), 0.1, y)
-    >>> np.round(y, 4).tolist()
-    [0.2, 0.2121, 0.11]
+    :func:`red_recursive_euler`; output labelled t_(k+1) (the module example: exact on ``t²/2`` for n = 2).
     """
     _explicit_step(x, u, p.k, tau, y, x.shape[0] - 1, True, True)
 
@@ -317,16 +318,7 @@ def red_nonrecursive_euler(x, u, p, tau, y):
     ``e = z_0 - f_k``, ``z_(n+1) := 0``, coefficients ``p.k[j] = kappa[j] L^((j+1)/(n+1))``
     (:func:`nonrecursive_coefficients`). The same right-hand side as the
     recursive form up to round-off (docs: models/differentiators#red). For n = 1 with
-    ``p.k = (k_sqrt, k_sign)`` this is the explicit STD (eq. (18.23)).
-
-    Examples
-    --------
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "k")
-    >>> x, y = np.zeros(2), np.zeros(2)
-    >>> red_nonrecursive_euler(x, np.array([1.0]), P(k=np.array([1.5, 1.1])), 0.1, y)
-    >>> np.round(y, 4).tolist()
-    [0.15, 0.11]
+    ``p.k = (k_sqrt, k_sign)`` this is the explicit STD (eq. (18.23)). See the module example.
     """
     _explicit_step(x, u, p.k, tau, y, x.shape[0] - 1, False, False)
 
@@ -335,16 +327,7 @@ def red_nonrecursive_euler(x, u, p, tau, y):
 def red_nonrecursive_taylor(x, u, p, tau, y):
     """Non-recursive RED with the Livne & Levant (2014) matching propagation.
 
-    Arguments as :func:`red_nonrecursive_euler`; output labelled t_(k+1).
-
-    Examples
-    --------
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "k")
-    >>> x, y = np.zeros(3), np.zeros(3)
-    >>> red_nonrecursive_taylor(x, np.array([1.0]), P(k=np.array([2.0, 2.12, 1.1])), 0.1, y)
-    >>> np.round(y, 4).tolist()
-    [0.2, 0.212, 0.11]
+    Arguments as :func:`red_nonrecursive_euler`; output labelled t_(k+1). See the module example.
     """
     _explicit_step(x, u, p.k, tau, y, x.shape[0] - 1, False, True)
 
@@ -360,12 +343,15 @@ def explicit_kernel(n: int, recursive: bool, taylor: bool):
 
     Examples
     --------
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "k")
-    >>> kernel = explicit_kernel(2, True, True)
-    >>> x, y = np.zeros(3), np.zeros(3)
-    >>> kernel(x, np.array([1.0]), P(k=np.array([2.0, 1.5, 1.1])), 0.1, y); np.round(y, 4).tolist()
-    [0.2, 0.2121, 0.11]
+    The same step as the generic kernel, bit for bit (n = 3, L = 10, from a state off the signal):
+
+    >>> from slidingmode.algorithms import kernel_params
+    >>> p, f = kernel_params(k=recursive_coefficients(default_lam(3), 10.0)), np.array([0.5])
+    >>> x1, y1, y2 = np.array([0.1, -0.2, 0.3, 1.0]), np.zeros(4), np.zeros(4)
+    >>> x2 = x1.copy()
+    >>> red_recursive_taylor(x1, f, p, 1e-3, y1); explicit_kernel(3, True, True)(x2, f, p, 1e-3, y2)
+    >>> bool(np.array_equal(y1, y2) and np.array_equal(x1, x2))
+    True
     """
     n, recursive, taylor = int(n), bool(recursive), bool(taylor)
 
@@ -521,10 +507,11 @@ def red_implicit(x, u, p, tau, y):
 
     Examples
     --------
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "k")
+    From rest reading ``f = 1`` (n = 2, τ = 0.1): off the sliding set, z_2 moves by ``τ k_2``:
+
+    >>> from slidingmode.algorithms import kernel_params
     >>> x, y = np.zeros(3), np.zeros(3)
-    >>> red_implicit(x, np.array([1.0]), P(k=np.array([2.0, 2.12, 1.1])), 0.1, y)
+    >>> red_implicit(x, np.array([1.0]), kernel_params(k=[2.0, 2.12, 1.1]), 0.1, y)
     >>> np.round(y, 4).tolist()
     [0.194, 0.2083, 0.11]
     """

@@ -23,6 +23,24 @@ Kernel layout (``euler`` only): ``x = (x̂1, x̃2, x̂2, Θ̃)``, ``u = (x1,)``,
 ``p.auto``, ``p.velocity_hat`` where ``auto = 1`` selects the automatic flags and
 ``velocity_hat = 1`` outputs x̂2 instead of x̃2; ``y = (velocity, acceleration)`` from the
 *pre-update* state: velocity x̃2 (or x̂2) and acceleration x̂̇2, or Θ̃ while E2 = 1 (labelled t_k).
+
+Examples
+--------
+The two STO steps from ``x̂ = (0, 0)`` reading ``x1 = 1`` (α = 1.1, λ = 1.5, τ = 0.1). The Euler step
+corrects with the old error, ``x̂1⁺ = τ λ ⌈1⌋^(1/2)``; the implicit step with the new one, so that
+``x̂1⁺ = τ (x̂2⁺ + λ ⌈x1 - x̂1⁺⌋^(1/2))``:
+
+>>> import numpy as np
+>>> from slidingmode.algorithms import kernel_params
+>>> p = kernel_params(alpha=1.1, lam=1.5)
+>>> for step in (sto_update_euler, sto_update_implicit):
+...     x, y = np.zeros(2), np.zeros(2)
+...     step(x, np.array([1.0]), p, 0.1, y)
+...     print(step.__name__, np.round(y, 6).tolist())
+sto_update_euler [0.15, 0.11]
+sto_update_implicit [0.149346, 0.11]
+>>> bool(np.isclose(y[0], 0.1 * (y[1] + 1.5 * np.sqrt(1.0 - y[0]))))
+True
 """
 
 from __future__ import annotations
@@ -52,18 +70,7 @@ _SBSParams = collections.namedtuple("_SBSParams", ("alpha1", "lam1", "alpha2", "
 
 @njit(cache=True, error_model="numpy")
 def sto_update_euler(x, u, p, tau, y):
-    """Engine kernel: super-twisting observer, explicit Euler (post-update outputs).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "alpha lam")
-    >>> x, y = np.array([0.0, 0.0]), np.zeros(2)
-    >>> sto_update_euler(x, np.array([1.0]), P(alpha=1.1, lam=1.5), 0.1, y)
-    >>> np.round(y, 6).tolist()
-    [0.15, 0.11]
-    """
+    """Engine kernel: super-twisting observer, explicit Euler (post-update outputs; see the module example)."""
     e = u[0] - x[0]
     fhat = u[1] if u.shape[0] > 1 else 0.0
     x1, x2 = x[0], x[1]
@@ -76,17 +83,7 @@ def sto_update_euler(x, u, p, tau, y):
 @njit(cache=True, error_model="numpy")
 def sto_update_implicit(x, u, p, tau, y):
     """Engine kernel: super-twisting observer, implicit Euler in closed form
-    (docs: models/discretizations#implicit-std).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "alpha lam")
-    >>> x, y = np.array([0.0, 1.0]), np.zeros(2)
-    >>> sto_update_implicit(x, np.array([1e-2]), P(alpha=1.1, lam=1.5), 1e-2, y)
-    >>> np.round(y, 6).tolist()
-    [0.01, 1.0]
+    (docs: models/discretizations#implicit-std); compared with :func:`sto_update_euler` in the module example.
     """
     fhat = u[1] if u.shape[0] > 1 else 0.0
     _, z0, z1 = std_implicit_solve(x[0], x[1] + tau * fhat, u[0], tau, p.lam, p.alpha)
@@ -104,12 +101,14 @@ def sbs_update_euler(x, u, p, tau, y):
 
     Examples
     --------
+    With the chapter's gains and fixed flags (1, 0), from rest reading ``x1 = 0.01``: ``x̂1`` moves by
+    ``τ λ1 ⌈e1⌋^(1/2) = 0.001`` and ``x̃2`` by ``τ α1 = 0.1``; the outputs are the old state's:
+
     >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "alpha1 lam1 alpha2 lam2 E1 E2 eps1 eps2 auto velocity_hat")
-    >>> x, y = np.array([0.0, 0.0, 0.0, 0.0]), np.zeros(2)
-    >>> p = P(alpha1=100.0, lam1=10.0, alpha2=200.0, lam2=750.0, E1=1.0, E2=0.0, eps1=1e-3, eps2=1e-3,
-    ...       auto=0.0, velocity_hat=0.0)
+    >>> from slidingmode.algorithms import kernel_params
+    >>> p = kernel_params(alpha1=100.0, lam1=10.0, alpha2=200.0, lam2=750.0, E1=1.0, E2=0.0, eps1=1e-3,
+    ...                   eps2=1e-3, auto=0.0, velocity_hat=0.0)
+    >>> x, y = np.zeros(4), np.zeros(2)
     >>> sbs_update_euler(x, np.array([0.01]), p, 1e-3, y)
     >>> np.round(x, 6).tolist(), np.round(y, 6).tolist()
     ([0.001, 0.1, 0.0, 0.0], [0.0, 0.0])

@@ -9,6 +9,24 @@ Kernel contract (engine ABI, see :mod:`slidingmode.blocks._base`):
 ``qc_update(x, u, p, tau, y)`` with ``x`` empty (stateless), ``u = (σ, σ̇, …, σ^(r-1))``
 (or the differentiator's ``z``), named parameters ``p.alpha``, ``p.direction``, ``p.u_ff``
 and ``p.beta`` (the array beta_1..beta_(r-1)), and ``y = (u,)``; ``r = len(u)``.
+
+Examples
+--------
+For r = 3 (Levant's gains beta = (1, 2)) the generic kernel, the kernel compiled for r = 3 and the
+closed form of eq. (18.18) give the same control: bit for bit between the kernels, to rounding
+with the closed form:
+
+>>> import numpy as np
+>>> from slidingmode.algorithms import kernel_params
+>>> p = kernel_params(alpha=2.0, direction=1.0, u_ff=0.0, beta=LEVANT_QC_BETA[3])
+>>> x, y, y3 = np.zeros(0), np.zeros(1), np.zeros(1)
+>>> for s in ([1.0, 0.0, 0.0], [0.5, -0.2, 0.1], [-0.3, 1.0, 0.2]):
+...     qc_update(x, np.array(s), p, 1e-3, y)
+...     qc_kernel(3)(x, np.array(s), p, 1e-3, y3)
+...     print(round(float(y[0]), 6), bool(y3[0] == y[0]), round(qc_closed_form_r3(*s, alpha=2.0), 6))
+-2.0 True -2.0
+-1.086249 True -1.086249
+-0.857134 True -0.857134
 """
 
 from __future__ import annotations
@@ -100,18 +118,8 @@ def qc_update(x, u, p, tau, y):
     """Engine kernel of the quasi-continuous controller (stateless), eq. (18.15).
 
     ``y[0] = u_ff - direction * alpha * Ψ_(r-1)(u)`` with ``p.alpha``, ``p.direction``,
-    ``p.u_ff``, ``p.beta`` (beta_1..beta_(r-1)) and ``r = len(u)``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "alpha direction u_ff beta")
-    >>> y = np.zeros(1)
-    >>> p = P(alpha=2.0, direction=1.0, u_ff=0.0, beta=np.array([1.0]))
-    >>> qc_update(np.zeros(0), np.array([0.5, 0.0]), p, 1e-3, y)
-    >>> float(y[0])
-    -2.0
+    ``p.u_ff``, ``p.beta`` (beta_1..beta_(r-1)) and ``r = len(u)``. The module example checks it
+    against :func:`qc_kernel` and the closed form.
     """
     y[0] = p.u_ff - p.direction * p.alpha * _psi(u, p.beta, u.shape[0])
 
@@ -120,16 +128,7 @@ def qc_update(x, u, p, tau, y):
 def qc_kernel(r: int):
     """:func:`qc_update` compiled for one relative degree ``r`` (unrolled recursion, constant exponents).
 
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "alpha direction u_ff beta")
-    >>> y = np.zeros(1)
-    >>> p = P(alpha=2.0, direction=1.0, u_ff=0.0, beta=np.array([1.0]))
-    >>> qc_kernel(2)(np.zeros(0), np.array([0.5, 0.0]), p, 1e-3, y)
-    >>> float(y[0])
-    -2.0
+    Same results bit for bit (the module example); the blocks use it.
     """
     r = int(r)
 

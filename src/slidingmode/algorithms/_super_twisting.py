@@ -23,6 +23,22 @@ Discretizations (the integrator state ``v`` advances at the sample instants with
 
 Kernel layout: ``x = (v,)``, ``u = (σ,)``, ``y = (u,)``; named parameters ``p.k1``, ``p.k2``,
 ``p.direction``, ``p.u_ff``, ``p.g`` (:class:`~slidingmode.blocks.SuperTwistingControllerParams`).
+
+Examples
+--------
+Both steps from the same state near the sliding set (σ = 10⁻⁶, v = 0; k1 = 1, k2 = 1.1, τ = 10 ms).
+The Euler step answers ``-k1 ⌈σ⌋^(1/2)``, ten times the control that zeroes σ, and moves v by the
+full ``τ k2``; the implicit step answers ``-σ/τ``, which brings σ to zero, and moves v by as much:
+
+>>> import numpy as np
+>>> from slidingmode.algorithms import kernel_params
+>>> p = kernel_params(k1=1.0, k2=1.1, direction=1.0, u_ff=0.0, g=1.0)
+>>> for step in (sta_update_euler, sta_update_implicit):
+...     x, y = np.zeros(1), np.zeros(1)
+...     step(x, np.array([1e-6]), p, 1e-2, y)
+...     print(step.__name__, "u =", round(float(y[0]), 6), "v+ =", round(float(x[0]), 6))
+sta_update_euler u = -0.001 v+ = -0.011
+sta_update_implicit u = -0.0001 v+ = -0.0001
 """
 
 from __future__ import annotations
@@ -70,16 +86,7 @@ def sta_update_euler(x, u, p, tau, y):
 
     ``y[0] = u_ff + direction·(-k1 ⌈σ⌋^(1/2) + v)``, then ``v <- v - τ k2 sign σ``;
     ``x = (v,)``, ``u = (σ,)``, ``p.k1``, ``p.k2``, ``p.direction``, ``p.u_ff`` (``p.g`` unused here).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "k1 k2 direction u_ff g")
-    >>> x, y = np.array([0.5]), np.zeros(1)
-    >>> sta_update_euler(x, np.array([4.0]), P(k1=1.0, k2=2.0, direction=1.0, u_ff=0.0, g=1.0), 0.1, y)
-    >>> float(y[0]), float(x[0])
-    (-1.5, 0.3)
+    Compared with :func:`sta_update_implicit` in the module example.
     """
     s = u[0]
     v = x[0]
@@ -91,17 +98,7 @@ def sta_update_euler(x, u, p, tau, y):
 def sta_update_implicit(x, u, p, tau, y):
     """Engine kernel: implicit super-twisting controller (Acary-Brogliato), docs: models/controllers#super-twisting.
 
-    Same layout as :func:`sta_update_euler`.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "k1 k2 direction u_ff g")
-    >>> x, y = np.array([0.0]), np.zeros(1)
-    >>> sta_update_implicit(x, np.array([1e-6]), P(k1=1.0, k2=1.1, direction=1.0, u_ff=0.0, g=1.0), 1e-2, y)
-    >>> round(float(y[0]), 6), round(float(x[0]), 6)
-    (-0.0001, -0.0001)
+    Same layout as :func:`sta_update_euler`, with which the module example compares it.
     """
     w, v_next = sta_implicit_step(u[0], x[0], p.k1, p.k2, tau, p.g)
     y[0] = p.u_ff + p.direction * w

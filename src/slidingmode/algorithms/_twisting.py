@@ -23,6 +23,21 @@ Nested 2-sliding [Levant, IEEE TAC 50(11), 2005], the switching curve of the r =
 quasi-continuous law (the chapter's eq. (18.24) read as ``sign``):
     ``u = u_ff - direction·alpha·sign(σ̇ + beta ⌈σ⌋^(1/2))``.
     Named parameters: ``p.alpha``, ``p.beta``, ``p.direction``, ``p.u_ff``.
+
+Examples
+--------
+Explicit and implicit twisting on the same sample: on σ = 0, moving at σ̇ = 0.3, with τ = 10 ms.
+The explicit law applies ``-r2`` and drives σ̇ past zero to ``0.3 - τ·100 = -0.7`` (numerical
+chattering); the implicit law returns ``-σ̇/(τ g)`` and stops the motion in one step:
+
+>>> import numpy as np
+>>> from slidingmode.algorithms import kernel_params
+>>> p = kernel_params(r1=200.0, r2=100.0, direction=1.0, u_ff=0.0, g=1.0)
+>>> sigma, y = np.array([0.0, 0.3]), np.zeros(1)
+>>> twisting_update(np.zeros(0), sigma, p, 0.01, y); float(y[0])
+-100.0
+>>> twisting_implicit_update(np.zeros(0), sigma, p, 0.01, y); round(float(y[0]), 9)
+-30.0
 """
 
 from __future__ import annotations
@@ -38,18 +53,7 @@ def twisting_update(x, u, p, tau, y):
     """Engine kernel: twisting controller ``u_ff - direction·(r1 sign σ + r2 sign σ̇)``.
 
     ``x`` empty, ``u = (σ, σ̇)``, ``y = (u,)``; ``p.r1``, ``p.r2``, ``p.direction``, ``p.u_ff``
-    (``p.g`` unused here).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "r1 r2 direction u_ff g")
-    >>> y = np.zeros(1)
-    >>> twisting_update(np.zeros(0), np.array([1.0, -1.0]), P(r1=2.0, r2=1.0, direction=1.0, u_ff=0.0, g=1.0),
-    ...                 1e-3, y)
-    >>> float(y[0])
-    -1.0
+    (``p.g`` unused here). Compared with :func:`twisting_implicit_update` in the module example.
     """
     y[0] = p.u_ff - p.direction * (p.r1 * sgn(u[0]) + p.r2 * sgn(u[1]))
 
@@ -103,18 +107,7 @@ def twisting_implicit_update(x, u, p, tau, y):
 
     ``x`` empty, ``u = (σ, σ̇)``, ``y = (u,)``; ``p.r1``, ``p.r2``, ``p.direction``, ``p.u_ff``, ``p.g``.
     The prediction uses the law's own frame (``direction`` applied to σ), so σ and
-    σ̇ enter as measured.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "r1 r2 direction u_ff g")
-    >>> y = np.zeros(1)
-    >>> p = P(r1=200.0, r2=100.0, direction=1.0, u_ff=0.0, g=1.0)
-    >>> twisting_implicit_update(np.zeros(0), np.array([0.0, 0.3]), p, 0.01, y)
-    >>> round(float(y[0]), 9)   # stops σ̇ = 0.3 in one step of 10 ms
-    -30.0
+    σ̇ enter as measured. Compared with :func:`twisting_update` in the module example.
     """
     w = twisting_implicit_solve(u[0], u[1], tau, p.g, p.r1, p.r2)
     y[0] = p.u_ff - p.direction * (-w / (tau * p.g))
@@ -128,13 +121,12 @@ def nested_update(x, u, p, tau, y):
 
     Examples
     --------
+    Above the switching curve ``σ̇ = -beta ⌈σ⌋^(1/2)`` the law is ``-alpha``:
+
     >>> import numpy as np
-    >>> from collections import namedtuple
-    >>> P = namedtuple("P", "alpha beta direction u_ff")
-    >>> y = np.zeros(1)
-    >>> nested_update(np.zeros(0), np.array([4.0, -1.0]), P(alpha=2.0, beta=1.0, direction=1.0, u_ff=0.0),
-    ...               1e-3, y)
-    >>> float(y[0])
+    >>> from slidingmode.algorithms import kernel_params
+    >>> p, y = kernel_params(alpha=2.0, beta=1.0, direction=1.0, u_ff=0.0), np.zeros(1)
+    >>> nested_update(np.zeros(0), np.array([4.0, -1.0]), p, 1e-3, y); float(y[0])   # σ̇ + 2 = 1 > 0
     -2.0
     """
     y[0] = p.u_ff - p.direction * p.alpha * sgn(u[1] + p.beta * spow(u[0], 0.5))

@@ -109,12 +109,17 @@ def total_variation(t: Any, x: Any, *, window=None, per_second: bool = False) ->
 
     Examples
     --------
+    On the sliding set the explicit sign law ``u = -k sign σ`` switches every sample, so
+    ``TV(u)`` per second is ``2k/τ``; a smooth control of the same size, ``-k sin 2πt``, gives
+    ``4k`` per period:
+
     >>> import numpy as np
-    >>> t = np.linspace(0.0, 2 * np.pi, 10001)
-    >>> round(float(total_variation(t, np.sin(t))), 6)
-    4.0
-    >>> round(float(total_variation(t, np.sin(t), per_second=True)), 4)
-    0.6366
+    >>> tau, k = 1e-3, 3.0
+    >>> t = tau * np.arange(1001)                  # one second at the sample period
+    >>> u_sign = -k * (-1.0) ** np.arange(1001)    # σ changes sign every sample
+    >>> u_smooth = -k * np.sin(2 * np.pi * t)
+    >>> total_variation(t, np.stack([u_sign, u_smooth]), per_second=True).round(6).tolist()
+    [6000.0, 12.0]
     """
     t, x = _series(t, x)
     t, x = _window(t, x, window)
@@ -200,14 +205,19 @@ def rms_error(t: Any, x: Any, reference: float | np.ndarray | Callable = 0.0, *,
 
     Examples
     --------
+    Tracking a reference with a 50 Hz ripple of amplitude 0.02: the error's RMS is ``0.02/√2``.
+
     >>> import numpy as np
-    >>> t = np.linspace(0.0, 2 * np.pi, 10001)
-    >>> round(float(rms_error(t, np.sin(t))), 6)
-    0.707107
-    >>> round(float(rms_error(t, np.sin(t) + 0.1, np.sin)), 6)
-    0.1
-    >>> float(rms_error([0.0, 1.0, 2.0], [3.0, 0.0, 0.0], rule="samples"))   # sqrt(9 / 3)
-    1.7320508075688772
+    >>> t = np.linspace(0.0, 1.0, 1001)
+    >>> x = np.cos(2 * np.pi * t) + 0.02 * np.sin(2 * np.pi * 50 * t)
+    >>> round(float(rms_error(t, x, lambda s: np.cos(2 * np.pi * s))), 6)
+    0.014142
+
+    The two rules on three samples: the trapezoid weighs the end samples half, ``sqrt(4.5 / 2)``;
+    ``"samples"`` weighs each alike, ``sqrt(9 / 3)``:
+
+    >>> [float(rms_error([0.0, 1.0, 2.0], [3.0, 0.0, 0.0], rule=r)) for r in ("trapezoid", "samples")]
+    [1.5, 1.7320508075688772]
     """
     if rule not in ("trapezoid", "samples"):
         raise ValueError(f"rule={rule!r}; expected 'samples' or 'trapezoid'")

@@ -214,6 +214,57 @@ def test_kernel_helpers_named_like_the_loop_s_own_do_not_clash():
     np.testing.assert_array_equal(res["h.y"], ref["h.y"])
 
 
+_BIG = (-7, -3, -2, 2, 3, 7)  # divisors of INT64_MIN: b * (a // b) leaves int64 for b = 3, 7
+
+
+def floor_table(t, u, p, y):
+    """``a // b`` and ``a % b`` for a in -7..7, b in -3..3 (0 included), then for a = INT64_MIN (from u)."""
+    i = 0
+    lo = int(u[0])
+    for a in range(lo, 1 - lo):
+        for b in range(-3, 4):
+            y[i] = a // b
+            y[i + 1] = a % b
+            i += 2
+    big = int(u[1])
+    for b in _BIG:
+        y[i] = big // b
+        y[i + 1] = big % b
+        i += 2
+
+
+def test_integer_floordiv_and_mod_keep_python_s_signs_in_c():
+    from slidingmode.blocks import Constant, ConstantParams, StaticBlock
+
+    pairs = [(a, b) for a in range(-7, 8) for b in range(-3, 4)] + [(-2**63, b) for b in _BIG]
+
+    class Table(StaticBlock):
+        output = staticmethod(floor_table)
+
+        def __init__(self, name):
+            self.inputs, self.outputs = {"u": 2}, {"y": 2 * len(pairs)}
+            super().__init__(name)
+
+    loop = Diagram([Constant("c", ConstantParams(value=[-7.0, -2.0**63])), Table("t")], connect={"t.u": "c.y"})
+    want = [float(v) for a, b in pairs for v in ((a // b, a % b) if b else (0, 0))]  # 0 for b == 0, as Numba
+    for backend in ("c", "numba"):  # the Python kernel itself would raise for b == 0
+        res = simulate(loop, {}, grid=Grid(dt=0.01, T=0.02), backend=backend)
+        assert np.asarray(res["t.y"])[-1].tolist() == want, backend
+
+
+def mod_only(a, b):
+    return a % b
+
+
+def test_a_helper_brings_the_helpers_it_calls_first():
+    from slidingmode._c99 import INT, Unit
+
+    unit = Unit("t")
+    unit.translate(mod_only, (INT, INT))
+    code = unit.code()
+    assert unit.helpers == {"mod"} and code.index("sm_floordiv(int64_t") < code.index("sm_mod(int64_t")
+
+
 def u64_compare(z):
     return 1.0 if np.uint64(z) > -1 else 0.0  # Numba compares uint64 with int64 as float64
 

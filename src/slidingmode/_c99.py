@@ -258,10 +258,20 @@ class Unit:
         return name, ret
 
     def code(self) -> str:
-        """Every function written, helpers first, callees before callers."""
+        """Every function written, helpers first (each after the helpers it calls), callees before callers."""
         huge = "HUGE_VALF" if self.real == "float" else "HUGE_VAL"
+        helpers: list[str] = []
+
+        def add(h: str) -> None:
+            for needed in _HELPER_NEEDS.get(h, ()):
+                add(needed)
+            if h not in helpers:
+                helpers.append(h)
+
+        for h in sorted(self.helpers):
+            add(h)
         parts = [_HELPERS[h].replace("real", self.real).replace("RSUF", self.fsuf).replace("HUGEV", huge)
-                 .replace("static ", f"{self.linkage} ", 1) for h in sorted(self.helpers)]
+                 .replace("static ", f"{self.linkage} ", 1) for h in helpers]
         parts += [self.functions[k][1] for k in self.order]
         return "\n\n".join(parts)
 
@@ -323,22 +333,20 @@ _HELPERS = {
 }""",
     "mod": """static int64_t sm_mod(int64_t a, int64_t b)
 {
-    /* Python's a % b on integers (sign of b); 0 for b == 0 (NumPy's error model) */
-    int64_t m;
+    /* Python's a % b on integers, a - b * (a // b) (sign of b); 0 for b == 0 (NumPy's error model).
+       In uint64: b * (a // b) may leave int64 (a = INT64_MIN, b = 3) where the result does not */
     if (b == 0) {
         return 0;
     }
-    m = a % b;
-    if (m != 0 && ((m < 0) != (b < 0))) {
-        m += b;
-    }
-    return m;
+    return (int64_t)((uint64_t)a - (uint64_t)b * (uint64_t)sm_floordiv(a, b));
 }""",
     "iabs": """static int64_t sm_iabs(int64_t a)
 {
     return a < 0 ? -a : a;
 }""",
 }
+#: helpers that call other helpers: those are written first
+_HELPER_NEEDS = {"mod": ("floordiv",)}
 # Python's min(a, b)/max(a, b): b only when b < a (b > a), so a NaN in b is never taken
 _HELPERS.update({f"{p}{name}": f"static {t} sm_{p}{name}({t} a, {t} b)\n{{\n    return b {op} a ? b : a;\n}}"
                  for p, t in (("", "real"), ("i", "int64_t")) for name, op in (("max", ">"), ("min", "<"))})

@@ -85,6 +85,10 @@ def kernel_params(**values: Any) -> tuple:
     >>> p = kernel_params(k=3, beta=[1.0, 2.0])
     >>> p, type(p) is type(kernel_params(k=0.5, beta=(0, 0)))
     (KernelParams(k=3.0, beta=array([1., 2.])), True)
+    >>> import pickle
+    >>> q = kernel_params(k1=1.0, M_s=7.0)
+    >>> type(pickle.loads(pickle.dumps(q))) is type(q)
+    True
     """
     arrays = [np.asarray(v, dtype=float) for v in values.values()]
     return _params_class(tuple(values))(*[float(a) if a.ndim == 0 else a.copy() for a in arrays])

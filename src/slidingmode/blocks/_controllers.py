@@ -9,6 +9,8 @@ The control direction and an equilibrium feed-forward are parameters of every la
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from slidingmode.algorithms._first_order import (
@@ -34,14 +36,38 @@ __all__ = [
 _DIRECTION_DOC = "control direction sign(dσ^(r)/du): +1 or -1 (docs: models/conventions#control-direction)"
 
 
-def _check_direction(params) -> None:
-    d = np.asarray(params.direction)
-    if not np.all(np.abs(d) == 1.0):
-        raise ValueError(f"{type(params).__name__}.direction={float(np.ravel(d)[0])!r} [-] must be 1 or -1")
+# The fields of every law's parameters, u = u_ff - direction·(…). Each class places them among its own fields
+# (that order is the positional and packing order; a dataclass base class would put them first).
+def _direction() -> Any:
+    """The ``direction`` field of a sliding law's parameters (±1, checked by :func:`_law_params`)."""
+    return param(1.0, unit="-", doc=_DIRECTION_DOC, ge=-1, le=1)
+
+
+def _u_ff() -> Any:
+    """The ``u_ff`` field of a sliding law's parameters."""
+    return param(0.0, unit="[u]", doc="equilibrium feed-forward added to the law")
+
+
+def _law_params(cls: type) -> type:
+    """:func:`~slidingmode.params.paramclass` for a sliding law's parameters: the class's own ``_check``
+    (if any), then ``direction`` must be 1 or -1."""
+    if not {"direction", "u_ff"} <= set(cls.__annotations__):
+        raise TypeError(f"{cls.__name__}: a sliding law's parameters declare direction and u_ff")
+    own_check = cls.__dict__.get("_check")
+
+    def _check(self: Any) -> None:
+        if own_check is not None:
+            own_check(self)
+        d = np.asarray(self.direction)
+        if not np.all(np.abs(d) == 1.0):
+            raise ValueError(f"{type(self).__name__}.direction={float(np.ravel(d)[0])!r} [-] must be 1 or -1")
+
+    cls._check = _check
+    return paramclass(cls)
 
 
 # --------------------------------------------------------------------------- quasi-continuous
-@paramclass
+@_law_params
 class QuasiContinuousParams:
     """Parameters of :class:`QuasiContinuous` (eqs. (18.12)-(18.15)).
 
@@ -60,13 +86,10 @@ class QuasiContinuousParams:
     """
 
     alpha: float = param(1.0, unit="[u]", doc="control magnitude alpha > 0", gt=0)
-    direction: float = param(1.0, unit="-", doc=_DIRECTION_DOC, ge=-1, le=1)
-    u_ff: float = param(0.0, unit="[u]", doc="equilibrium feed-forward added to the law")
+    direction: float = _direction()
+    u_ff: float = _u_ff()
     beta: np.ndarray = param(LEVANT_QC_BETA[3], unit="-", ndim=1, gt=0,
                              doc="quasi-continuous gains beta_1..beta_(r-1) (Levant 2005)")
-
-    def _check(self) -> None:
-        _check_direction(self)
 
 
 class QuasiContinuous(DiscreteBlock):
@@ -163,7 +186,7 @@ class _SlidingLaw(DiscreteBlock):
 
 
 # --------------------------------------------------------------------------- super-twisting
-@paramclass
+@_law_params
 class SuperTwistingControllerParams:
     """Parameters of :class:`SuperTwistingController` (docs: models/controllers#twisting).
 
@@ -176,12 +199,9 @@ class SuperTwistingControllerParams:
 
     k1: float = param(1.5, unit="[u]/[σ]^(1/2)", doc="gain on ⌈σ⌋^(1/2) (standard 1.5 sqrt(C))", gt=0)
     k2: float = param(1.1, unit="[u]/s", doc="gain on sign σ in dv/dt (standard 1.1 C)", gt=0)
-    direction: float = param(1.0, unit="-", doc=_DIRECTION_DOC, ge=-1, le=1)
-    u_ff: float = param(0.0, unit="[u]", doc="equilibrium feed-forward added to the law")
+    direction: float = _direction()
+    u_ff: float = _u_ff()
     g: float = param(1.0, unit="[σ]/(s [u])", doc="nominal |dσ̇/du| used by the implicit law", gt=0)
-
-    def _check(self) -> None:
-        _check_direction(self)
 
     @classmethod
     def standard(cls, C: float, *, direction: float = 1.0,
@@ -239,7 +259,7 @@ class SuperTwistingController(_SlidingLaw):
 
 
 # --------------------------------------------------------------------------- twisting
-@paramclass
+@_law_params
 class TwistingParams:
     """Parameters of :class:`Twisting`; ``0 < r2 < r1`` (docs: models/controllers#twisting).
 
@@ -253,15 +273,14 @@ class TwistingParams:
 
     r1: float = param(2.0, unit="[u]", doc="gain on sign σ", gt=0)
     r2: float = param(1.0, unit="[u]", doc="gain on sign dσ/dt, 0 < r2 < r1", gt=0)
-    direction: float = param(1.0, unit="-", doc=_DIRECTION_DOC, ge=-1, le=1)
-    u_ff: float = param(0.0, unit="[u]", doc="equilibrium feed-forward added to the law")
+    direction: float = _direction()
+    u_ff: float = _u_ff()
     g: float = param(1.0, unit="[σ]/(s^2 [u])", doc="nominal |d²σ/dt² / du| used by the implicit law", gt=0)
 
     def _check(self) -> None:
         if not np.all(np.asarray(self.r2) < np.asarray(self.r1)):
             raise ValueError(f"TwistingParams.r2={float(np.ravel(self.r2)[0])!r} [u] must be < "
                              f"r1={float(np.ravel(self.r1)[0])!r}")
-        _check_direction(self)
 
 
 class Twisting(_SlidingLaw):
@@ -298,7 +317,7 @@ class Twisting(_SlidingLaw):
 
 
 # --------------------------------------------------------------------------- nested 2-sliding
-@paramclass
+@_law_params
 class NestedTwoSlidingParams:
     """Parameters of :class:`NestedTwoSliding`.
 
@@ -310,11 +329,8 @@ class NestedTwoSlidingParams:
 
     alpha: float = param(1.0, unit="[u]", doc="control magnitude alpha > 0", gt=0)
     beta: float = param(1.0, unit="[σ]^(1/2)/s", doc="gain on ⌈σ⌋^(1/2) in the switching curve", gt=0)
-    direction: float = param(1.0, unit="-", doc=_DIRECTION_DOC, ge=-1, le=1)
-    u_ff: float = param(0.0, unit="[u]", doc="equilibrium feed-forward added to the law")
-
-    def _check(self) -> None:
-        _check_direction(self)
+    direction: float = _direction()
+    u_ff: float = _u_ff()
 
 
 class NestedTwoSliding(_SlidingLaw):
@@ -347,7 +363,7 @@ class NestedTwoSliding(_SlidingLaw):
 
 
 # --------------------------------------------------------------------------- first order
-@paramclass
+@_law_params
 class FirstOrderSMCParams:
     """Parameters of :class:`FirstOrderSMC` (docs: models/controllers#first-order).
 
@@ -360,11 +376,8 @@ class FirstOrderSMCParams:
     k: float = param(1.0, unit="[u]", doc="switching gain k > 0", gt=0)
     phi: float = param(0.01, unit="[σ]", doc="boundary-layer width (boundary_layer law only)", gt=0)
     g: float = param(1.0, unit="[σ]/(s [u])", doc="nominal |dσ̇/du| used by the implicit discretization", gt=0)
-    direction: float = param(1.0, unit="-", doc=_DIRECTION_DOC, ge=-1, le=1)
-    u_ff: float = param(0.0, unit="[u]", doc="equilibrium feed-forward added to the law")
-
-    def _check(self) -> None:
-        _check_direction(self)
+    direction: float = _direction()
+    u_ff: float = _u_ff()
 
 
 class FirstOrderSMC(_SlidingLaw):

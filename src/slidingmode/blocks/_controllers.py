@@ -244,7 +244,6 @@ class SuperTwistingController(_SlidingLaw):
 
     Params = SuperTwistingControllerParams
     kernels = {"euler": sta_update_euler, "implicit": sta_update_implicit}
-    feedthrough = True
 
     sigma_width = 1
     law_states = ("v",)
@@ -305,7 +304,6 @@ class Twisting(_SlidingLaw):
 
     Params = TwistingParams
     kernels = {"euler": twisting_update, "implicit": twisting_implicit_update}
-    feedthrough = True
 
     sigma_width = 2
     law_states = ()
@@ -351,7 +349,6 @@ class NestedTwoSliding(_SlidingLaw):
 
     Params = NestedTwoSlidingParams
     kernels = {"euler": nested_update}
-    feedthrough = True
 
     sigma_width = 2
     law_states = ()
@@ -436,7 +433,6 @@ class FirstOrderSMC(_SlidingLaw):
     Params = FirstOrderSMCParams
     kernels = {("sign", "euler"): smc_sign_update, ("boundary_layer", "euler"): smc_boundary_layer_update,
                ("sign", "implicit"): smc_implicit_update}
-    feedthrough = True
 
     sigma_width = 1
     law_states = ()

@@ -7,6 +7,7 @@ saturation is a block between controller and plant, never a clip in a plant.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -23,6 +24,15 @@ def _check_width(cls_name: str, name: str, width: int) -> int:
     return width
 
 
+class _ElementWise(StaticBlock):
+    """A static block applied component by component: in ``u``, out ``y``, both of width ``width``."""
+
+    def __init__(self, name: str, params: Any = None, *, width: int = 1) -> None:
+        w = _check_width(type(self).__name__, name, width)
+        self.inputs, self.outputs = {"u": w}, {"y": w}
+        super().__init__(name, params)
+
+
 @paramclass
 class GainParams:
     k: float = param(1.0, unit="-", doc="gain multiplying every component")
@@ -34,7 +44,7 @@ def gain_output(t, u, p, y):
         y[j] = p.k * u[j]
 
 
-class Gain(StaticBlock):
+class Gain(_ElementWise):
     """``y = k u`` element-wise.
 
     Ports: in ``u``; out ``y`` (both of width ``width``).
@@ -47,11 +57,6 @@ class Gain(StaticBlock):
 
     Params = GainParams
     output = staticmethod(gain_output)
-
-    def __init__(self, name: str, params: GainParams | None = None, *, width: int = 1) -> None:
-        w = _check_width("Gain", name, width)
-        self.inputs, self.outputs = {"u": w}, {"y": w}
-        super().__init__(name, params)
 
     @classmethod
     def example(cls) -> Gain:
@@ -115,7 +120,7 @@ def saturation_output(t, u, p, y):
         y[j] = min(lim, max(-lim, u[j]))
 
 
-class Saturation(StaticBlock):
+class Saturation(_ElementWise):
     """``y = max(-limit, min(limit, u))`` element-wise.
 
     Ports: in ``u``; out ``y`` (both of width ``width``).
@@ -130,11 +135,6 @@ class Saturation(StaticBlock):
 
     Params = SaturationParams
     output = staticmethod(saturation_output)
-
-    def __init__(self, name: str, params: SaturationParams | None = None, *, width: int = 1) -> None:
-        w = _check_width("Saturation", name, width)
-        self.inputs, self.outputs = {"u": w}, {"y": w}
-        super().__init__(name, params)
 
     @classmethod
     def example(cls) -> Saturation:
@@ -153,7 +153,7 @@ def quantizer_output(t, u, p, y):
         y[j] = q * math.floor(u[j] / q + 0.5)
 
 
-class Quantizer(StaticBlock):
+class Quantizer(_ElementWise):
     """Uniform quantizer ``y = q ⌊u/q + 1/2⌋`` (round half up), e.g. an encoder.
 
     Ports: in ``u``; out ``y`` (both of width ``width``).
@@ -169,11 +169,6 @@ class Quantizer(StaticBlock):
 
     Params = QuantizerParams
     output = staticmethod(quantizer_output)
-
-    def __init__(self, name: str, params: QuantizerParams | None = None, *, width: int = 1) -> None:
-        w = _check_width("Quantizer", name, width)
-        self.inputs, self.outputs = {"u": w}, {"y": w}
-        super().__init__(name, params)
 
     @classmethod
     def example(cls) -> Quantizer:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 from slidingmode._jit import njit
-from slidingmode.blocks._base import ContinuousBlock, DiscreteBlock, StaticBlock
+from slidingmode.blocks._base import Block, ContinuousBlock, DiscreteBlock, StaticBlock
 from slidingmode.params import param, paramclass
 
 __all__ = ["MassDamper", "MassDamperParams", "MassDamperSemiImplicit", "HumanOperator", "HumanOperatorParams",
@@ -65,15 +65,30 @@ def mass_damper_output(t, x, u, p, y):
     y[1] = x[1]
 
 
-_MASS_DAMPER_UNITS = {"u": "N", "f": "N", "pos": "m", "vel": "m/s", "x.x": "m", "x.v": "m/s"}
+class _MassDamperBlock(Block):
+    """What :class:`MassDamper` and :class:`MassDamperSemiImplicit` share (one text): the parameters, the
+    ``force`` argument, the ports and states, the kernel values and the label."""
+
+    Params = MassDamperParams
+    units = {"u": "N", "f": "N", "pos": "m", "vel": "m/s", "x.x": "m", "x.v": "m/s"}
+
+    def _set_ports(self, name: str, force: str) -> None:
+        if force not in FORCES:
+            raise ValueError(f"{type(self).__name__} '{name}': force={force!r}; expected one of {list(FORCES)}")
+        self.force = force
+        self.inputs = {"u": 1, "f": 1}
+        self.outputs = {"pos": 1, "vel": 1}
+        self.states = ("x", "v")
+
+    def kernel_values(self, params: MassDamperParams) -> dict[str, float]:
+        """The fields ``M``, ``C`` and the sign ``f_sign`` (+1 applied, −1 reaction) of the external force."""
+        return {**super().kernel_values(params), "f_sign": 1.0 if self.force == "applied" else -1.0}
+
+    def label(self) -> str:
+        return f"{type(self).__name__}({self.force})"
 
 
-def _with_sign(values: dict[str, float], force: str) -> dict[str, float]:
-    """The kernel values of both mass-damper blocks: the fields and ``f_sign`` (+1 applied, −1 reaction)."""
-    return {**values, "f_sign": 1.0 if force == "applied" else -1.0}
-
-
-class MassDamper(ContinuousBlock):
+class MassDamper(_MassDamperBlock, ContinuousBlock):
     """1-DOF master or slave manipulator ``M ẍ + C ẋ = u ± f``, eqs. (18.25)-(18.29).
 
     Ports: inputs ``u`` (control force [N]) and ``f`` (external force [N]); outputs ``pos`` [m]
@@ -100,26 +115,12 @@ class MassDamper(ContinuousBlock):
     ({'u': 1, 'f': 1}, {'pos': 1, 'vel': 1}, ('x', 'v'), -1.0)
     """
 
-    Params = MassDamperParams
-    units = _MASS_DAMPER_UNITS
     deriv = staticmethod(mass_damper_deriv)
     output = staticmethod(mass_damper_output)
 
     def __init__(self, name: str, params: MassDamperParams | None = None, *, force: str = "applied") -> None:
-        if force not in FORCES:
-            raise ValueError(f"MassDamper '{name}': force={force!r}; expected one of {list(FORCES)}")
-        self.force = force
-        self.inputs = {"u": 1, "f": 1}
-        self.outputs = {"pos": 1, "vel": 1}
-        self.states = ("x", "v")
+        self._set_ports(name, force)
         super().__init__(name, params)
-
-    def kernel_values(self, params: MassDamperParams) -> dict[str, float]:
-        """The fields ``M``, ``C`` and the sign ``f_sign`` (+1 applied, −1 reaction) of the external force."""
-        return _with_sign(super().kernel_values(params), self.force)
-
-    def label(self) -> str:
-        return f"MassDamper({self.force})"
 
     @classmethod
     def example(cls) -> MassDamper:
@@ -141,7 +142,7 @@ def mass_damper_semi_implicit_update(x, u, p, tau):
     x[0] = x[0] + tau * x[1]
 
 
-class MassDamperSemiImplicit(DiscreteBlock):
+class MassDamperSemiImplicit(_MassDamperBlock, DiscreteBlock):
     """:class:`MassDamper` stepped by semi-implicit Euler at its sample period (docs: models/scenarios#teleop-free).
 
     The same equation (one text), ports, states, parameters and ``force`` argument as
@@ -161,28 +162,14 @@ class MassDamperSemiImplicit(DiscreteBlock):
     [0.01, 0.1]
     """
 
-    Params = MassDamperParams
-    units = _MASS_DAMPER_UNITS
     kernels = {"semi_implicit": mass_damper_semi_implicit_update}
     output_kernel = staticmethod(mass_damper_semi_implicit_output)
     feedthrough = False
 
     def __init__(self, name: str, params: MassDamperParams | None = None, *, sample_period: float,
                  force: str = "applied") -> None:
-        if force not in FORCES:
-            raise ValueError(f"MassDamperSemiImplicit '{name}': force={force!r}; expected one of {list(FORCES)}")
-        self.force = force
-        self.inputs = {"u": 1, "f": 1}
-        self.outputs = {"pos": 1, "vel": 1}
-        self.states = ("x", "v")
+        self._set_ports(name, force)
         super().__init__(name, params, sample_period=sample_period)
-
-    def kernel_values(self, params: MassDamperParams) -> dict[str, float]:
-        """As :meth:`MassDamper.kernel_values`: ``M``, ``C`` and ``f_sign``."""
-        return _with_sign(super().kernel_values(params), self.force)
-
-    def label(self) -> str:
-        return f"MassDamperSemiImplicit({self.force})"
 
     @classmethod
     def example(cls) -> MassDamperSemiImplicit:

@@ -108,6 +108,21 @@ def test_smib6_currents_solve_the_stator_equations_also_without_a_source():
         assert abs(e1) < 1e-12 and abs(e2) < 1e-12
 
 
+def test_smib6_params_declare_the_one_axis_fields_as_smib3_params_does():
+    """SMIB6Params repeats every field of SMIB3Params (machine and infinite bus, in the same relative order; its
+    docs name the bus symbols V_s, θ_vs, R_e): the same defaults, units and bounds, which smib6_equilibrium relies
+    on when it starts from the one-axis model. A shared base class would move the bus fields first."""
+    from slidingmode.params import fields_of
+
+    six = {f.name: f for f in fields_of(SMIB6Params)}
+    three = fields_of(SMIB3Params)
+    assert [n for n in six if n in {f.name for f in three}] == [f.name for f in three]
+    for f in three:
+        g = six[f.name]
+        assert (g.default, g.metadata["unit"], g.metadata["bounds"]) == \
+            (f.default, f.metadata["unit"], f.metadata["bounds"]), f.name
+
+
 def test_smib6_parameter_chain_is_checked():
     with pytest.raises(ValueError, match=r"SMIB6Params.X_dpp=0.5 \[pu\] must be <= X_dp=0.4245"):
         SMIB6Params(X_dpp=0.5)

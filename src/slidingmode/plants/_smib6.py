@@ -17,7 +17,7 @@ import numpy as np
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock
-from slidingmode.params import check_order, param, paramclass
+from slidingmode.params import check_order, fields_of, param, paramclass
 from slidingmode.plants._smib3 import SMIB3Params, smib3_equilibrium
 
 __all__ = ["SMIB6", "SMIB6Params", "smib6_equilibrium", "CHAPTER_STATE"]
@@ -209,9 +209,8 @@ def smib6_equilibrium(params: SMIB6Params, *, delta: float, tol: float = 1e-12,
         If Newton's method does not converge (no equilibrium near the one-axis one).
     """
     p = SMIB6("tmp", params).kernel_params(params)
-    s3 = SMIB3Params(omega_s=params.omega_s, H=params.H, D=params.D, T_M=params.T_M, T_do=params.T_do,
-                     X_d=params.X_d, X_q=params.X_q, X_dp=params.X_dp, R_s=params.R_s, V_th=params.V_th,
-                     theta_th=params.theta_th, R_th=params.R_th, X_th=params.X_th)
+    # every field of SMIB3Params (the one-axis machine and the infinite bus) is a field of SMIB6Params
+    s3 = SMIB3Params(**{f.name: getattr(params, f.name) for f in fields_of(SMIB3Params)})
     x3, efd3 = smib3_equilibrium(s3, delta=delta)
     deriv = smib6_deriv.py_func
     scale = np.array([2.0 * params.H / params.omega_s, params.T_do, params.T_qo, params.T_dopp, params.T_qopp])

@@ -188,6 +188,19 @@ def test_slave_law_sees_the_target_impedance_through_I_e_and_the_pd_law_its_form
     assert y1[0] == pytest.approx(200.0 * (xmd - xs) + 40.0 * (vmd - vs) + 0.9 * vs, rel=1e-12)
 
 
+def test_slave_law_knows_the_master_target_impedance_by_the_master_controller_defaults():
+    """SlaveImpedanceSMCParams declares the master's target impedance again (the slave must know it; its last
+    four fields): the same defaults, units and bounds as MasterImpedanceParams."""
+    from slidingmode.params import fields_of
+
+    master = {f.name: f for f in fields_of(MasterImpedanceParams)}
+    slave = {f.name: f for f in fields_of(SlaveImpedanceSMCParams)}
+    for name in ("Mbar_m", "Cbar_m", "Kbar_m", "K_f"):
+        f, g = master[name], slave[name]
+        assert (g.default, g.metadata["unit"], g.metadata["bounds"]) == \
+            (f.default, f.metadata["unit"], f.metadata["bounds"]), name
+
+
 def test_slave_law_refuses_bad_gains_and_unknown_variants():
     with pytest.raises(ValueError, match=r"SlaveImpedanceSMCParams.K_i=0.0 \[N/s\] must be > 0"):
         SlaveImpedanceSMCParams(K_i=0.0)

@@ -248,12 +248,14 @@ class _Store:
 # -- the search ---------------------------------------------------------------------------------------------------
 
 def _check_positive(name: str, v: Any) -> float:
+    """A finite number > 0, else a ScreenError naming the parameter."""
     if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
         raise ScreenError(f"screen: {name}={v!r} must be a finite number > 0")
     return float(v)
 
 
 def _workers(client) -> int:
+    """The Dask client's workers (1 for a client that does not say)."""
     try:
         return max(1, len(client.scheduler_info()["workers"]))
     except Exception:  # noqa: BLE001 - an unusual client: one batch
@@ -261,6 +263,7 @@ def _workers(client) -> int:
 
 
 def _run_round(tasks: list[BatchTask], client) -> list[dict[str, np.ndarray]]:
+    """Run a round's batches, here or as the client's futures (released once gathered)."""
     if client is None:
         return [run_batch(t) for t in tasks]
     futures = [client.submit(run_batch, t, pure=False) for t in tasks]
@@ -270,11 +273,165 @@ def _run_round(tasks: list[BatchTask], client) -> list[dict[str, np.ndarray]]:
     return out
 
 
+_Tried = dict[int, dict[int, tuple[bool, float, str]]]  # per contingency, per duration step: (stable, sep, group)
+
+
+class _Search:
+    """One stage's bisection on the grid ``h``: the durations simulated, those assumed, the scans made."""
+
+    def __init__(self, stage: str, h: float, tol_h: float, *, active: list[int], lo: float, hi: float,
+                 per_round: int, scan_k: int, past: list[list[dict]],
+                 guess: dict[int, tuple[int | None, int | None]] | None) -> None:
+        """The search's state at its start: the store's rounds ``past`` replayed, the ``guess`` assumed."""
+        # guess: per contingency a bracket (in steps of h) taken as provisional; scan_k: at convergence, probe
+        # CCT − h·2^k, k < scan_k, and search on below any unstable one
+        self.stage, self.h, self.tol_h, self.active = stage, h, tol_h, active
+        self.per_round, self.scan_k = per_round, scan_k
+        self.tried: _Tried = {i: {} for i in active}
+        for rnd in past:  # resume: replay what the store holds
+            for v in rnd:
+                self.tried[int(v["c"])][int(v["step"])] = (bool(v["stable"]), float(v["sep"]), str(v["group"]))
+        # provisional verdicts from the coarse stage (verified before they count)
+        self.assumed: dict[int, dict[int, bool]] = {i: {} for i in active}
+        for i, (a, b) in (guess or {}).items():
+            if a is not None:
+                self.assumed[i][a] = True
+            if b is not None:
+                self.assumed[i][b] = False
+        self.scanned: dict[int, int] = {}  # per contingency the CCT (in steps) scanned below
+        self.lo_s, self.hi_s = round(lo / h), round(hi / h)
+        self.k_round = len(past)  # the next round's number in the store
+        self.first = self.on_grid(np.linspace(self.lo_s, self.hi_s, max(2, per_round)) * h)
+
+    def on_grid(self, v) -> np.ndarray:
+        """Durations [s] in steps: critical_clearing_time's rounding of durations onto the grid, exactly."""
+        return np.unique(np.round(np.asarray(v, dtype=float) / self.h).astype(np.int64))
+
+    def verdicts(self, i: int) -> dict[int, bool]:
+        """Contingency ``i``'s verdicts per step: the simulated ones over the assumed ones."""
+        return {**{s: v for s, v in self.assumed[i].items() if s not in self.tried[i]},
+                **{s: v[0] for s, v in self.tried[i].items()}}
+
+    def bracket(self, i: int) -> tuple[int | None, int | None]:
+        """The shortest unstable step and the longest stable one below it (None: none such)."""
+        t = self.verdicts(i)
+        uns = [s for s, st in t.items() if not st]
+        u = min(uns) if uns else None
+        sts = [s for s, st in t.items() if st and (u is None or s < u)]
+        return (max(sts) if sts else None), u
+
+    def wanted(self, i: int) -> list[int]:
+        """The steps contingency ``i`` needs simulated next (none: its search is done)."""
+        if not self.verdicts(i):
+            return [int(s) for s in self.first]
+        s_, u = self.bracket(i)
+        tried = self.tried[i]
+        if s_ is None or u is None:  # a provisional end proved wrong: the search interval's end decides
+            need = [e for e in ((self.lo_s,) if s_ is None else ()) + ((self.hi_s,) if u is None else ())
+                    if e not in tried]
+            unverified = [e for e in (s_, u) if e is not None and e not in tried]
+            return need + unverified
+        if (u - s_) * self.h <= self.tol_h * (1 + 1e-9) or u - s_ <= 1:
+            return self._converged(i, s_, u)
+        inner = self.on_grid((s_ + (u - s_) * np.arange(1, self.per_round + 1) / (self.per_round + 1)) * self.h)
+        return [int(s) for s in inner if s_ < s < u and int(s) not in tried]
+
+    def _converged(self, i: int, s_: int, u: int) -> list[int]:
+        """At convergence: the bracket's ends not yet simulated, else (once per CCT found) the scan below it."""
+        ends = [e for e in (s_, u) if e not in self.tried[i]]  # the answer's ends are simulated, not assumed
+        if ends or not self.scan_k or self.scanned.get(i) == s_:
+            return ends
+        self.scanned[i] = s_  # one scan below each CCT found (a scan that moves it scans again below)
+        pts = s_ - 2 ** np.arange(self.scan_k)  # denser near the CCT, where windows of instability sit
+        pts = np.unique(np.maximum(pts, self.lo_s + 1))
+        return [int(p) for p in pts if self.lo_s < p < s_ and int(p) not in self.tried[i]]
+
+    def todo(self) -> list[tuple[int, int]]:
+        """The next round's (contingency, step) pairs, contingency by contingency."""
+        return [(i, s) for i in self.active for s in self.wanted(i)]
+
+
+@dataclasses.dataclass
+class _Runner:
+    """One control's rounds: the networks per contingency, where the batches run, the store, the counts."""
+
+    source: str
+    control: str
+    params_json: str
+    t_fault: float
+    horizon: float
+    limit: float  # rad
+    nets: dict[int, Any]  # per active contingency its fault_sequence
+    threads: int | None
+    client: Any
+    store: _Store
+    progress: Any
+    rounds: int = 0
+    wall: float = 0.0
+    runs_now: int = 0
+
+    def past(self, stage: str) -> list[list[dict]]:
+        """The store's rounds of a stage (``".coarse"``, ``".fine"``) of this control."""
+        return self.store.rounds(f"{self.control}{stage}")
+
+    def run(self, search: _Search) -> _Search:
+        """Run the search's rounds until no contingency wants another duration; the search, done."""
+        while todo := search.todo():
+            self.run_round(search, todo)
+        return search
+
+    def run_round(self, search: _Search, todo: list[tuple[int, int]]) -> None:
+        """Simulate one round's (contingency, step) pairs as batches; record the verdicts, write the round."""
+        t0 = time.perf_counter()
+        n_batches = 1 if self.client is None else min(len(todo), _workers(self.client))
+        parts = np.array_split(np.arange(len(todo)), n_batches)
+        n_steps = math.ceil((self.t_fault + self.horizon) / search.h - 1e-9)
+        tasks = [self.task(search.h, n_steps, [todo[j] for j in part]) for part in parts]
+        outs = _run_round(tasks, self.client)
+        found = []
+        for part, out in zip(parts, outs):
+            for j, sep, ok, grp in zip(part.tolist(), out["sep"].tolist(), out["ok"].tolist(),
+                                       out["group"].tolist()):
+                i, s = todo[j]
+                stable = bool(ok and math.isfinite(sep) and sep <= self.limit)
+                search.tried[i][s] = (stable, float(sep), "" if stable else str(grp))
+                found.append({"c": i, "step": s, "stable": stable, "group": "" if stable else str(grp),
+                              "sep": float(sep) if math.isfinite(sep) else 1e300})
+        self.store.write_round(f"{self.control}{search.stage}", search.k_round, found)
+        search.k_round += 1
+        self.rounds += 1
+        self.runs_now += len(todo)
+        self.wall += time.perf_counter() - t0
+        if self.progress is not None:
+            label = self.control + ("" if search.stage == ".fine" else search.stage.replace(".", " "))
+            self.progress(label, self.rounds, len(todo))
+
+    def task(self, h: float, n_steps: int, rows: list[tuple[int, int]]) -> BatchTask:
+        """The batch of the (contingency, step) pairs ``rows`` on the grid ``h``."""
+        return BatchTask(self.source, self.control, self.params_json, h, n_steps, self.t_fault,
+                         np.array([s for _, s in rows], dtype=np.int64),
+                         np.array([self.nets[i].fault for i, _ in rows]),
+                         np.array([self.nets[i].postfault for i, _ in rows]), self.limit, self.threads)
+
+
+def _coarse_ratio(coarse_dt: float, dt: float, t_f: float, spec_id: str) -> int:
+    """``coarse_dt`` in grid steps, checked: an integer >= 2, and the fault instant on the coarse grid."""
+    ratio = coarse_dt / dt
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 2:
+        raise ScreenError(f"screen: coarse_dt={coarse_dt!r} s must be an integer multiple >= 2 of the grid step "
+                          f"dt={dt!r} s of {spec_id}")
+    if abs(t_f / coarse_dt - round(t_f / coarse_dt)) > 1e-9:
+        raise ScreenError(f"screen: coarse_dt={coarse_dt!r} s must divide the fault instant t_fault={t_f!r} s")
+    return round(ratio)
+
+
 def _screen_control(source: str, control: str, params: dict, conts: list[Contingency], case: PowerCase, *,
                     tol: float, horizon: float, lo: float, hi: float, limit: float, per_round: int, client,
                     store: _Store, threads: int | None, progress, coarse_dt: float | None,
                     scan: int) -> dict[str, Any]:
-    spec, bp, diagram, _ = _base(source, control, json.dumps(params, sort_keys=True))
+    """One control's screening: the coarse stage (``coarse_dt``), the fine one from its brackets, the result."""
+    params_json = json.dumps(params, sort_keys=True)
+    spec, bp, _, _ = _base(source, control, params_json)
     dt = spec.grid.dt
     if tol < dt * (1 - 1e-9):
         raise ScreenError(f"screen: tol={tol!r} s is below the grid step dt={dt!r} s of {spec.id} (clearing "
@@ -285,141 +442,56 @@ def _screen_control(source: str, control: str, params: dict, conts: list[Conting
     active = [i for i, parts in islands.items() if len(parts) == 1]
     nets = {i: fault_sequence(pf, fault_bus=conts[i].bus, trip_line=conts[i].row, trip_mode=bp["trip_mode"])
             for i in active}
-    stats = {"rounds": 0, "wall": 0.0, "runs_now": 0}
-
-    def search(h: float, stage: str, tol_h: float, guess: dict[int, tuple[int | None, int | None]] | None,
-               scan_k: int = 0):
-        """Bisection on the grid h; ``guess``: per contingency a bracket (in steps of h) taken as provisional;
-        ``scan_k``: at convergence, probe CCT − h·2^k, k < scan_k, and search on below any unstable one."""
-        scanned: dict[int, int] = {}
-        n_steps = math.ceil((t_f + horizon) / h - 1e-9)
-        tried: dict[int, dict[int, tuple[bool, float, str]]] = {i: {} for i in active}
-        past_rounds = store.rounds(f"{control}{stage}")
-        for past in past_rounds:  # resume: replay what the store holds
-            for v in past:
-                tried[int(v["c"])][int(v["step"])] = (bool(v["stable"]), float(v["sep"]), str(v["group"]))
-        assumed = {i: {} for i in active}  # provisional verdicts from the coarse stage (verified before they count)
-        for i, (a, b) in (guess or {}).items():
-            if a is not None:
-                assumed[i][a] = True
-            if b is not None:
-                assumed[i][b] = False
-        lo_s, hi_s = round(lo / h), round(hi / h)
-        k_round = len(past_rounds)
-
-        def verdicts(i: int) -> dict[int, bool]:
-            return {**{s: v for s, v in assumed[i].items() if s not in tried[i]},
-                    **{s: v[0] for s, v in tried[i].items()}}
-
-        def bracket(i: int) -> tuple[int | None, int | None]:
-            t = verdicts(i)
-            uns = [s for s, st in t.items() if not st]
-            u = min(uns) if uns else None
-            sts = [s for s, st in t.items() if st and (u is None or s < u)]
-            return (max(sts) if sts else None), u
-
-        def on_grid(v) -> np.ndarray:  # critical_clearing_time's rounding of durations onto the grid, exactly
-            return np.unique(np.round(np.asarray(v, dtype=float) / h).astype(np.int64))
-
-        first = on_grid(np.linspace(lo_s, hi_s, max(2, per_round)) * h)
-
-        def wanted(i: int) -> list[int]:
-            if not verdicts(i):
-                return [int(s) for s in first]
-            s_, u = bracket(i)
-            if s_ is None or u is None:  # a provisional end proved wrong: the search interval's end decides
-                need = [e for e in ((lo_s,) if s_ is None else ()) + ((hi_s,) if u is None else ())
-                        if e not in tried[i]]
-                unverified = [e for e in (s_, u) if e is not None and e not in tried[i]]
-                return need + unverified
-            if (u - s_) * h <= tol_h * (1 + 1e-9) or u - s_ <= 1:
-                ends = [e for e in (s_, u) if e not in tried[i]]  # the answer's ends are simulated, not assumed
-                if ends or not scan_k or scanned.get(i) == s_:
-                    return ends
-                scanned[i] = s_  # one scan below each CCT found (a scan that moves it scans again below)
-                pts = s_ - 2 ** np.arange(scan_k)  # denser near the CCT, where windows of instability sit
-                pts = np.unique(np.maximum(pts, lo_s + 1))
-                return [int(p) for p in pts if lo_s < p < s_ and int(p) not in tried[i]]
-            inner = on_grid((s_ + (u - s_) * np.arange(1, per_round + 1) / (per_round + 1)) * h)
-            return [int(s) for s in inner if s_ < s < u and int(s) not in tried[i]]
-
-        while True:
-            todo = [(i, s) for i in active for s in wanted(i)]
-            if not todo:
-                break
-            t0 = time.perf_counter()
-            n_batches = 1 if client is None else min(len(todo), _workers(client))
-            parts = np.array_split(np.arange(len(todo)), n_batches)
-            tasks = []
-            for part in parts:
-                rows = [todo[j] for j in part]
-                tasks.append(BatchTask(source, control, json.dumps(params, sort_keys=True), h, n_steps, t_f,
-                                       np.array([s for _, s in rows], dtype=np.int64),
-                                       np.array([nets[i].fault for i, _ in rows]),
-                                       np.array([nets[i].postfault for i, _ in rows]), limit, threads))
-            outs = _run_round(tasks, client)
-            found = []
-            for part, out in zip(parts, outs):
-                for j, sep, ok, grp in zip(part.tolist(), out["sep"].tolist(), out["ok"].tolist(),
-                                           out["group"].tolist()):
-                    i, s = todo[j]
-                    stable = bool(ok and math.isfinite(sep) and sep <= limit)
-                    tried[i][s] = (stable, float(sep), "" if stable else str(grp))
-                    found.append({"c": i, "step": s, "stable": stable, "group": "" if stable else str(grp),
-                                  "sep": float(sep) if math.isfinite(sep) else 1e300})
-            store.write_round(f"{control}{stage}", k_round, found)
-            k_round += 1
-            stats["rounds"] += 1
-            stats["runs_now"] += len(todo)
-            stats["wall"] += time.perf_counter() - t0
-            if progress is not None:
-                progress(control + ("" if stage == ".fine" else stage.replace(".", " ")), stats["rounds"], len(todo))
-        return tried, bracket
-
+    runner = _Runner(source, control, params_json, t_f, horizon, limit, nets, threads, client, store, progress)
+    common = {"active": active, "lo": lo, "hi": hi, "per_round": per_round}
     guess, coarse_tried, m = None, {}, 1
     if coarse_dt is not None:
-        ratio = coarse_dt / dt
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 2:
-            raise ScreenError(f"screen: coarse_dt={coarse_dt!r} s must be an integer multiple >= 2 of the grid step "
-                              f"dt={dt!r} s of {spec.id}")
-        if abs(t_f / coarse_dt - round(t_f / coarse_dt)) > 1e-9:
-            raise ScreenError(f"screen: coarse_dt={coarse_dt!r} s must divide the fault instant t_fault={t_f!r} s")
-        coarse_tried, coarse = search(coarse_dt, ".coarse", coarse_dt, None, scan)
-        m = round(ratio)
-        guess = {}
-        for i in active:
-            a, b = coarse(i)
-            guess[i] = (None if a is None else a * m, None if b is None else b * m)
-    tried, bracket = search(dt, ".fine", tol, guess, 0 if coarse_dt is not None else scan)
-    rounds, wall, runs_now = stats["rounds"], stats["wall"], stats["runs_now"]
-    n = len(conts)
+        m = _coarse_ratio(coarse_dt, dt, t_f, spec.id)
+        coarse = runner.run(_Search(".coarse", coarse_dt, coarse_dt, scan_k=scan, past=runner.past(".coarse"),
+                                    guess=None, **common))
+        coarse_tried = coarse.tried
+        guess = {i: tuple(None if e is None else e * m for e in coarse.bracket(i)) for i in active}
+    fine = runner.run(_Search(".fine", dt, tol, scan_k=0 if coarse_dt is not None else scan,
+                              past=runner.past(".fine"), guess=guess, **common))
+    return {**_per_contingency(fine, coarse_tried, m, islands, dt), "rounds": runner.rounds, "wall_s": runner.wall,
+            "runs_now": runner.runs_now, "dt": dt, "spec": spec.id, "t_fault": t_f}
+
+
+def _islands_status(parts: list) -> str:
+    """``"islands: {1} cut off"``: the parts a trip cuts off from the main one."""
+    cut = sorted(parts, key=len)[:-1]
+    return "islands: " + " | ".join("{" + ", ".join(f"{b:g}" for b in p) + "}" for p in cut) + " cut off"
+
+
+def _per_contingency(fine: _Search, coarse_tried: _Tried, m: int, islands: dict[int, list],
+                     dt: float) -> dict[str, np.ndarray]:
+    """The per-contingency arrays from the fine stage's verdicts (the coarse ones for the non-monotone note)."""
+    n = len(islands)
     cct, lo_b, hi_b = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
     group, status, runs = np.full(n, "", dtype=object), np.full(n, "", dtype=object), np.zeros(n, dtype=int)
     sep_at = np.full(n, np.nan)
     for i in range(n):
-        if i not in tried:
-            parts = sorted(islands[i], key=len)[:-1]  # the parts cut off from the main one
-            status[i] = "islands: " + " | ".join("{" + ", ".join(f"{b:g}" for b in p) + "}" for p in parts) + \
-                " cut off"
+        if i not in fine.tried:
+            status[i] = _islands_status(islands[i])
             continue
-        s_, u = bracket(i)
-        runs[i] = len(tried[i])
+        tried = fine.tried[i]
+        s_, u = fine.bracket(i)
+        runs[i] = len(tried)
         lo_b[i] = s_ * dt if s_ is not None else np.nan
         hi_b[i] = u * dt if u is not None else np.inf
         cct[i] = lo_b[i]
         if u is not None:
-            group[i] = tried[i][u][2]
+            group[i] = tried[u][2]
         if s_ is not None:
-            sep_at[i] = math.degrees(tried[i][s_][1])
+            sep_at[i] = math.degrees(tried[s_][1])
         status[i] = ("unstable at lo" if s_ is None else "stable at hi" if u is None else "ok")
-        above = [s for s, (st, _, _) in tried[i].items() if st and u is not None and s > u]
+        above = [s for s, (st, _, _) in tried.items() if st and u is not None and s > u]
         above += [s * m for s, (st, _, _) in coarse_tried.get(i, {}).items()  # beyond the coarse grid's own error
                   if st and u is not None and s * m > u + m]
         if above:  # a stable duration above an unstable one: the region is not an interval (a later swing)
             status[i] += f" (non-monotone: stable again at {max(above) * dt:.4g} s)"
     return {"cct": cct, "stable_max": lo_b, "unstable_min": hi_b, "group": group, "status": status, "runs": runs,
-            "sep_deg": sep_at, "rounds": rounds, "wall_s": wall, "runs_now": runs_now, "dt": dt, "spec": spec.id,
-            "t_fault": t_f}
+            "sep_deg": sep_at}
 
 
 def screen(scenario_or_case: str | ScenarioSpec, contingencies: str | Sequence[Any] = "lines", *,

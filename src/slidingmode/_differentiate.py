@@ -145,6 +145,67 @@ def _real_samples(samples: Any) -> np.ndarray:
     return np.asarray(raw, dtype=float)
 
 
+def _series(samples: Any, axis: int) -> tuple[np.ndarray, tuple[int, ...]]:
+    """The samples as contiguous series ``(runs, N)`` with the time axis last, and the batch shape."""
+    x = _real_samples(samples)
+    if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)):
+        raise TypeError(f"differentiate: axis must be an integer, got {axis!r}")
+    if x.ndim < 1:
+        raise ValueError("differentiate: samples must have shape (*batch, N) with N >= 2 samples along axis, "
+                         "got a scalar")
+    if not -x.ndim <= axis < x.ndim:
+        raise ValueError(f"differentiate: axis={axis} is out of range for samples of shape {x.shape} "
+                         f"(ndim {x.ndim})")
+    if x.shape[axis] < 2:
+        other = 1 - axis % 2 if x.ndim == 2 else None
+        hint = (f"; for a {'column' if other == 0 else 'row'} of {x.shape[other]} samples pass axis={other}"
+                if other is not None and x.shape[other] >= 2 else "")
+        raise ValueError(f"differentiate: samples of shape {x.shape} have {x.shape[axis]} sample(s) along "
+                         f"axis={axis}; the time axis needs N >= 2{hint}")
+    x = np.moveaxis(x, axis, -1)
+    if not np.all(np.isfinite(x)):
+        raise ValueError("differentiate: samples must be finite (found NaN or inf at flat index "
+                         f"{int(np.flatnonzero(~np.isfinite(x))[0])})")
+    return np.ascontiguousarray(x.reshape(-1, x.shape[-1])), x.shape[:-1]
+
+
+def _lam(lam: Any, n: int) -> np.ndarray:
+    """The differentiator's ``lam`` (n + 1 positive gains), Levant's tabulated ones by default."""
+    if lam is None:
+        try:
+            return default_lam(n)
+        except ValueError as err:
+            raise ValueError(f"differentiate: {err}") from None
+    lam_arr = np.array(lam, dtype=float)
+    if lam_arr.shape != (n + 1,):
+        raise ValueError(f"differentiate: lam must have shape (order + 1,) = ({n + 1},) for "
+                         f"order={n}, got shape {lam_arr.shape}")
+    if not np.all(np.isfinite(lam_arr) & (lam_arr > 0)):
+        raise ValueError(f"differentiate: lam={lam_arr.tolist()} must be > 0 and finite")
+    return lam_arr
+
+
+def _initial(z0: Any, x2: np.ndarray, batch: tuple[int, ...], n: int) -> np.ndarray:
+    """The initial estimates ``(runs, n + 1)``: ``z0`` for every series or per series, else the first sample."""
+    nb, batched = x2.shape[0], bool(batch)
+    if z0 is None:
+        x0 = np.zeros((nb, n + 1))
+        x0[:, 0] = x2[:, 0]
+    else:
+        x0 = np.array(z0, dtype=float)
+        if x0.shape == (n + 1,):
+            x0 = np.broadcast_to(x0, (nb, n + 1))
+        elif batched and x0.shape == (*batch, n + 1):
+            x0 = x0.reshape(nb, n + 1)
+        else:
+            want = f"({n + 1},)" + (f" or {(*batch, n + 1)}" if batched else "")
+            raise ValueError(f"differentiate: z0 must have shape {want}, got shape {x0.shape}")
+        if not np.all(np.isfinite(x0)):
+            raise ValueError("differentiate: z0 must be finite")
+        x0 = np.ascontiguousarray(x0)
+    return x0
+
+
 def differentiate(
     samples: Any,
     dt: float,
@@ -236,59 +297,11 @@ def differentiate(
     if form not in FORMS:
         raise ValueError(f"differentiate: form={form!r}; expected one of {list(FORMS)}")
 
-    x = _real_samples(samples)
-    if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)):
-        raise TypeError(f"differentiate: axis must be an integer, got {axis!r}")
-    if x.ndim < 1:
-        raise ValueError("differentiate: samples must have shape (*batch, N) with N >= 2 samples along axis, "
-                         "got a scalar")
-    if not -x.ndim <= axis < x.ndim:
-        raise ValueError(f"differentiate: axis={axis} is out of range for samples of shape {x.shape} "
-                         f"(ndim {x.ndim})")
-    if x.shape[axis] < 2:
-        other = 1 - axis % 2 if x.ndim == 2 else None
-        hint = (f"; for a {'column' if other == 0 else 'row'} of {x.shape[other]} samples pass axis={other}"
-                if other is not None and x.shape[other] >= 2 else "")
-        raise ValueError(f"differentiate: samples of shape {x.shape} have {x.shape[axis]} sample(s) along "
-                         f"axis={axis}; the time axis needs N >= 2{hint}")
-    x = np.moveaxis(x, axis, -1)
-    if not np.all(np.isfinite(x)):
-        raise ValueError("differentiate: samples must be finite (found NaN or inf at flat index "
-                         f"{int(np.flatnonzero(~np.isfinite(x))[0])})")
-    batch = x.shape[:-1]
+    x2, batch = _series(samples, axis)
     batched = bool(batch)
-    x2 = np.ascontiguousarray(x.reshape(-1, x.shape[-1]))
     nb, ns = x2.shape
-
-    if lam is None:
-        try:
-            lam_arr = default_lam(n)
-        except ValueError as err:
-            raise ValueError(f"differentiate: {err}") from None
-    else:
-        lam_arr = np.array(lam, dtype=float)
-        if lam_arr.shape != (n + 1,):
-            raise ValueError(f"differentiate: lam must have shape (order + 1,) = ({n + 1},) for "
-                             f"order={n}, got shape {lam_arr.shape}")
-        if not np.all(np.isfinite(lam_arr) & (lam_arr > 0)):
-            raise ValueError(f"differentiate: lam={lam_arr.tolist()} must be > 0 and finite")
-
-    if z0 is None:
-        x0 = np.zeros((nb, n + 1))
-        x0[:, 0] = x2[:, 0]
-    else:
-        x0 = np.array(z0, dtype=float)
-        if x0.shape == (n + 1,):
-            x0 = np.broadcast_to(x0, (nb, n + 1))
-        elif batched and x0.shape == (*batch, n + 1):
-            x0 = x0.reshape(nb, n + 1)
-        else:
-            want = f"({n + 1},)" + (f" or {(*batch, n + 1)}" if batched else "")
-            raise ValueError(f"differentiate: z0 must have shape {want}, got shape {x0.shape}")
-        if not np.all(np.isfinite(x0)):
-            raise ValueError("differentiate: z0 must be finite")
-        x0 = np.ascontiguousarray(x0)
-
+    lam_arr = _lam(lam, n)
+    x0 = _initial(z0, x2, batch, n)
     if form == "recursive" and method != "implicit":
         k = recursive_coefficients(lam_arr, L)
     else:

@@ -164,6 +164,53 @@ def test_the_engine_reads_no_private_field_of_another_package():
     assert not bad, "\n".join(bad)
 
 
+#: private names of third-party objects that modules outside the engine use, each with its reason
+OTHER_THIRD_PARTY = {
+    ("_jit.py", "self._cache_file._index_path"): "Numba's cache index file: the dependency-aware cache key",
+    ("_function.py", "p._fields"): "a named tuple's field names (public API of namedtuple)",
+}
+
+
+def _package(path: Path) -> str:
+    rel = path.relative_to(ROOT)
+    return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+
+
+def test_no_module_reads_or_imports_a_private_name_of_another_package():
+    """Across a package boundary only public names: no ``obj._name`` read of a name the package does not define,
+    no ``from slidingmode.other import _name`` (a seam a package needs from another is public there)."""
+    files: dict[str, list[Path]] = {}
+    for path in ROOT.rglob("*.py"):
+        files.setdefault(_package(path), []).append(path)
+    bad = []
+    for pkg, paths in sorted(files.items()):
+        trees = {path: ast.parse(path.read_text()) for path in paths}
+        own = set()
+        for tree in trees.values():
+            for n in ast.walk(tree):
+                if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                    own.add(n.name)
+                elif isinstance(n, ast.Attribute) and isinstance(n.ctx, ast.Store):
+                    own.add(n.attr)
+                elif isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store):
+                    own.add(n.id)
+                elif isinstance(n, ast.arg):
+                    own.add(n.arg)
+        for path, tree in sorted(trees.items()):
+            for n in ast.walk(tree):
+                if isinstance(n, ast.ImportFrom) and n.level == 0 and (n.module or "").startswith("slidingmode"):
+                    theirs = n.module.split(".")[1] if "." in n.module else "slidingmode"
+                    bad += [f"{path.relative_to(ROOT)}:{n.lineno}: from {n.module} import {a.name}" for a in n.names
+                            if theirs != pkg and a.name.startswith("_") and not a.name.startswith("__")]
+                elif isinstance(n, ast.Attribute) and n.attr.startswith("_") and not n.attr.startswith("__"):
+                    if isinstance(n.value, ast.Name) and n.value.id in ("self", "cls") or n.attr in own:
+                        continue
+                    text = ast.unparse(n)
+                    if (path.name, text) not in OTHER_THIRD_PARTY and (path.name, text) not in THIRD_PARTY_PRIVATE:
+                        bad.append(f"{path.relative_to(ROOT)}:{n.lineno}: {text}")
+    assert not bad, "\n".join(bad)
+
+
 def test_the_engine_keeps_its_caches_in_one_place():
     """Every in-process cache of the engine is in ``engine/_memo.py`` with its key: nothing is stashed in the
     ``__dict__`` of a diagram, plan or parameter set, and no other module keeps a module-level dict of loops."""

@@ -471,15 +471,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 # -- screen ------------------------------------------------------------------------------------------------------
 
 def _cmd_screen(args: argparse.Namespace) -> int:
+    from slidingmode import analysis as scr
     from slidingmode import sweep as sw
-    from slidingmode.analysis import _screen as scr
 
     try:
         overrides = parse_assignments(args.set)
         if args.scheduler and args.workers:
             raise UsageError("give either --scheduler or --workers, not both")
         conts = "lines" if not args.contingencies else [c.strip() for c in args.contingencies.split(",") if c.strip()]
-        spec = scr._spec(args.name)
+        spec = scr.screening_scenario(args.name)
         controls = args.control or None
         if controls:
             for c in controls:
@@ -511,7 +511,7 @@ def _cmd_screen(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     fig = scr.screening_figure(ds)
     fig.savefig(os.path.join(args.out, "screen.png"), dpi=120)
-    print(scr.describe(ds))
+    print(scr.describe_screening(ds))
     print(f"store {args.out}: result.nc, screen.png ({ds.attrs['runs_now']} runs computed now, "
           f"{ds.attrs['wall_s']:.1f} s)")
     return EXIT_OK

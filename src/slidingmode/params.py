@@ -36,7 +36,7 @@ import numpy as np
 __all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "check_order", "check_interval",
            "pack_params",
            "positive",
-           "is_boolean", "unit_text"]
+           "is_boolean", "unit_text", "check_shapes"]
 
 _BOUND_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 
@@ -256,7 +256,7 @@ def paramclass(cls: type) -> type:
         for f in dataclasses.fields(self):
             value = check_value(type(self).__name__, f.name, f.metadata, getattr(self, f.name))
             object.__setattr__(self, f.name, value)
-        _check_shapes(self)
+        check_shapes(self)
         if user_post is not None:
             user_post(self)
 
@@ -278,7 +278,7 @@ def paramclass(cls: type) -> type:
     return cls
 
 
-def _check_shapes(obj: Any) -> None:
+def check_shapes(obj: Any) -> None:
     """Check declared shapes; a named dimension takes its length from the first field that uses it."""
     dims: dict[str, tuple[int, str, tuple[int, ...]]] = {}
     cls = type(obj).__name__

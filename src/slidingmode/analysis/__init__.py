@@ -6,7 +6,15 @@ too) and re-exported here under the same names.
 """
 
 from slidingmode.analysis._cct import CCTResult, critical_clearing_time
-from slidingmode.analysis._screen import Contingency, ScreenError, contingencies_of, screen, screening_figure
+from slidingmode.analysis._screen import (
+    Contingency,
+    ScreenError,
+    contingencies_of,
+    describe_screening,
+    screen,
+    screening_figure,
+    screening_scenario,
+)
 from slidingmode.metrics import (
     LogLogFit,
     control_effort,
@@ -25,4 +33,5 @@ __all__ = [
     "reaching_time", "control_effort", "theory_ratio", "loglog_fit", "LogLogFit",
 ]
 __all__ += ["critical_clearing_time", "CCTResult"]
-__all__ += ["screen", "screening_figure", "contingencies_of", "Contingency", "ScreenError"]
+__all__ += ["screen", "screening_figure", "screening_scenario", "describe_screening", "contingencies_of", "Contingency",
+            "ScreenError"]

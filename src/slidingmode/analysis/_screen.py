@@ -40,8 +40,8 @@ from slidingmode.power import SHIPPED_CASES, PowerCase, fault_sequence, load_cas
 from slidingmode.power._case import BR_STATUS, F_BUS, T_BUS
 from slidingmode.scenarios import ScenarioSpec, get_scenario
 
-__all__ = ["screen", "screening_figure", "describe", "Contingency", "contingencies_of", "ScreenError",
-           "SCREEN_FORMAT"]
+__all__ = ["screen", "screening_figure", "describe_screening", "screening_scenario", "Contingency", "contingencies_of",
+           "ScreenError", "SCREEN_FORMAT"]
 
 SCREEN_FORMAT = "slidingmode-screen/1"
 FAULT, CLEAR = "fault", "clear"
@@ -122,10 +122,10 @@ def contingencies_of(case: PowerCase, which: str | Sequence[Any] = "lines") -> l
 @functools.lru_cache(maxsize=8)
 def _case_spec(case_name: str) -> ScenarioSpec:
     """An (unregistered) network scenario of a shipped case: the generic builder, its cases the controls."""
-    from slidingmode.scenarios._power import _instance
+    from slidingmode.scenarios import network_builder
     from slidingmode.scenarios._power_tuning import EXCITER_CEILING
 
-    build = _instance(f"build_{case_name}_screen", f"The one-axis {case_name} network for screening.",
+    build = network_builder(f"build_{case_name}_screen", f"The one-axis {case_name} network for screening.",
                       case=case_name, equilibrium="power-flow")
     return ScenarioSpec(id=f"{case_name}-screen@v1", title=f"{case_name} contingency screening", figure="-",
                         equations=("18.17",), build=build,
@@ -136,7 +136,9 @@ def _case_spec(case_name: str) -> ScenarioSpec:
                         quick_grid=Grid(dt=1e-4, T=1.0))
 
 
-def _spec(source: str | ScenarioSpec) -> ScenarioSpec:
+def screening_scenario(source: str | ScenarioSpec) -> ScenarioSpec:
+    """The scenario a screening of ``source`` runs: a registered network fault scenario by id, or the one-axis
+    network of a shipped case (its controls: open-loop, hosm, avr-pss, classical)."""
     if isinstance(source, ScenarioSpec):
         return source
     if not isinstance(source, str):
@@ -150,7 +152,7 @@ def _spec(source: str | ScenarioSpec) -> ScenarioSpec:
 @functools.lru_cache(maxsize=16)
 def _base(source: str, control: str, params_json: str):
     """The scenario's diagram for one control, once per process: ``(spec, build params, diagram, x0)``."""
-    spec = _spec(source)
+    spec = screening_scenario(source)
     bp = spec.case_params(control, json.loads(params_json))
     diagram, x0 = spec.build(**{**bp, "clear_after": 0.0})
     return spec, bp, diagram, x0
@@ -567,7 +569,7 @@ def screen(scenario_or_case: str | ScenarioSpec, contingencies: str | Sequence[A
     (True, True)
     """
     t_start = time.perf_counter()
-    spec = _spec(scenario_or_case)
+    spec = screening_scenario(scenario_or_case)
     defaults = spec.defaults
     missing = [k for k in NETWORK_KEYS if k not in defaults]
     if missing:
@@ -651,7 +653,7 @@ def _dataset(per: list[dict], controls: list[str], conts: list[Contingency], sta
     return ds
 
 
-def describe(ds) -> str:
+def describe_screening(ds) -> str:
     """The screening as a text table: per contingency the CCT [ms] (per control), the bracket and the group."""
     controls = list(ds["control"].values) if "control" in ds.dims else [ds.attrs.get("control", "")]
     cct = np.atleast_2d(ds["cct"].values)

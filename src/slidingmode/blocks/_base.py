@@ -163,7 +163,7 @@ class Block:
         self.units: dict[str, str] = self._checked_units(self.units)
         self.params = params
         self.check_params(params)
-        self._layout = tuple((k, a.shape) for k, a in zip(self.kernel_values(params), self._kernel_arrays(params)))
+        self._layout = tuple((k, a.shape) for k, a in zip(self.kernel_values(params), self.kernel_arrays(params)))
         check_kernels(self)  # callable, static, the contract's arguments, no returned value (KernelError)
 
     def _checked_units(self, units: Any) -> dict[str, str]:
@@ -218,7 +218,7 @@ class Block:
         """The named-tuple class of :meth:`kernel_params` (one per block class and layout)."""
         return kernel_tuple_type(type(self).__name__, tuple(n for n, _ in self._layout))
 
-    def _kernel_arrays(self, params: Any) -> list[np.ndarray]:
+    def kernel_arrays(self, params: Any) -> list[np.ndarray]:
         values = self.kernel_values(params)
         names = tuple(values)
         if hasattr(self, "_layout") and names != tuple(n for n, _ in self._layout):
@@ -241,7 +241,7 @@ class Block:
 
     def pack(self, params: Any) -> np.ndarray:
         """The kernel values of ``params`` flattened into one float64 vector (layout order, C order)."""
-        parts = [np.ravel(a) for a in self._kernel_arrays(params)]
+        parts = [np.ravel(a) for a in self.kernel_arrays(params)]
         return np.concatenate(parts) if parts else np.zeros(0)
 
     def kernel_params(self, params: Any = None) -> tuple:
@@ -250,7 +250,7 @@ class Block:
         ``params`` defaults to the block's own. Use it to call a kernel directly:
         ``block.update(x, u, block.kernel_params(), tau, y)``.
         """
-        arrays = self._kernel_arrays(self.params if params is None else params)
+        arrays = self.kernel_arrays(self.params if params is None else params)
         return self.kernel_type(*[float(a) if a.ndim == 0 else a.copy() for a in arrays])
 
     # -- helpers -------------------------------------------------------------------

@@ -275,7 +275,7 @@ def _header(model: Model, unit: Unit, recs: dict, kernels: dict) -> str:
     init = []
     for p in model.parts:
         vals = [f".{cid(f)} = {_init_values(v, unit)}" for (f, _), v in
-                zip(p.block.layout, p.block._kernel_arrays(p.block.params))]
+                zip(p.block.layout, p.block.kernel_arrays(p.block.params))]
         init.append(f".{cid(_member(p, single))} = {{{', '.join(vals)}}}")
     init.append(f".sample_period = {unit.literal(model.sample_period)}")
     h += [f"/* the exported parameter values: {n}_params p = {N}_PARAMS_DEFAULT; */",

@@ -32,7 +32,7 @@ from slidingmode.diagram import BatchView, Diagram, DiagramParams
 from slidingmode.engine._grid import Grid, multiple_of
 from slidingmode.engine._memo import parts_of
 from slidingmode.engine._plan import Plan, Slot
-from slidingmode.params import _check_shapes, fields_of
+from slidingmode.params import check_shapes, fields_of
 from slidingmode.results import RunParams
 
 __all__ = ["RunArrays", "RUN_ARGS", "prepare_arrays"]
@@ -85,7 +85,7 @@ def _with_fields(obj: Any, fields: Mapping[str, Any]) -> Any:
     new = copy.copy(obj)
     for f, v in fields.items():
         object.__setattr__(new, f, float(v) if np.ndim(v) == 0 else v)
-    _check_shapes(new)
+    check_shapes(new)
     check = getattr(type(new), "_check", None)
     if check is not None:
         check(new)

@@ -13,6 +13,7 @@ from slidingmode.scenarios._power import (
     build_wscc9_classical,
     build_wscc9_fault,
     build_wscc9_fault_noise,
+    network_builder,
 )
 from slidingmode.scenarios._power_ieee39 import build_ieee39_classical, build_ieee39_fault
 from slidingmode.scenarios._registry import (
@@ -49,7 +50,8 @@ __all__ = ["ScenarioSpec", "ScenarioResult", "Check", "Skip", "horizon", "evalua
            "prepare_scenario", "PreparedScenario", "split_overrides", "case_checks", "build_defaults", "Panel",
            "compare_cases", "build_smib3_cl", "warmup", "WarmEntry", "default_workers"]
 __all__ += ["build_smib_cl", "build_smib_fault", "build_wscc9_fault", "build_wscc9_fault_noise",
-            "build_wscc9_classical", "build_network_fault", "build_ieee39_fault", "build_ieee39_classical"]
+            "build_wscc9_classical", "build_network_fault", "network_builder", "build_ieee39_fault",
+            "build_ieee39_classical"]
 __all__ += ["build_teleop", "master_side", "slave_side", "teleop_metrics"]
 __all__ += ["build_delay_sweep", "build_mass_sweep", "delay_sweep", "mass_sweep"]
 __all__ += ["build_tras", "build_tras_seed", "build_tras_inteco", "build_tras_inteco_r3", "tras_metrics"]

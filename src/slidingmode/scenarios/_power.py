@@ -68,7 +68,7 @@ from slidingmode.scenarios._smib3 import machine_bounds
 
 __all__ = ["build_smib_cl", "build_smib_fault", "build_network_fault", "build_wscc9_fault", "build_wscc9_fault_noise",
            "build_wscc9_classical", "SMIB_CL", "SMIB_FAULT", "WSCC9_FAULT", "WSCC9_FAULT_NOISE", "WSCC9_CLASSICAL",
-           "CONTROLLERS", "FAULT_EVENT", "CLEAR_EVENT", "DELTA_SIGNAL", "exc_name", "field_voltage"]
+           "CONTROLLERS", "FAULT_EVENT", "CLEAR_EVENT", "DELTA_SIGNAL", "exc_name", "field_voltage", "network_builder"]
 
 CONTROLLERS = ("hosm", "open-loop", "avr-pss")
 PLANT = "plant"
@@ -411,10 +411,19 @@ def _build_network_fault(*, case: str = "wscc9", model: str = "one-axis", contro
     return Diagram(blocks, connect=connect, events=events), x0
 
 
-def _instance(name: str, doc: str, **defaults):
+def network_builder(name: str, doc: str, **defaults):
     """:func:`build_network_fault` under ``name`` with a network's defaults (its errors name ``name``).
 
-    As :func:`~slidingmode.scenarios._common.variant`: the signature states the defaults a direct call uses.
+    The signature states the defaults a direct call uses (the registry reads a builder's defaults from it).
+
+    Examples
+    --------
+    >>> build = network_builder("build_ieee39_weak", "The 39-bus network, fault at bus 4.", case="ieee39",
+    ...                         fault_bus=4, trip_line="4-5")
+    >>> import inspect
+    >>> p = inspect.signature(build).parameters
+    >>> build.__name__, p["case"].default, p["fault_bus"].default, p["trip_line"].default
+    ('build_ieee39_weak', 'ieee39', 4, '4-5')
     """
     sig = inspect.signature(_build_network_fault)
     params = [q.replace(default=defaults.get(q.name, q.default)) for q in sig.parameters.values() if q.name != "_name"]
@@ -429,9 +438,9 @@ def _instance(name: str, doc: str, **defaults):
     return wrapper
 
 
-build_network_fault = _instance("build_network_fault", _build_network_fault.__doc__)
+build_network_fault = network_builder("build_network_fault", _build_network_fault.__doc__)
 
-build_wscc9_fault = _instance("build_wscc9_fault",
+build_wscc9_fault = network_builder("build_wscc9_fault",
     """Fig. 18.5: the one-axis WSCC 9-bus system (eq. 18.17) through a fault, decentralized excitation control.
 
     :func:`build_network_fault` with ``case="wscc9"`` and the chapter's choices (docs: models/scenarios): Ts = 1 ms,
@@ -443,13 +452,13 @@ build_wscc9_fault = _instance("build_wscc9_fault",
     checks name their own reference (δ2 − δ1; the separation max δ − min δ needs none).
     """, case="wscc9", equilibrium="chapter")
 
-build_wscc9_fault_noise = _instance("build_wscc9_fault_noise",
+build_wscc9_fault_noise = network_builder("build_wscc9_fault_noise",
     """``wscc9-fault`` with uniform noise ±1e-3 rad on every measured δ_i (docs: models/scenarios).
 
     The parameters of :func:`build_wscc9_fault` (:func:`build_network_fault`), with ``noise = 1e-3``.
     """, case="wscc9", equilibrium="chapter", noise=1e-3)
 
-build_wscc9_classical = _instance("build_wscc9_classical",
+build_wscc9_classical = network_builder("build_wscc9_classical",
     """The classical WSCC 9-bus model at the power flow's equilibrium through A&F's fault (no control).
 
     :func:`build_network_fault` with ``model="classical"`` (docs: models/scenarios: fault at bus 7 at t = 0 cleared

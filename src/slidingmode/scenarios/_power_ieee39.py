@@ -30,11 +30,11 @@ from slidingmode.scenarios._power import (
     _band,
     _classical_energy_residual,
     _deltas,
-    _instance,
     _law_checks,
     _sep_deg,
     _synchronism,
     field_voltage,
+    network_builder,
     power_spec,
     with_reference_note,
 )
@@ -46,14 +46,14 @@ __all__ = ["build_ieee39_fault", "build_ieee39_classical", "IEEE39_FAULT", "IEEE
 
 _FAULT = dict(case="ieee39", fault_bus=16, trip_line="16-17", equilibrium="power-flow")
 
-build_ieee39_fault = _instance("build_ieee39_fault",
+build_ieee39_fault = network_builder("build_ieee39_fault",
     """The one-axis IEEE 39-bus system through a fault at bus 16 cleared by opening 16-17 (t = 1 s, 0.1 s).
 
     :func:`~slidingmode.scenarios._power.build_network_fault` with ``case="ieee39"``, the power-flow
     equilibrium and the chapter's HOSM gains (α = 5 pu, L = 500 rad/s³, Ts = 1 ms, one loop per machine).
     """, **_FAULT, clear_after=0.1)
 
-build_ieee39_classical = _instance("build_ieee39_classical",
+build_ieee39_classical = network_builder("build_ieee39_classical",
     """The classical IEEE 39-bus model through the fault at bus 16 (t = 0, 0.1 s), opening 16-17 (open loop).
 
     :func:`~slidingmode.scenarios._power.build_network_fault` with ``model="classical"``.

@@ -118,7 +118,7 @@ def test_pid_loop_starts_without_derivative_kick_and_reads_the_other_error():
     ({"pairing": "chapter"}, r"pairing='chapter' must be one of \['seed', 'physical'\]"),
     ({"controller": "st"}, r"controller='st' must be one of"),
     ({"Ts": -1e-3}, r"Ts=-0.001 \[s\] must be a finite number > 0"),
-    ({"plant_model": "rk4"}, r"plant_model='rk4' must be one of \['continuous', 'semi-implicit'\]"),
+    ({"plant_model": "rk4"}, r"plant_model='rk4' must be one of \['continuous', 'semi_implicit'\]"),
     ({"K_v": 0.0}, r"K_v=0.0 \[rpm/s\] must be a finite number > 0"),
     ({"parameters": "nope"}, r"tras_params: name='nope'"),
     ({"pid_gains": "best"}, r"pid_gains='best' must be one of \['tuned', 'shipped'\]"),

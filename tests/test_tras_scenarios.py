@@ -12,7 +12,7 @@ import pytest
 
 from slidingmode import Grid, SimConfig, simulate
 from slidingmode.cli import main
-from slidingmode.plants import tras_params, tras_rk4_stability_limit
+from slidingmode.plants import TRASSemiImplicit, tras_params, tras_rk4_stability_limit
 from slidingmode.scenarios import build_tras, get_scenario, run_scenario, tras_metrics
 
 NAMES = ("tras-seed", "tras-inteco", "tras-inteco-r3")
@@ -78,11 +78,20 @@ def test_r3_tracks_the_identified_plant_and_beats_the_pid_on_accuracy():
 def test_semi_implicit_plant_gives_the_same_tras_seed():
     """MODELS.md integrated the seed plant semi-implicitly; inside RK4's stability region both plants give the
     same metrics (the bands pass for both, and the numbers agree to a few per cent)."""
-    sr = run_scenario("tras-seed", {"plant_model": "semi-implicit"}, cases=["hosm"])
+    sr = run_scenario("tras-seed", {"plant_model": "semi_implicit"}, cases=["hosm"])
     assert sr.passed, _failed(sr)
     a, b = tras_metrics(_full("tras-seed")["hosm"]), tras_metrics(sr["hosm"])
     for k in ("pitch_rms", "pitch_max", "azimuth_rms", "settle_min", "settle_max"):
         assert b[k] == pytest.approx(a[k], rel=0.05), k
+
+
+def test_the_earlier_spelling_semi_hyphen_implicit_builds_the_same_plant():
+    """``plant_model="semi-implicit"`` (the spelling before the plants' own ``"semi_implicit"``) is still read."""
+    old, new = build_tras(plant_model="semi-implicit")[0], build_tras(plant_model="semi_implicit")[0]
+    assert type(old.blocks["plant"]) is type(new.blocks["plant"]) is TRASSemiImplicit
+    assert old.blocks["plant"].params == new.blocks["plant"].params
+    with pytest.raises(ValueError, match=r"build_tras: plant_model='semi implicit' must be one of"):
+        build_tras(plant_model="semi implicit")
 
 
 def test_rk4_outside_its_stability_region_stalls_the_beam():
@@ -95,14 +104,14 @@ def test_rk4_outside_its_stability_region_stalls_the_beam():
     lim = tras_rk4_stability_limit(p, h=1e-4, omega_h=w)
     assert tras_rk4_stability_limit(p, h=2.5e-5, omega_h=w) == math.pi / 2
     thetas = {}
-    for model, dt in (("continuous", 1e-4), ("semi-implicit", 1e-4), ("continuous", 2.5e-5)):
+    for model, dt in (("continuous", 1e-4), ("semi_implicit", 1e-4), ("continuous", 2.5e-5)):
         d, x0 = build_tras(pairing="physical", plant_model=model, h=dt)
         res = simulate(d, x0, grid=Grid(dt=dt, T=20.0), config=SimConfig(record=["plant.theta"], decimation=10))
         assert res.ok
         thetas[(model, dt)] = res["plant.theta"][res.time >= 10.0]
     stalled = thetas[("continuous", 1e-4)]
     assert np.all(np.abs(stalled - lim) < 0.02), (stalled.min(), stalled.max(), lim)
-    assert thetas[("semi-implicit", 1e-4)][-1] > math.pi / 2 and thetas[("continuous", 2.5e-5)][-1] > math.pi / 2
+    assert thetas[("semi_implicit", 1e-4)][-1] > math.pi / 2 and thetas[("continuous", 2.5e-5)][-1] > math.pi / 2
     sr = run_scenario("tras-seed", {"pairing": "physical"}, cases=["hosm"], grid=Grid(dt=1e-4, T=20.0))
     assert not sr.checks["hosm"]["max |θ| inside RK4's stability region"]
 
@@ -115,7 +124,7 @@ def test_models_variants_of_the_wrong_pairings():
     t = res.time
     ref = np.where(np.sin(2 * np.pi * 0.015 * t) >= 0, 0.4, -0.4)
     assert np.max(np.abs(res["plant.psi"] - ref)) > 600.0
-    d, x0 = build_tras(pairing="physical", plant_model="semi-implicit")
+    d, x0 = build_tras(pairing="physical", plant_model="semi_implicit")
     m = tras_metrics(simulate(d, x0, grid=Grid(dt=1e-4, T=140.0), config=SimConfig(decimation=10)))
     assert 12.0 < m["pitch_rms"] < 22.0
 

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import functools
 import inspect
+import math
 import numbers
 from collections.abc import Callable, Mapping
 from typing import Any
 
-__all__ = ["variant", "near", "matches", "reference_run", "row_near"]
+__all__ = ["variant", "check_choice", "check_number", "near", "matches", "reference_run", "row_near"]
 
 REL_TOL = 1e-12  # a parameter equals a reference value to this relative tolerance (3e-4 vs 3 * 1e-4)
 
@@ -18,7 +19,8 @@ def variant(build: Callable[..., Any], name: str, doc: str, **defaults: Any) -> 
 
     The scenario registry reads a builder's defaults from its signature (``build_defaults``), so the
     signature and the call must agree; a wrapper that only changed the signature would run a direct call
-    with ``build``'s own defaults.
+    with ``build``'s own defaults. A private parameter (a leading underscore) that ``defaults`` sets is
+    fixed: it leaves the signature.
 
     Examples
     --------
@@ -38,10 +40,46 @@ def variant(build: Callable[..., Any], name: str, doc: str, **defaults: Any) -> 
         return build(**{**defaults, **kw})
 
     wrapper.__signature__ = sig.replace(parameters=[q.replace(default=defaults.get(q.name, q.default))
-                                                    for q in sig.parameters.values()])
+                                                    for q in sig.parameters.values()
+                                                    if not (q.name.startswith("_") and q.name in defaults)])
     wrapper.__doc__ = doc
     wrapper.__name__ = wrapper.__qualname__ = name
     return wrapper
+
+
+def check_choice(name: str, what: str, value: Any, choices) -> Any:
+    """``value`` if it is one of ``choices``, else a ValueError naming the builder ``name``, the parameter and the
+    choices.
+
+    Examples
+    --------
+    >>> check_choice("build_tras", "pairing", "rk4", ("seed", "physical"))
+    Traceback (most recent call last):
+    ...
+    ValueError: build_tras: pairing='rk4' must be one of ['seed', 'physical']
+    """
+    if value not in choices:
+        raise ValueError(f"{name}: {what}={value!r} must be one of {list(choices)}")
+    return value
+
+
+def check_number(name: str, what: str, value: Any, *, lo: float = -math.inf, strict: bool = False,
+                 unit: str = "") -> float:
+    """``value`` as a float if it is a finite number ``>= lo`` (``> lo`` when ``strict``), else a ValueError
+    naming the builder ``name``, the parameter, its unit and the range.
+
+    Examples
+    --------
+    >>> check_number("build_smib_fault", "clear_after", -0.1, lo=0.0, unit="s")
+    Traceback (most recent call last):
+    ...
+    ValueError: build_smib_fault: clear_after=-0.1 [s] must be a finite number >= 0
+    """
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or value < lo or (strict and value == lo):
+        bound = f" {'>' if strict else '>='} {lo:g}" if math.isfinite(lo) else ""
+        raise ValueError(f"{name}: {what}={value!r}{f' [{unit}]' if unit else ''} must be a finite number{bound}")
+    return float(value)
 
 
 def near(value: float, ref: float) -> bool:

@@ -25,7 +25,6 @@ set; the [ref] numbers of docs: models/scenarios only where the run's parameters
 from __future__ import annotations
 
 import functools
-import inspect
 import math
 
 import numpy as np
@@ -59,7 +58,7 @@ from slidingmode.power import (
     smib_thevenin,
 )
 from slidingmode.results import SimResult
-from slidingmode.scenarios._common import matches, near, reference_run
+from slidingmode.scenarios._common import check_choice, check_number, matches, near, reference_run, variant
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._power_figures import event_times, mark_events
 from slidingmode.scenarios._power_tuning import EXCITER_CEILING, tune_avr_pss
@@ -82,20 +81,6 @@ TAU3_FLOOR = 1e-7  # rad: what RK4 at h = 1e-4 s and round-off leave below the �
 
 
 # -- building blocks -----------------------------------------------------------------------------------------------
-
-def _check_controller(name: str, controller: str) -> None:
-    if controller not in CONTROLLERS:
-        raise ValueError(f"{name}: controller={controller!r} must be one of {list(CONTROLLERS)}")
-
-
-def _check_number(name: str, what: str, value, *, lo: float = -math.inf, strict: bool = False, unit: str = "") -> float:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < lo or (strict and value == lo):
-        rel = ">" if strict else ">="
-        bound = f" {rel} {lo:g}" if math.isfinite(lo) else ""
-        raise ValueError(f"{name}: {what}={value!r}{f' [{unit}]' if unit else ''} must be a finite number{bound}")
-    return float(value)
-
 
 @functools.lru_cache(maxsize=1)
 def _tuned_smib():
@@ -172,19 +157,19 @@ def _limits(efd_limits) -> tuple[float, float]:
 
 
 def _common(name: str, *, Ts, alpha, L, discretization, controller, noise=0.0, exciter_lag=0.0) -> None:
-    _check_controller(name, controller)
-    _check_number(name, "Ts", Ts, lo=0.0, strict=True, unit="s")
-    _check_number(name, "alpha", alpha, lo=0.0, strict=True, unit="pu")
-    _check_number(name, "L", L, lo=0.0, strict=True, unit="rad/s³")
-    _check_number(name, "noise", noise, lo=0.0, unit="rad")
-    _check_number(name, "exciter_lag", exciter_lag, lo=0.0, unit="s")
+    check_choice(name, "controller", controller, CONTROLLERS)
+    check_number(name, "Ts", Ts, lo=0.0, strict=True, unit="s")
+    check_number(name, "alpha", alpha, lo=0.0, strict=True, unit="pu")
+    check_number(name, "L", L, lo=0.0, strict=True, unit="rad/s³")
+    check_number(name, "noise", noise, lo=0.0, unit="rad")
+    check_number(name, "exciter_lag", exciter_lag, lo=0.0, unit="s")
     if discretization not in ("euler", "taylor", "implicit"):
         raise ValueError(f"{name}: discretization={discretization!r} must be 'euler', 'taylor' or 'implicit'")
 
 
 def _fault_times(name: str, t_fault, clear_after) -> tuple[float, float]:
-    t_f = _check_number(name, "t_fault", t_fault, lo=0.0, unit="s")
-    d = _check_number(name, "clear_after", clear_after, lo=0.0, unit="s")
+    t_f = check_number(name, "t_fault", t_fault, lo=0.0, unit="s")
+    d = check_number(name, "clear_after", clear_after, lo=0.0, unit="s")
     return t_f, t_f + d
 
 
@@ -227,7 +212,7 @@ def build_smib_cl(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0, di
     """
     _common("build_smib_cl", Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
             exciter_lag=exciter_lag)
-    _check_number("build_smib_cl", "kick", kick, unit="rad")
+    check_number("build_smib_cl", "kick", kick, unit="rad")
     return _smib(Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
                  kick=kick, efd_limits=efd_limits, exciter_lag=exciter_lag)
 
@@ -260,7 +245,7 @@ def build_smib_fault(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0,
     _common(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
             exciter_lag=exciter_lag)
     t_f, t_c = _fault_times(name, t_fault, clear_after)
-    zf = complex(_check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"), _check_number(name, "fault_x", fault_x,
+    zf = complex(check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"), check_number(name, "fault_x", fault_x,
                                                                                           unit="pu"))
     stages = {s: smib_thevenin(s, fault_at=fault_at, fault_impedance=zf, trip=trip).as_params()
               for s in ("fault", "postfault")}
@@ -324,8 +309,8 @@ def _network_args(name: str, case_name, fault_bus, trip_line, trip_mode, fault_r
                          f"{case.bus_range}")
     if not isinstance(trip_line, str):
         raise ValueError(f"{name}: trip_line={trip_line!r} must be a string like '5-7' or 'none'")
-    return (case_name, fault_bus, trip_line, trip_mode, _check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"),
-            _check_number(name, "fault_x", fault_x, unit="pu"))
+    return (case_name, fault_bus, trip_line, trip_mode, check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"),
+            check_number(name, "fault_x", fault_x, unit="pu"))
 
 
 def _build_network_fault(*, case: str = "wscc9", model: str = "one-axis", controller: str = "hosm",
@@ -425,17 +410,7 @@ def network_builder(name: str, doc: str, **defaults):
     >>> build.__name__, p["case"].default, p["fault_bus"].default, p["trip_line"].default
     ('build_ieee39_weak', 'ieee39', 4, '4-5')
     """
-    sig = inspect.signature(_build_network_fault)
-    params = [q.replace(default=defaults.get(q.name, q.default)) for q in sig.parameters.values() if q.name != "_name"]
-
-    @functools.wraps(_build_network_fault)
-    def wrapper(**kw):
-        return _build_network_fault(**{**defaults, **kw, "_name": name})
-
-    wrapper.__signature__ = sig.replace(parameters=params)
-    wrapper.__doc__ = doc
-    wrapper.__name__ = wrapper.__qualname__ = name
-    return wrapper
+    return variant(_build_network_fault, name, doc, _name=name, **defaults)
 
 
 build_network_fault = network_builder("build_network_fault", _build_network_fault.__doc__)

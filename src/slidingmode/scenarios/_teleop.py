@@ -44,7 +44,7 @@ from slidingmode.plants import (
     MassDamperSemiImplicit,
 )
 from slidingmode.results import SimResult
-from slidingmode.scenarios._common import near, row_near
+from slidingmode.scenarios._common import check_choice, check_number, near, row_near
 from slidingmode.scenarios._registry import Check, ScenarioSpec, register
 from slidingmode.subsystem import Subsystem
 
@@ -70,18 +70,15 @@ RECORD = (X_D, F_H, X_M, V_M, V_M_HAT, U_M, X_S, V_S, V_S_HAT, U_S, X_M_D, F_E)
 
 
 # --------------------------------------------------------------------------- the two sides
-def _plant(force: str, params: MassDamperParams, plant: str, h: float):
-    if plant not in PLANTS:
-        raise ValueError(f"plant={plant!r}; expected one of {list(PLANTS)}")
-    if plant == "continuous":
+def _plant(owner: str, force: str, params: MassDamperParams, plant: str, h: float):
+    if check_choice(owner, "plant", plant, PLANTS) == "continuous":
         return MassDamper("plant", params, force=force)
     return MassDamperSemiImplicit("plant", params, sample_period=h, force=force)
 
 
-def _measured(members: list, connect: dict, Ts: float, noise: float) -> str:
+def _measured(owner: str, members: list, connect: dict, Ts: float, noise: float) -> str:
     """The measured position: the plant's, or through an encoder-noise block ``enc`` (uniform ±noise)."""
-    if noise < 0 or not math.isfinite(noise):
-        raise ValueError(f"position_noise={noise!r} [m] must be a finite number >= 0")
+    noise = check_number(owner, "position_noise", noise, lo=0.0, unit="m")
     if noise == 0:
         return "plant.pos"
     members.append(Noise("enc", NoiseParams(amplitude=noise), sample_period=Ts))
@@ -107,9 +104,9 @@ def master_side(name: str = "master", *, Ts: float = 1e-4, h: float = 1e-4, plan
     >>> m.paths, list(m.inputs), list(m.outputs)
     (['plant', 'obs', 'ctrl'], ['f_h', 'f_e_d'], ['pos', 'vel', 'x', 'v_hat', 'a_hat', 'u'])
     """
-    members = [_plant("applied", plant_params, plant, h)]
+    members = [_plant("master_side", "applied", plant_params, plant, h)]
     connect: dict[str, str] = {}
-    x = _measured(members, connect, Ts, position_noise)
+    x = _measured("master_side", members, connect, Ts, position_noise)
     members += [StepByStepObserver("obs", observer, sample_period=Ts, switching=switching),
                 MasterImpedance("ctrl", control, sample_period=Ts)]
     connect |= {"obs.y": x, "ctrl.x": x, "ctrl.v": "obs.v", "plant.u": "ctrl.u"}
@@ -137,11 +134,10 @@ def slave_side(name: str = "slave", *, Ts: float = 1e-4, h: float = 1e-4, plant:
     >>> list(slave_side(controller="pd").inputs)
     ['f_e', 'x_m_d', 'v_m_d']
     """
-    if controller not in CONTROLLERS:
-        raise ValueError(f"controller={controller!r}; expected one of {list(CONTROLLERS)}")
-    members = [_plant("reaction", plant_params, plant, h)]
+    check_choice("slave_side", "controller", controller, CONTROLLERS)
+    members = [_plant("slave_side", "reaction", plant_params, plant, h)]
     connect: dict[str, str] = {}
-    x = _measured(members, connect, Ts, position_noise)
+    x = _measured("slave_side", members, connect, Ts, position_noise)
     members.append(StepByStepObserver("obs", observer, sample_period=Ts, switching=switching))
     connect |= {"obs.y": x, "ctrl.x": x, "ctrl.v": "obs.v", "plant.u": "ctrl.u"}
     inputs: dict[str, str | list[str]] = {"f_e": "plant.f", "x_m_d": "ctrl.x_m_d", "v_m_d": "ctrl.v_m_d"}
@@ -212,10 +208,8 @@ def build_teleop(*, T: float = 0.5, T2: float | None = None, controller: str = "
     >>> sorted(d.subsystems), x0
     (['channel', 'master', 'slave'], {})
     """
-    if environment not in ("free", "wall"):
-        raise ValueError(f"build_teleop: environment={environment!r}; expected 'free' or 'wall'")
-    if not (isinstance(slave_mass, (int, float)) and slave_mass > 0):
-        raise ValueError(f"build_teleop: slave_mass={slave_mass!r} [kg] must be > 0")
+    check_choice("build_teleop", "environment", environment, ("free", "wall"))
+    check_number("build_teleop", "slave_mass", slave_mass, lo=0.0, strict=True, unit="kg")
     master = master_side(Ts=Ts, h=h, plant=plant, switching=switching, position_noise=position_noise)
     slave = slave_side(Ts=Ts, h=h, plant=plant, plant_params=MassDamperParams(M=slave_mass, C=SLAVE.C),
                        controller=controller, control=SlaveImpedanceSMCParams(K_g=K_g, Cbar_s=Cbar_s),

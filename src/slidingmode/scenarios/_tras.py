@@ -25,7 +25,7 @@ One :class:`~slidingmode.subsystem.Subsystem` per channel, ``pitch`` and ``azimu
 + ``add`` for the PID) and the PWM saturation ``sat`` (|u| <= 1); ports ``y`` (the measured angle),
 ``u`` (the PWM command) and ``e`` (the error it regulates), and for the PID ``e_other`` (the other
 channel's error). The plant is ``plant`` (:class:`~slidingmode.plants.TRAS`, or
-:class:`~slidingmode.plants.TRASSemiImplicit` with ``plant_model="semi-implicit"``).
+:class:`~slidingmode.plants.TRASSemiImplicit` with ``plant_model="semi_implicit"``).
 
 Metrics (docs: models/scenarios#tras-seed): pitch error after 10 s (RMS, max, the chatter's dominant frequency
 and half peak-to-peak); azimuth error in the settled windows (10 s after each reference edge until 1 s
@@ -65,7 +65,7 @@ from slidingmode.engine import Grid, SimConfig
 from slidingmode.metrics import max_error, rms_error, settling_time
 from slidingmode.plants import TRAS, TRASParams, TRASSemiImplicit, tras_params, tras_rk4_stability_limit
 from slidingmode.results import SimResult
-from slidingmode.scenarios._common import matches, near, variant
+from slidingmode.scenarios._common import check_choice, check_number, matches, near, variant
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._registry import Check, family, horizon
 from slidingmode.subsystem import Subsystem
@@ -76,7 +76,7 @@ __all__ = ["build_tras", "build_tras_seed", "build_tras_inteco", "build_tras_int
 
 CONTROLLERS = ("qc2", "nested", "qc3", "pid")
 PAIRINGS = ("seed", "physical")
-PLANT_MODELS = ("continuous", "semi-implicit")
+PLANT_MODELS = ("continuous", "semi_implicit")  # the plants' own names (TRASSemiImplicit.kernels)
 PLANT = "plant"
 CHANNELS = ("pitch", "azimuth")
 
@@ -202,17 +202,6 @@ def tras_channel(channel: str, controller: str, *, Ts: float, alpha: float = 1.0
     return Subsystem(channel, blocks, connect, inputs={"y": "sigma.u0"}, outputs={"u": "sat.y", "e": "sigma.y"})
 
 
-def _check_choice(name: str, what: str, value, choices) -> None:
-    if value not in choices:
-        raise ValueError(f"{name}: {what}={value!r} must be one of {list(choices)}")
-
-
-def _check_positive(name: str, what: str, value, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: {what}={value!r} [{unit}] must be a finite number > 0")
-    return float(value)
-
-
 def build_tras(*, parameters: str = "seed", pairing: str = "seed", controller: str = "qc2", Ts: float = 1e-3,
                alpha_pitch: float = 18.02, alpha_azimuth: float = 450.02, L: float = 20.0, hover_bias: float = 0.0,
                pid_gains: str = "tuned", K_v: float = 6100.0, K_h: float = 37000.0,
@@ -240,10 +229,11 @@ def build_tras(*, parameters: str = "seed", pairing: str = "seed", controller: s
         :data:`TRAS_PID_TUNED` or the rig's :data:`TRAS_PID_SHIPPED` (``controller="pid"``).
     K_v, K_h : float
         Rotor gains [rpm/s] (both sets: 6100, 37000; 1e6 removes the rotor lag).
-    plant_model : {"continuous", "semi-implicit"}
+    plant_model : {"continuous", "semi_implicit"}
         :class:`~slidingmode.plants.TRAS` integrated by the engine's Runge–Kutta method, or
         :class:`~slidingmode.plants.TRASSemiImplicit` stepping itself at ``h`` (the integration of
-        docs: models/twin-rotor#integration).
+        docs: models/twin-rotor#integration); ``"semi-implicit"``, the earlier spelling, is read as
+        ``"semi_implicit"``.
     h : float
         Step of the semi-implicit plant [s] (an integer multiple of the grid's dt).
 
@@ -254,17 +244,18 @@ def build_tras(*, parameters: str = "seed", pairing: str = "seed", controller: s
         z = (σ(0), 0, …), each PID's last error at e(0) (no derivative kick).
     """
     name = "build_tras"
-    _check_choice(name, "controller", controller, CONTROLLERS)
-    _check_choice(name, "pairing", pairing, PAIRINGS)
-    _check_choice(name, "plant_model", plant_model, PLANT_MODELS)
-    _check_choice(name, "pid_gains", pid_gains, tuple(PID_GAINS))
-    Ts = _check_positive(name, "Ts", Ts, "s")
-    p = tras_params(parameters, K_v=_check_positive(name, "K_v", K_v, "rpm/s"),
-                    K_h=_check_positive(name, "K_h", K_h, "rpm/s"))
+    check_choice(name, "controller", controller, CONTROLLERS)
+    check_choice(name, "pairing", pairing, PAIRINGS)
+    plant_model = {"semi-implicit": "semi_implicit"}.get(plant_model, plant_model)  # the earlier spelling
+    check_choice(name, "plant_model", plant_model, PLANT_MODELS)
+    check_choice(name, "pid_gains", pid_gains, tuple(PID_GAINS))
+    Ts = check_number(name, "Ts", Ts, lo=0.0, strict=True, unit="s")
+    p = tras_params(parameters, K_v=check_number(name, "K_v", K_v, lo=0.0, strict=True, unit="rpm/s"),
+                    K_h=check_number(name, "K_h", K_h, lo=0.0, strict=True, unit="rpm/s"))
     if not (isinstance(hover_bias, (int, float)) and math.isfinite(hover_bias)):
         raise ValueError(f"{name}: hover_bias={hover_bias!r} [PWM] must be a finite number")
     plant = (TRAS(PLANT, p) if plant_model == "continuous"
-             else TRASSemiImplicit(PLANT, p, sample_period=_check_positive(name, "h", h, "s")))
+             else TRASSemiImplicit(PLANT, p, sample_period=check_number(name, "h", h, lo=0.0, strict=True, unit="s")))
     physical = pairing == "physical"
     main_rotor = "pitch" if physical else "azimuth"  # the channel that drives u_v
     alphas = {"pitch": alpha_pitch, "azimuth": alpha_azimuth}
@@ -485,7 +476,7 @@ def _law_checks(res: SimResult) -> list[Check]:
         lim = tras_rk4_stability_limit(params, h=float(res.meta["dt"]), omega_h=w)
         out.append(Check("max |θ| inside RK4's stability region", float(np.max(np.abs(res[f"{PLANT}.theta"]))),
                          hi=lim, unit="rad", note=f"h·(f_h + a2|ω_h|)/J_h(θ) < 2.785 up to |θ| = {lim:.4g} rad "
-                         "(tras_rk4_stability_limit); beyond, use plant_model='semi-implicit'"))
+                         "(tras_rk4_stability_limit); beyond, use plant_model='semi_implicit'"))
     if sp["controller"] in ("qc2", "nested", "qc3"):
         for ch in CHANNELS:
             alpha = float(np.ravel(res.params[0][f"{ch}.ctrl.alpha"])[0])

@@ -28,13 +28,36 @@ def _failed(sr) -> dict:
             for c, checks in sr.checks.items()}
 
 
+_PID = {"PID: pitch RMS error (t >= 10 s)", "PID: azimuth RMS error, settled windows",
+        "PID: azimuth settling, slowest edge"}
+_SEED = {"pitch RMS error (t >= 10 s)", "pitch max error (t >= 10 s)", "pitch chatter half peak-to-peak",
+         "azimuth RMS error, settled windows", "azimuth settling, fastest edge", "azimuth settling, slowest edge",
+         "pitch chatter frequency", "saturated share of u_v and u_h (least)"}
+_R3 = {"pitch RMS error (t >= 10 s)", "pitch max error (t >= 10 s)", "azimuth RMS error, settled windows",
+       "azimuth settling, fastest edge", "azimuth settling, slowest edge", "saturated share, u_v",
+       "saturated share, u_h"}
+#: per scenario and case, the reference bands that must be present (not only the laws' claims)
+REQUIRED = {
+    "tras-seed": {"hosm": _SEED, "hosm-10ms": _SEED, "pid": _PID},
+    "tras-inteco": {"hosm": {"pitch limit-cycle frequency", "pitch limit-cycle half amplitude",
+                             "pitch RMS error (t >= 10 s)", "azimuth RMS error, settled windows",
+                             "azimuth edges settled within 0.04 rad", "saturated share of u_v and u_h (least)"},
+                    "no-lag": {"no rotor lag: pitch RMS error (t >= 10 s)",
+                               "no rotor lag: azimuth settling, fastest edge",
+                               "no rotor lag: azimuth settling, slowest edge"},
+                    "pid": _PID},
+    "tras-inteco-r3": {"hosm": _R3, "hosm-10ms": _R3, "pid": _PID},
+}
+
+
 @pytest.mark.full  # the registered full grid: `pytest -m 'not full'` leaves it out
 @pytest.mark.parametrize("name", NAMES)
 def test_full_scenario_passes_its_models_bands(name):
     sr = _full(name)
     assert sr.ok and sr.passed, _failed(sr)
-    for case, checks in sr.checks.items():  # every case is held to its bands, not only the general laws
-        assert len(checks) >= 5, (case, list(checks))
+    assert set(REQUIRED[name]) == set(sr.checks)  # every case is held to its bands, not only the general laws
+    for case, names in REQUIRED[name].items():
+        assert names <= set(sr.checks[case]), (case, sorted(names - set(sr.checks[case])))
 
 
 def test_tras_seed_tracks_only_with_bang_bang():

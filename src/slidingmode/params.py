@@ -36,7 +36,7 @@ import numpy as np
 __all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "check_order", "check_interval",
            "pack_params",
            "positive",
-           "is_boolean", "unit_text", "check_shapes"]
+           "is_boolean", "unit_text", "check_shapes", "param_like"]
 
 _BOUND_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 
@@ -102,6 +102,40 @@ def param(
         return dataclasses.field(default=float(default), metadata=meta)
     arr = np.array(default, dtype=float)
     return dataclasses.field(default_factory=lambda: arr.copy(), metadata=meta)
+
+
+def param_like(params_cls: type, name: str, **changes: Any) -> Any:
+    """The field ``name`` of ``params_cls`` declared again in another parameter class: its default, unit, doc,
+    bounds and shape, with ``changes`` (any argument of :func:`param`). Where two models share a physical
+    parameter, its facts are written once.
+
+    Examples
+    --------
+    >>> @paramclass
+    ... class Bus:
+    ...     V: float = param(1.0, unit="pu", doc="bus voltage", ge=0)
+    >>> @paramclass
+    ... class Machine:
+    ...     H: float = param(3.5, unit="s", doc="inertia", gt=0)
+    ...     V: float = param_like(Bus, "V", doc="terminal bus voltage V_t")
+    >>> Machine().V, field_info(Machine)[1]["unit"], field_info(Machine)[1]["doc"]
+    (1.0, 'pu', 'terminal bus voltage V_t')
+    >>> Machine(V=-1.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: Machine.V=-1.0 [pu] must be >= 0
+    """
+    try:
+        f = next(f for f in fields_of(params_cls) if f.name == name)
+    except StopIteration:
+        raise KeyError(f"param_like: {params_cls.__name__} has no field {name!r}") from None
+    m = f.metadata
+    kw = {"default": f.default if f.default is not dataclasses.MISSING else f.default_factory(), "unit": m["unit"],
+          "doc": m["doc"], "shape": m["shape"], "finite": m["finite"], **m["bounds"]}
+    if m["shape"] is None:
+        kw["ndim"] = m["ndim"]
+    kw.update(changes)
+    return param(kw.pop("default"), **kw)
 
 
 def positive(name: str, value: Any, unit: str = "", *, owner: str = "") -> float:

@@ -20,7 +20,7 @@ from slidingmode.algorithms._impedance import (
     slave_pd_update,
 )
 from slidingmode.blocks._base import DiscreteBlock
-from slidingmode.params import param, paramclass
+from slidingmode.params import param, param_like, paramclass
 
 __all__ = ["MasterImpedance", "MasterImpedanceParams", "SlaveImpedanceSMC", "SlaveImpedanceSMCParams",
            "SlavePD", "SlavePDParams"]
@@ -95,10 +95,11 @@ class SlaveImpedanceSMCParams:
     K_p: float = param(1.0, unit="-", doc="position scale K_p (the slave tracks K_p x_m^d)")
     K_g: float = param(500.0, unit="N·s/m", doc="gain K_g on the extended error Ω (M_s Ω̇ = −K_g Ω)", gt=0)
     K_i: float = param(0.1, unit="N/s", doc="sliding gain K_i on ∫sign I_e (I_e → 0 at rate K_i)", gt=0)
-    Mbar_m: float = param(1.8641, unit="kg", doc="the master's target inertia M̄_m", gt=0)
-    Cbar_m: float = param(1.5, unit="N·s/m", doc="the master's target damping C̄_m", ge=0)
-    Kbar_m: float = param(0.01, unit="N/m", doc="the master's target stiffness K̄_m", ge=0)
-    K_f: float = param(0.9, unit="-", doc="the master's force scale K_f", ge=0)
+    # the master's target impedance, as the master controller declares it
+    Mbar_m: float = param_like(MasterImpedanceParams, "Mbar_m", doc="the master's target inertia M̄_m")
+    Cbar_m: float = param_like(MasterImpedanceParams, "Cbar_m", doc="the master's target damping C̄_m")
+    Kbar_m: float = param_like(MasterImpedanceParams, "Kbar_m", doc="the master's target stiffness K̄_m")
+    K_f: float = param_like(MasterImpedanceParams, "K_f", doc="the master's force scale K_f")
 
 
 class SlaveImpedanceSMC(DiscreteBlock):

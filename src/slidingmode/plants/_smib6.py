@@ -17,7 +17,7 @@ import numpy as np
 
 from slidingmode._jit import njit
 from slidingmode.blocks._base import ContinuousBlock
-from slidingmode.params import check_order, fields_of, param, paramclass
+from slidingmode.params import check_order, fields_of, param, param_like, paramclass
 from slidingmode.plants._smib3 import SMIB3Params, smib3_equilibrium
 
 __all__ = ["SMIB6", "SMIB6Params", "smib6_equilibrium", "CHAPTER_STATE"]
@@ -33,27 +33,27 @@ class SMIB6Params:
     """Parameters of the 6th-order SMIB model (chapter values, docs: models/smib#parameters; X_ep = 0.65, X_ls = 0
     [fix])."""
 
-    omega_s: float = param(377.0, unit="rad/s", doc="synchronous electrical speed", gt=0)
-    H: float = param(3.542, unit="s", doc="inertia constant", gt=0)
-    D: float = param(0.0, unit="pu/(rad/s)", doc="damping on ω − ω_s", ge=0)
-    T_M: float = param(0.6, unit="pu", doc="mechanical torque", ge=0)
-    T_do: float = param(6.66, unit="s", doc="d-axis transient open-circuit time constant T'_do", gt=0)
+    omega_s: float = param_like(SMIB3Params, "omega_s")
+    H: float = param_like(SMIB3Params, "H")
+    D: float = param_like(SMIB3Params, "D")
+    T_M: float = param_like(SMIB3Params, "T_M")
+    T_do: float = param_like(SMIB3Params, "T_do")
     T_qo: float = param(0.44, unit="s", doc="q-axis transient open-circuit time constant T'_qo", gt=0)
     T_dopp: float = param(0.03, unit="s", doc="d-axis sub-transient open-circuit time constant T''_do", gt=0)
     T_qopp: float = param(0.05, unit="s", doc="q-axis sub-transient open-circuit time constant T''_qo", gt=0)
-    X_d: float = param(1.7572, unit="pu", doc="d-axis synchronous reactance", gt=0)
-    X_q: float = param(1.5845, unit="pu", doc="q-axis synchronous reactance", gt=0)
-    X_dp: float = param(0.4245, unit="pu", doc="d-axis transient reactance X'_d", gt=0)
+    X_d: float = param_like(SMIB3Params, "X_d")
+    X_q: float = param_like(SMIB3Params, "X_q")
+    X_dp: float = param_like(SMIB3Params, "X_dp")
     X_qp: float = param(1.04, unit="pu", doc="q-axis transient reactance X'_q", gt=0)
     X_dpp: float = param(0.25, unit="pu", doc="d-axis sub-transient reactance X''_d", gt=0)
     X_qpp: float = param(0.25, unit="pu", doc="q-axis sub-transient reactance X''_q", gt=0)
     X_ls: float = param(0.0, unit="pu", doc="stator leakage reactance (docs: models/smib#parameters: 0, corrected)",
                         ge=0)
-    R_s: float = param(0.0, unit="pu", doc="stator resistance", ge=0)
-    V_th: float = param(1.0, unit="pu", doc="Thevenin (infinite-bus) voltage magnitude V_s", ge=0)
-    theta_th: float = param(0.0, unit="rad", doc="Thevenin voltage angle θ_vs")
-    R_th: float = param(0.0, unit="pu", doc="Thevenin resistance R_e", ge=0)
-    X_th: float = param(0.65, unit="pu", doc="Thevenin reactance X_ep (docs: models/smib#parameters, corrected)", gt=0)
+    R_s: float = param_like(SMIB3Params, "R_s")
+    V_th: float = param_like(SMIB3Params, "V_th", doc="Thevenin (infinite-bus) voltage magnitude V_s")
+    theta_th: float = param_like(SMIB3Params, "theta_th", doc="Thevenin voltage angle θ_vs")
+    R_th: float = param_like(SMIB3Params, "R_th", doc="Thevenin resistance R_e")
+    X_th: float = param_like(SMIB3Params, "X_th")
 
     def _check(self) -> None:
         rule = "X_ls < X''_d <= X'_d < X_d and X_ls < X''_q <= X'_q <= X_q"

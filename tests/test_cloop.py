@@ -208,6 +208,25 @@ def test_a_cc_with_arguments_is_split_and_its_words_key_the_library(monkeypatch)
     assert res.meta["backend"] == "c" and abs(res["v.y"][-1] - math.exp(-0.5)) < 1e-9
 
 
+def test_a_cc_path_with_spaces_is_one_program_and_an_unusable_cc_is_passed_over_with_a_warning(monkeypatch,
+                                                                                              tmp_path):
+    from slidingmode._c99 import c_command
+
+    monkeypatch.delenv("CC", raising=False)
+    default = c_command()
+    if default is None:
+        pytest.skip("no C compiler")
+    link = tmp_path / "my cc" / "gcc"
+    link.parent.mkdir()
+    link.symlink_to(default[0])
+    monkeypatch.setenv("CC", str(link))
+    assert c_command() == [str(link)]
+    for bad in ('gcc "', "no-such-compiler -O1"):
+        monkeypatch.setenv("CC", bad)
+        with pytest.warns(RuntimeWarning, match="names no program on the PATH"):
+            assert c_command() == default
+
+
 def finite(v):  # a kernel helper named like the loop's own helpers (sm_finite, sm_square): no clash in C
     return v if math.isfinite(v) else 0.0
 

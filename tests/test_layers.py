@@ -177,8 +177,9 @@ def _package(path: Path) -> str:
 
 
 def test_no_module_reads_or_imports_a_private_name_of_another_package():
-    """Across a package boundary only public names: no ``obj._name`` read of a name the package does not define,
-    no ``from slidingmode.other import _name`` (a seam a package needs from another is public there)."""
+    """Across a package boundary only public names: no ``obj._name`` read of a name the reading package does not
+    define itself (a name it also defines is taken as its own), no ``from slidingmode.other import _name`` (a seam
+    a package needs from another is public there)."""
     files: dict[str, list[Path]] = {}
     for path in ROOT.rglob("*.py"):
         files.setdefault(_package(path), []).append(path)

@@ -48,6 +48,7 @@ import shlex
 import shutil
 import textwrap
 import types
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -55,7 +56,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["TranslationError", "Real", "Int", "Bool", "UInt", "Array", "Record", "Const", "Unit", "MATH",
-           "MANDATORY_FLAGS", "OPT_FLAGS", "c_compiler"]
+           "MANDATORY_FLAGS", "OPT_FLAGS", "c_command", "c_compiler"]
 
 
 class TranslationError(ValueError):
@@ -116,12 +117,25 @@ OPT_FLAGS = ("-O2", "-fno-math-errno")
 
 
 def c_command() -> list[str] | None:
-    """The command that runs the system C compiler: ``$CC`` split as a shell splits it (``"ccache gcc"``,
-    ``"gcc -m64"``), else ``cc``, ``gcc`` or ``clang``; its program resolved on the PATH. None if none runs."""
-    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        words = shlex.split(cand) if cand else []
+    """The command that runs the system C compiler: ``$CC`` (a program, a path with spaces included, or a
+    command split as a shell splits it: ``"ccache gcc"``, ``"gcc -m64"``), else ``cc``, ``gcc`` or ``clang``;
+    its program resolved on the PATH. None if none is found. A ``$CC`` that names no program (or has an
+    unbalanced quote) is passed over with a warning that names it."""
+    env = os.environ.get("CC")
+    for cand in (env, "cc", "gcc", "clang"):
+        if not cand or not cand.strip():
+            continue
+        if shutil.which(cand):
+            return [shutil.which(cand)]
+        try:
+            words = shlex.split(cand)
+        except ValueError:  # an unbalanced quote
+            words = []
         if words and shutil.which(words[0]):
             return [shutil.which(words[0]), *words[1:]]
+        if cand is env:
+            warnings.warn(f"CC={env!r} names no program on the PATH; looking for cc, gcc or clang instead",
+                          RuntimeWarning, stacklevel=2)
     return None
 
 

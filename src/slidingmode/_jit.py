@@ -29,6 +29,7 @@ never loaded. An unreadable cache entry is ignored with a
 from __future__ import annotations
 
 import builtins
+import collections
 import ctypes
 import enum
 import hashlib
@@ -44,7 +45,8 @@ import numpy as np
 from numba.core.caching import FunctionCache
 from numba.extending import is_jitted
 
-__all__ = ["njit", "DependencyCache", "CacheWarning", "Unfingerprintable", "fingerprint", "protect"]
+__all__ = ["njit", "DependencyCache", "CacheWarning", "Unfingerprintable", "fingerprint", "protect",
+           "kernel_tuple_type"]
 
 #: Top-level packages not walked: their code is pinned by their version (``versions()``).
 EXTERNAL = frozenset({"numpy", "numba", "llvmlite"}) | frozenset(sys.stdlib_module_names)
@@ -354,3 +356,57 @@ def njit(*args: Any, cache: bool = False, **flags: Any) -> Any:
     if args:
         return wrap(args[0])
     return wrap
+
+
+# -- the named tuples kernels read ---------------------------------------------------------------------------------
+
+_KERNEL_TYPES: dict[tuple[str, tuple[str, ...]], type] = {}
+_KT_PREFIX = "_KT_"
+
+
+def kernel_tuple_type(owner: str, names: tuple[str, ...]) -> type:
+    """The named-tuple class ``<owner>Kernel`` with fields ``names`` (one class per key, so Numba types agree).
+
+    The class is findable by name in any process (``slidingmode._jit.<qualname>`` rebuilds it), so pickle and
+    Numba's on-disk cache recognise signatures that contain it.
+
+    >>> T = kernel_tuple_type("Gain", ("k",))
+    >>> T.__name__, T(k=2.0).k, kernel_tuple_type("Gain", ("k",)) is T
+    ('GainKernel', 2.0, True)
+    >>> import pickle; pickle.loads(pickle.dumps(T)) is T
+    True
+    """
+    key = (owner, tuple(names))
+    if key not in _KERNEL_TYPES:
+        cls = collections.namedtuple(f"{owner}Kernel", names)
+        cls.__qualname__ = _KT_PREFIX + "_".join(f"{len(t)}{t}" for t in (owner, *names))
+        cls.__module__ = __name__
+        _KERNEL_TYPES[key] = cls
+    return _KERNEL_TYPES[key]
+
+
+def kernel_type_of(name: str) -> type:
+    """The class :func:`kernel_tuple_type` qualified ``name`` (``_KT_<len><owner>_<len><field>...``), or
+    AttributeError."""
+    if name.startswith(_KT_PREFIX):
+        rest, tokens = name[len(_KT_PREFIX):], []
+        while rest:
+            digits = len(rest) - len(rest.lstrip("0123456789"))
+            if not digits:
+                break
+            length = int(rest[:digits])
+            tokens.append(rest[digits:digits + length])
+            rest = rest[digits + length + 1:]
+        if tokens and not rest:
+            try:
+                cls = kernel_tuple_type(tokens[0], tuple(tokens[1:]))
+            except (TypeError, ValueError):  # not field names a named tuple takes
+                cls = None
+            if cls is not None and cls.__qualname__ == name:
+                return cls
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __getattr__(name: str) -> type:
+    """A kernel tuple class by its qualified name (how pickle and Numba's cache find it)."""
+    return kernel_type_of(name)

@@ -527,7 +527,8 @@ def _number(kind: type, lo: float, *, strict: bool = False, what: str):
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
         if not math.isfinite(v) or v < lo or (strict and v == lo):
-            raise argparse.ArgumentTypeError(f"must be a finite number {'>' if strict else '>='} {lo:g}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be {'a finite number' if kind is float else what} "
+                                             f"{'>' if strict else '>='} {lo:g}, got {text!r}")
         return v
 
     return parse

@@ -44,6 +44,7 @@ from slidingmode.subsystem import Network, Subsystem, flattened
 
 __all__ = ["Diagram", "block_signals", "Event", "DiagramParams", "BatchView", "Setting", "SignalRef", "Subsystem"]
 
+
 def block_signals(path: str, block: Block) -> tuple[dict[str, int], list[str]]:
     """The names a result holds for one block at ``path``: its outputs ``{"<path>.<port>": width}`` in port
     order and its states ``["<path>.x.<state>", ...]`` (the one naming rule of the diagram and the engine).

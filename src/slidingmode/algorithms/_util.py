@@ -6,13 +6,13 @@ the named parameter tuple ``p`` a kernel reads, to call one directly.
 
 from __future__ import annotations
 
-import collections
+import keyword
 import math
 from typing import Any
 
 import numpy as np
 
-from slidingmode._jit import njit
+from slidingmode._jit import kernel_tuple_type, njit
 
 __all__ = ["sgn", "spow", "upow", "sat", "kernel_params"]
 
@@ -79,43 +79,30 @@ def kernel_params(**values: Any) -> tuple:
 
     Numbers become floats and arrays float64 arrays (copies), as a block packs its parameters
     (:meth:`Block.kernel_params <slidingmode.blocks.Block.kernel_params>`), so a kernel called
-    directly with it compiles for the types the engine uses. One class per field list, importable
-    by name, so Numba's on-disk cache finds a compiled kernel again in the next process.
+    directly with it sees the values it sees in a loop. One class per field list, importable by
+    name, so Numba's on-disk cache finds a kernel compiled for it again in the next process.
 
     >>> p = kernel_params(k=3, beta=[1.0, 2.0])
     >>> p, type(p) is type(kernel_params(k=0.5, beta=(0, 0)))
-    (KernelParams(k=3.0, beta=array([1., 2.])), True)
+    (Kernel(k=3.0, beta=array([1., 2.])), True)
     >>> import pickle
     >>> q = kernel_params(k1=1.0, M_s=7.0)
     >>> type(pickle.loads(pickle.dumps(q))) is type(q)
     True
+    >>> kernel_params(k=None)
+    Traceback (most recent call last):
+    ...
+    ValueError: kernel_params: k=None must be a number or an array of numbers
     """
-    arrays = [np.asarray(v, dtype=float) for v in values.values()]
-    return _params_class(tuple(values))(*[float(a) if a.ndim == 0 else a.copy() for a in arrays])
-
-
-_CLASSES: dict[tuple[str, ...], type] = {}
-_PREFIX = "_KernelParams_"
-
-
-def _params_class(names: tuple[str, ...]) -> type:
-    """The ``KernelParams`` class with fields ``names``, qualified ``_KernelParams_<len><name>...``."""
-    if names not in _CLASSES:
-        cls = collections.namedtuple("KernelParams", names)
-        cls.__qualname__ = _PREFIX + "".join(f"{len(n)}{n}" for n in names)
-        cls.__module__ = __name__
-        _CLASSES[names] = cls
-    return _CLASSES[names]
-
-
-def __getattr__(name: str) -> type:
-    """Rebuild a ``KernelParams`` class from its qualified name (how pickle and Numba's cache find it)."""
-    if not name.startswith(_PREFIX):
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    names, rest = [], name[len(_PREFIX):]
-    while rest:  # a field name never starts with a digit, so its length ends at the first non-digit
-        size = int(rest[:len(rest) - len(rest.lstrip("0123456789"))])
-        rest = rest[len(str(size)):]
-        names.append(rest[:size])
-        rest = rest[size:]
-    return _params_class(tuple(names))
+    packed = []
+    for name, v in values.items():
+        if not name.isidentifier() or name.startswith("_") or keyword.iskeyword(name):
+            raise ValueError(f"kernel_params: {name!r} is no field name (an identifier without a leading _)")
+        try:
+            a = np.asarray(v, dtype=float) if v is not None else None
+        except (TypeError, ValueError):
+            a = None
+        if a is None:
+            raise ValueError(f"kernel_params: {name}={v!r} must be a number or an array of numbers")
+        packed.append(float(a) if a.ndim == 0 else a.copy())
+    return kernel_tuple_type("", tuple(values))(*packed)

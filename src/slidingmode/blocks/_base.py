@@ -38,7 +38,6 @@ over the given arrays; no Python objects, no exceptions, no ``print``.
 
 from __future__ import annotations
 
-import collections
 import enum
 import keyword
 import re
@@ -48,50 +47,18 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from slidingmode._jit import kernel_tuple_type, kernel_type_of
 from slidingmode.blocks._contract import check_kernels
 from slidingmode.params import fields_of, paramclass
 
 __all__ = ["Block", "BlockKind", "ContinuousBlock", "DiscreteBlock", "StaticBlock", "NoParams", "kernel_tuple_type"]
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_KERNEL_TYPES: dict[tuple[str, tuple[str, ...]], type] = {}
-
-
-def kernel_tuple_type(owner: str, names: tuple[str, ...]) -> type:
-    """The named-tuple class ``<owner>Kernel`` with fields ``names`` (one class per key, so Numba types agree).
-
-    The class is findable by name in any process (``slidingmode.blocks._base.<qualname>`` rebuilds it), so
-    Numba's on-disk cache recognises signatures that contain it.
-
-    >>> T = kernel_tuple_type("Gain", ("k",))
-    >>> T.__name__, T(k=2.0).k, kernel_tuple_type("Gain", ("k",)) is T
-    ('GainKernel', 2.0, True)
-    >>> import pickle; pickle.loads(pickle.dumps(T)) is T
-    True
-    """
-    key = (owner, tuple(names))
-    if key not in _KERNEL_TYPES:
-        cls = collections.namedtuple(f"{owner}Kernel", names)
-        cls.__qualname__ = _KT_PREFIX + "_".join(f"{len(t)}{t}" for t in (owner, *names))
-        cls.__module__ = __name__
-        _KERNEL_TYPES[key] = cls
-    return _KERNEL_TYPES[key]
-
-
-_KT_PREFIX = "_KT_"
 
 
 def __getattr__(name: str) -> type:
-    """Rebuild a kernel tuple class from its qualified name (how pickle and Numba's cache find it)."""
-    if name.startswith(_KT_PREFIX):
-        rest, tokens = name[len(_KT_PREFIX):], []
-        while rest:
-            digits = len(rest) - len(rest.lstrip("0123456789"))
-            length = int(rest[:digits])
-            tokens.append(rest[digits:digits + length])
-            rest = rest[digits + length + 1:]
-        return kernel_tuple_type(tokens[0], tuple(tokens[1:]))
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    """A kernel tuple class by the name caches written before it moved to :mod:`slidingmode._jit` use."""
+    return kernel_type_of(name)
 
 
 @paramclass

@@ -114,7 +114,7 @@ def export(item: Any, outdir: str | Path, *, real: str = "double", name: str | N
         if real == "double":
             same = np.array_equal(Yc.view(np.int64), Y.view(np.int64))
             result = "bit-exact on host" if same else f"differs on host: {_ulps(Yc, Y)} ulp at most"
-            report["verification"] = {"result": result, "steps": int(steps), "compiler": " ".join(host.command[:1]),
+            report["verification"] = {"result": result, "steps": int(steps), "compiler": host.compiler,
                                       "flags": list(MANDATORY_FLAGS)}
         else:
             err = float(np.max(np.abs(Yc - Y) / (1.0 + np.abs(Y)), initial=0.0))

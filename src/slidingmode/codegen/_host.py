@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import shlex
 import subprocess
 import tempfile
 from pathlib import Path
@@ -175,14 +176,16 @@ class HostBuild:
         (self.dir / f"{n}_host.c").write_text(_SHIM.format(n=n, N=n.upper()))
         lib = self.dir / f"lib{n}.so"
         # -fno-semantic-interposition: in a shared library the exported step may still be inlined into the loop
-        cmd = [*_need_compiler(), *flags, *MANDATORY_FLAGS, *WARNING_FLAGS, "-Werror", "-fPIC",
+        cc = _need_compiler()
+        cmd = [*cc, *flags, *MANDATORY_FLAGS, *WARNING_FLAGS, "-Werror", "-fPIC",
                "-fno-semantic-interposition", "-shared",
                "-o", str(lib), str(self.dir / f"{n}_host.c"), "-lm"]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode:
             raise RuntimeError(f"slidingmode.codegen: the C compiler refused the export of {n!r}:\n"
-                               f"{' '.join(cmd)}\n{done.stderr[-4000:]}")
+                               f"{shlex.join(cmd)}\n{done.stderr[-4000:]}")
         self.command = cmd
+        self.compiler = shlex.join(cc)  # the compiler's program and the words $CC adds
         self.lib = ctypes.CDLL(str(lib))
         self.ctype = ctypes.c_double if real == "double" else ctypes.c_float
         self.dtype = np.float64 if real == "double" else np.float32
@@ -225,7 +228,8 @@ def measure(model: Model, real: str) -> dict[str, Any]:
             Path(tmp, fname).write_text(text)
         n = model.name
         obj = Path(tmp, f"{n}.o")
-        cmd = [*_need_compiler(), *OPT_FLAGS, *MANDATORY_FLAGS, "-fstack-usage", "-c", "-o", str(obj),
+        cc = _need_compiler()
+        cmd = [*cc, *OPT_FLAGS, *MANDATORY_FLAGS, "-fstack-usage", "-c", "-o", str(obj),
                str(Path(tmp, f"{n}.c"))]
         subprocess.run(cmd, check=True, capture_output=True)
         sizes = subprocess.run(["size", "-A", str(obj)], capture_output=True, text=True).stdout
@@ -237,7 +241,8 @@ def measure(model: Model, real: str) -> dict[str, Any]:
             where, nbytes, _ = line.rsplit("\t", 2)
             frames[where.rsplit(":", 1)[-1]] = int(nbytes)
     step = frames.get(f"{n}_step", max(frames.values(), default=0))
-    return {"host": f"{os.uname().machine}, {Path(_need_compiler()[0]).name} {' '.join(OPT_FLAGS)}", "code_bytes": code,
+    host = f"{os.uname().machine}, {shlex.join([Path(cc[0]).name, *cc[1:]])} {' '.join(OPT_FLAGS)}"
+    return {"host": host, "code_bytes": code,
             "stack_bytes_step": step, "stack_bytes_max_frame": max(frames.values(), default=0),
             "stack_note": "the step function's frame with its static callees inlined at -O2 (gcc -fstack-usage)"}
 

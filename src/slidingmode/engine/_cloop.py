@@ -25,6 +25,7 @@ import ctypes
 import hashlib
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -363,7 +364,7 @@ def cached_library(source: str) -> Path | None:
 def _compile(source: str, folder: Path, key: str, keep_source: bool) -> Path:
     """Compile ``source`` into ``folder/cloop_<key>.so`` (written under a temporary name, then renamed)."""
     cmd, _ = _compiler()
-    cc = " ".join(cmd)
+    cc = shlex.join(cmd)
     lib = folder / f"cloop_{key}.so"
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=f"cloop_{key}", suffix=".c")
     with os.fdopen(fd, "w", encoding="utf-8") as f:

@@ -9,9 +9,11 @@ import numbers
 from collections.abc import Callable, Mapping
 from typing import Any
 
+import numpy as np
+
 __all__ = ["variant", "check_choice", "check_number", "near", "matches", "reference_run", "row_near"]
 
-REL_TOL = 1e-12  # a parameter equals a reference value to this relative tolerance (3e-4 vs 3 * 1e-4)
+REL_TOL = 1e-12  # a parameter equals a reference value to this tolerance (3e-4 vs 3 * 1e-4; absolute below 1)
 
 
 def variant(build: Callable[..., Any], name: str, doc: str, **defaults: Any) -> Callable[..., Any]:
@@ -20,7 +22,7 @@ def variant(build: Callable[..., Any], name: str, doc: str, **defaults: Any) -> 
     The scenario registry reads a builder's defaults from its signature (``build_defaults``), so the
     signature and the call must agree; a wrapper that only changed the signature would run a direct call
     with ``build``'s own defaults. A private parameter (a leading underscore) that ``defaults`` sets is
-    fixed: it leaves the signature.
+    fixed: it leaves the signature and a call cannot change it.
 
     Examples
     --------
@@ -35,9 +37,11 @@ def variant(build: Callable[..., Any], name: str, doc: str, **defaults: Any) -> 
     if unknown:
         raise TypeError(f"variant {name}: {unknown} are no parameters of {build.__name__}")
 
+    fixed = {k: v for k, v in defaults.items() if k.startswith("_")}
+
     @functools.wraps(build)
     def wrapper(**kw: Any) -> Any:
-        return build(**{**defaults, **kw})
+        return build(**{**defaults, **kw, **fixed})
 
     wrapper.__signature__ = sig.replace(parameters=[q.replace(default=defaults.get(q.name, q.default))
                                                     for q in sig.parameters.values()
@@ -75,15 +79,21 @@ def check_number(name: str, what: str, value: Any, *, lo: float = -math.inf, str
     ...
     ValueError: build_smib_fault: clear_after=-0.1 [s] must be a finite number >= 0
     """
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = _is_number(value) and math.isfinite(value)
     if not ok or value < lo or (strict and value == lo):
         bound = f" {'>' if strict else '>='} {lo:g}" if math.isfinite(lo) else ""
         raise ValueError(f"{name}: {what}={value!r}{f' [{unit}]' if unit else ''} must be a finite number{bound}")
     return float(value)
 
 
+def _is_number(v: Any) -> bool:
+    """A real number (NumPy's scalars included), not a bool."""
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+
+
 def near(value: float, ref: float) -> bool:
-    """``value`` equals the reference number ``ref`` to :data:`REL_TOL` (relative, absolute below 1).
+    """``value`` equals the reference number ``ref``, or differs by at most :data:`REL_TOL` times ``max(1, |ref|)``
+    (relative above 1, absolute below).
 
     A reference band holds for the parameters it was measured with; a value computed on the way (a grid
     ``np.linspace(1e-4, 1e-2, 5)``, ``3 * 1e-4``) differs from the written one in the last digits.
@@ -93,7 +103,7 @@ def near(value: float, ref: float) -> bool:
     >>> 3 * 1e-4 == 3e-4, near(3 * 1e-4, 3e-4), near(3.001e-4, 3e-4)
     (False, True, False)
     """
-    return abs(value - ref) <= REL_TOL * max(1.0, abs(ref))
+    return value == ref or abs(value - ref) <= REL_TOL * max(1.0, abs(ref))
 
 
 def matches(params: Mapping[str, Any], **want: Any) -> bool:
@@ -107,9 +117,7 @@ def matches(params: Mapping[str, Any], **want: Any) -> bool:
     (True, False)
     """
     def same(have: Any, ref: Any) -> bool:
-        numeric = (isinstance(have, numbers.Real) and isinstance(ref, numbers.Real)
-                   and not isinstance(have, bool) and not isinstance(ref, bool))
-        return near(float(have), float(ref)) if numeric else have == ref
+        return near(float(have), float(ref)) if _is_number(have) and _is_number(ref) else have == ref
 
     return all(same(params.get(k), v) for k, v in want.items())
 

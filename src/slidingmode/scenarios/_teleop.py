@@ -209,6 +209,8 @@ def build_teleop(*, T: float = 0.5, T2: float | None = None, controller: str = "
     (['channel', 'master', 'slave'], {})
     """
     check_choice("build_teleop", "environment", environment, ("free", "wall"))
+    check_choice("build_teleop", "plant", plant, PLANTS)
+    check_number("build_teleop", "position_noise", position_noise, lo=0.0, unit="m")
     check_number("build_teleop", "slave_mass", slave_mass, lo=0.0, strict=True, unit="kg")
     master = master_side(Ts=Ts, h=h, plant=plant, switching=switching, position_noise=position_noise)
     slave = slave_side(Ts=Ts, h=h, plant=plant, plant_params=MassDamperParams(M=slave_mass, C=SLAVE.C),

@@ -38,7 +38,6 @@ the ones they were produced with; this implementation's numbers, marked as such,
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 
 import numpy as np
@@ -65,7 +64,7 @@ from slidingmode.engine import Grid, SimConfig
 from slidingmode.metrics import max_error, rms_error, settling_time
 from slidingmode.plants import TRAS, TRASParams, TRASSemiImplicit, tras_params, tras_rk4_stability_limit
 from slidingmode.results import SimResult
-from slidingmode.scenarios._common import check_choice, check_number, matches, near, variant
+from slidingmode.scenarios._common import check_choice, check_number, matches, near, row_near, variant
 from slidingmode.scenarios._figures import Panel, compare_cases
 from slidingmode.scenarios._registry import Check, family, horizon
 from slidingmode.subsystem import Subsystem
@@ -246,14 +245,14 @@ def build_tras(*, parameters: str = "seed", pairing: str = "seed", controller: s
     name = "build_tras"
     check_choice(name, "controller", controller, CONTROLLERS)
     check_choice(name, "pairing", pairing, PAIRINGS)
-    plant_model = {"semi-implicit": "semi_implicit"}.get(plant_model, plant_model)  # the earlier spelling
+    if plant_model == "semi-implicit":  # the earlier spelling
+        plant_model = "semi_implicit"
     check_choice(name, "plant_model", plant_model, PLANT_MODELS)
     check_choice(name, "pid_gains", pid_gains, tuple(PID_GAINS))
     Ts = check_number(name, "Ts", Ts, lo=0.0, strict=True, unit="s")
     p = tras_params(parameters, K_v=check_number(name, "K_v", K_v, lo=0.0, strict=True, unit="rpm/s"),
                     K_h=check_number(name, "K_h", K_h, lo=0.0, strict=True, unit="rpm/s"))
-    if not (isinstance(hover_bias, (int, float)) and math.isfinite(hover_bias)):
-        raise ValueError(f"{name}: hover_bias={hover_bias!r} [PWM] must be a finite number")
+    check_number(name, "hover_bias", hover_bias, unit="PWM")
     plant = (TRAS(PLANT, p) if plant_model == "continuous"
              else TRASSemiImplicit(PLANT, p, sample_period=check_number(name, "h", h, lo=0.0, strict=True, unit="s")))
     physical = pairing == "physical"
@@ -451,10 +450,7 @@ _LAGGED = dict(K_v=6100.0, K_h=37000.0)
 
 
 def _row(kind: str, Ts: float) -> dict | None:
-    for (k, ts), row in _EXPECTED.items():
-        if k == kind and near(Ts, ts):
-            return row
-    return None
+    return row_near({ts: row for (k, ts), row in _EXPECTED.items() if k == kind}, Ts)
 
 
 def _band(name: str, value: float, entry, unit: str, scale: float = 1.0, what: str = "docs: models/scenarios") -> Check:
@@ -486,30 +482,26 @@ def _law_checks(res: SimResult) -> list[Check]:
     return out
 
 
-def _tras_checks(pid_set: tuple[str, str], horizon_note: str | None = None):
+def _tras_checks(bands, pid_set: tuple[str, str], horizon_note: str | None = None):
     """A TRAS scenario's checks from its reference bands ``bands(sp, m)`` (the scenario parameters and
     :func:`tras_metrics`; ``None`` where its parameters have no reference): the law's claims on every run,
     and on a run of 40 s or more its bands, else the PID baseline's on ``pid_set`` (parameters, pairing).
     A shorter run says why its bands are left out where ``horizon_note`` names them."""
-    def decorate(bands):
-        @functools.wraps(bands)
-        def checks(res: SimResult) -> list[Check]:
-            out = _law_checks(res)
-            if float(res.time[-1]) < 40.0:
-                return out + ([horizon(res, horizon_note, 40.0)] if horizon_note else [])
-            sp, m = res.scenario.params, tras_metrics(res)
-            ref = bands(sp, m)
-            if ref is None and _is_pid_baseline(sp, *pid_set):
-                ref = _pid_checks(m, pid_set[0])
-            return out + (ref or [])
+    def checks(res: SimResult) -> list[Check]:
+        out = _law_checks(res)
+        if float(res.time[-1]) < 40.0:
+            return out + ([horizon(res, horizon_note, 40.0)] if horizon_note else [])
+        sp, m = res.scenario.params, tras_metrics(res)
+        ref = bands(sp, m)
+        if ref is None and _is_pid_baseline(sp, *pid_set):
+            ref = _pid_checks(m, pid_set[0])
+        return out + (ref or [])
 
-        return checks
-
-    return decorate
+    checks.__name__ = checks.__qualname__ = bands.__name__.replace("_bands", "_checks")
+    return checks
 
 
-@_tras_checks(("seed", "seed"), "the rig's reference values (RMS errors, chatter, saturation share)")
-def _seed_checks(sp: dict, m: dict) -> list[Check] | None:
+def _seed_bands(sp: dict, m: dict) -> list[Check] | None:
     chapter = matches(sp, parameters="seed", pairing="seed", controller="qc2", **_QC2_LAW, **_LAGGED)
     row = _row("seed", sp["Ts"]) if chapter else None
     if row is not None:
@@ -531,8 +523,7 @@ def _seed_checks(sp: dict, m: dict) -> list[Check] | None:
     return None
 
 
-@_tras_checks(("inteco", "physical"))
-def _inteco_checks(sp: dict, m: dict) -> list[Check] | None:
+def _inteco_bands(sp: dict, m: dict) -> list[Check] | None:
     law = (sp["controller"] in ("qc2", "nested")
            and matches(sp, parameters="inteco", pairing="physical", Ts=1e-3, **_QC2_LAW))
     lagged = matches(sp, **_LAGGED)
@@ -560,8 +551,7 @@ def _inteco_checks(sp: dict, m: dict) -> list[Check] | None:
     return None
 
 
-@_tras_checks(("inteco", "physical"))
-def _r3_checks(sp: dict, m: dict) -> list[Check] | None:
+def _r3_bands(sp: dict, m: dict) -> list[Check] | None:
     law = matches(sp, parameters="inteco", pairing="physical", controller="qc3", alpha_pitch=1.0, alpha_azimuth=1.0,
                   L=20.0, hover_bias=0.0, **_LAGGED)
     row = _row("r3", sp["Ts"]) if law else None
@@ -599,6 +589,12 @@ def _pid_checks(m: dict, parameters: str) -> list[Check]:
             _band("PID: azimuth RMS error, settled windows", m["azimuth_rms"], row["azimuth_rms"], "mrad", MRAD,
                   what=what),
             _band("PID: azimuth settling, slowest edge", m["settle_max"], row["settle_max"], "s", what=what)]
+
+
+_seed_checks = _tras_checks(_seed_bands, ("seed", "seed"),
+                            "the rig's reference values (RMS errors, chatter, saturation share)")
+_inteco_checks = _tras_checks(_inteco_bands, ("inteco", "physical"))
+_r3_checks = _tras_checks(_r3_bands, ("inteco", "physical"))
 
 
 # -- figure --------------------------------------------------------------------------------------------------------

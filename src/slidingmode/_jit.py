@@ -33,6 +33,7 @@ import collections
 import ctypes
 import enum
 import hashlib
+import keyword
 import os
 import sys
 import types
@@ -46,7 +47,7 @@ from numba.core.caching import FunctionCache
 from numba.extending import is_jitted
 
 __all__ = ["njit", "DependencyCache", "CacheWarning", "Unfingerprintable", "fingerprint", "protect",
-           "kernel_tuple_type"]
+           "kernel_tuple_type", "is_field_name"]
 
 #: Top-level packages not walked: their code is pinned by their version (``versions()``).
 EXTERNAL = frozenset({"numpy", "numba", "llvmlite"}) | frozenset(sys.stdlib_module_names)
@@ -362,6 +363,15 @@ def njit(*args: Any, cache: bool = False, **flags: Any) -> Any:
 
 _KERNEL_TYPES: dict[tuple[str, tuple[str, ...]], type] = {}
 _KT_PREFIX = "_KT_"
+
+
+def is_field_name(name: Any) -> bool:
+    """Whether ``name`` can name a field of a kernel tuple: an identifier, no keyword, no leading underscore.
+
+    >>> is_field_name("K_v"), is_field_name("_k"), is_field_name("lambda")
+    (True, False, False)
+    """
+    return isinstance(name, str) and name.isidentifier() and not name.startswith("_") and not keyword.iskeyword(name)
 
 
 def kernel_tuple_type(owner: str, names: tuple[str, ...]) -> type:

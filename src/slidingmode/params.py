@@ -33,10 +33,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["param", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "check_order", "check_interval",
-           "pack_params",
-           "positive",
-           "is_boolean", "unit_text", "check_shapes", "param_like"]
+__all__ = ["param", "param_like", "paramclass", "fields_of", "field_info", "dims_of", "check_value", "check_shapes",
+           "check_order", "check_interval", "pack_params", "positive", "is_boolean", "unit_text"]
 
 _BOUND_OPS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 

@@ -110,8 +110,6 @@ class RunParams(Sequence):
         return f"RunParams({self.n} runs, {len(self.base)} shared, batched: {sorted(self.columns)})"
 
 
-
-
 def _same(a: Any, b: Any) -> bool:
     return np.shape(a) == np.shape(b) and bool(np.all(np.asarray(a) == np.asarray(b)))
 

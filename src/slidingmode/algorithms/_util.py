@@ -6,13 +6,12 @@ the named parameter tuple ``p`` a kernel reads, to call one directly.
 
 from __future__ import annotations
 
-import keyword
 import math
 from typing import Any
 
 import numpy as np
 
-from slidingmode._jit import kernel_tuple_type, njit
+from slidingmode._jit import is_field_name, kernel_tuple_type, njit
 
 __all__ = ["sgn", "spow", "upow", "sat", "kernel_params"]
 
@@ -96,7 +95,7 @@ def kernel_params(**values: Any) -> tuple:
     """
     packed = []
     for name, v in values.items():
-        if not name.isidentifier() or name.startswith("_") or keyword.iskeyword(name):
+        if not is_field_name(name):
             raise ValueError(f"kernel_params: {name!r} is no field name (an identifier without a leading _)")
         try:
             a = np.asarray(v, dtype=float) if v is not None else None

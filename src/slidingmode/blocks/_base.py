@@ -39,7 +39,6 @@ over the given arrays; no Python objects, no exceptions, no ``print``.
 from __future__ import annotations
 
 import enum
-import keyword
 import re
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
@@ -47,7 +46,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from slidingmode._jit import kernel_tuple_type, kernel_type_of
+from slidingmode._jit import is_field_name, kernel_tuple_type, kernel_type_of
 from slidingmode.blocks._contract import check_kernels
 from slidingmode.params import fields_of, paramclass
 
@@ -193,7 +192,7 @@ class Block:
                              f"from the block's layout {[n for n, _ in self._layout]}")
         out = []
         for key, v in values.items():
-            if not isinstance(key, str) or not key.isidentifier() or key.startswith("_") or keyword.iskeyword(key):
+            if not is_field_name(key):
                 raise ValueError(f"{type(self).__name__} '{self.name}': kernel value name {key!r} must be an "
                                  "identifier not starting with '_'")
             a = np.asarray(v, dtype=float)

@@ -321,7 +321,7 @@ def _compiler_id(cmd: tuple[str, ...]) -> str:
         version = subprocess.run([*cmd, "--version"], capture_output=True, text=True, timeout=30).stdout
         target = subprocess.run([*cmd, "-dumpmachine"], capture_output=True, text=True, timeout=30).stdout
     except (OSError, subprocess.SubprocessError) as err:
-        raise CompilerError(f"the C compiler {' '.join(cmd)} does not run: {err}") from None
+        raise CompilerError(f"the C compiler {shlex.join(cmd)} does not run: {err}") from None
     return " | ".join([version.splitlines()[0] if version else cmd[0], target.strip(), *cmd[1:], platform.machine()])
 
 
@@ -462,7 +462,7 @@ class CLoop:
             fn.argtypes = [ctypes.c_int64] * 3 + [_ctype_of(_ARG_TYPES[a]) for a in RUN_ARGS] + [ctypes.c_int64] * 7
             self.fn, self.library = fn, (None if temporary else lib)
 
-    def _pointers(self, args: tuple) -> list:
+    def _pointers(self, args: tuple) -> tuple[list, list]:
         out, keep = [], []
         for name, a in zip(RUN_ARGS, args):
             decl = _ARG_TYPES[name]

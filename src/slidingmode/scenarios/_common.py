@@ -44,8 +44,7 @@ def variant(build: Callable[..., Any], name: str, doc: str, **defaults: Any) -> 
         return build(**{**defaults, **kw, **fixed})
 
     wrapper.__signature__ = sig.replace(parameters=[q.replace(default=defaults.get(q.name, q.default))
-                                                    for q in sig.parameters.values()
-                                                    if not (q.name.startswith("_") and q.name in defaults)])
+                                                    for q in sig.parameters.values() if q.name not in fixed])
     wrapper.__doc__ = doc
     wrapper.__name__ = wrapper.__qualname__ = name
     return wrapper

@@ -156,7 +156,7 @@ def _limits(efd_limits) -> tuple[float, float]:
     return lo, hi
 
 
-def _common(name: str, *, Ts, alpha, L, discretization, controller, noise=0.0, exciter_lag=0.0) -> None:
+def _check_common(name: str, *, Ts, alpha, L, discretization, controller, noise=0.0, exciter_lag=0.0) -> None:
     check_choice(name, "controller", controller, CONTROLLERS)
     check_number(name, "Ts", Ts, lo=0.0, strict=True, unit="s")
     check_number(name, "alpha", alpha, lo=0.0, strict=True, unit="pu")
@@ -210,8 +210,8 @@ def build_smib_cl(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0, di
     exciter_lag : float
         Exciter time constant T_E [s] (0: none; docs: models/limitations#item-2).
     """
-    _common("build_smib_cl", Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
-            exciter_lag=exciter_lag)
+    _check_common("build_smib_cl", Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
+                  exciter_lag=exciter_lag)
     check_number("build_smib_cl", "kick", kick, unit="rad")
     return _smib(Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
                  kick=kick, efd_limits=efd_limits, exciter_lag=exciter_lag)
@@ -242,11 +242,11 @@ def build_smib_fault(*, Ts: float = 1e-3, alpha: float = 20.0, L: float = 200.0,
     the events ``fault`` and ``clear`` switch the plant's ``V_th``, ``theta_th``, ``R_th``, ``X_th``.
     """
     name = "build_smib_fault"
-    _common(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
-            exciter_lag=exciter_lag)
+    _check_common(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller,
+                  exciter_lag=exciter_lag)
     t_f, t_c = _fault_times(name, t_fault, clear_after)
-    zf = complex(check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"), check_number(name, "fault_x", fault_x,
-                                                                                          unit="pu"))
+    zf = complex(check_number(name, "fault_r", fault_r, lo=0.0, unit="pu"),
+                 check_number(name, "fault_x", fault_x, unit="pu"))
     stages = {s: smib_thevenin(s, fault_at=fault_at, fault_impedance=zf, trip=trip).as_params()
               for s in ("fault", "postfault")}
 
@@ -368,8 +368,8 @@ def _build_network_fault(*, case: str = "wscc9", model: str = "one-axis", contro
         raise ValueError(f"{name}: model={model!r} must be one of {list(MACHINE_MODELS)}")
     if equilibrium not in EQUILIBRIA:
         raise ValueError(f"{name}: equilibrium={equilibrium!r} must be 'chapter' or 'power-flow'")
-    _common(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller, noise=noise,
-            exciter_lag=exciter_lag)
+    _check_common(name, Ts=Ts, alpha=alpha, L=L, discretization=discretization, controller=controller, noise=noise,
+                  exciter_lag=exciter_lag)
     if model == "classical" and (controller != "open-loop" or equilibrium != "power-flow"):
         raise ValueError(f"{name}: model='classical' has no excitation input: it takes controller='open-loop' and "
                          f"equilibrium='power-flow' only, got controller={controller!r}, "
@@ -554,7 +554,7 @@ def _smib_cl_checks(res: SimResult) -> list[Check]:
         out.append(Check(f"settling time |δ − δ*| < {SETTLE_TOL:g} rad", ts, hi=2.0 if T >= 4 else math.inf,
                          unit="s", note="finite-time convergence of the r = 3 sliding mode"))
     ref = reference_run(res, controller="hosm", alpha=20.0, L=200.0, kick=0.2, discretization="euler", efd_limits=None,
-                   exciter_lag=0.0)
+                        exciter_lag=0.0)
     if ref and near(sp["Ts"], 1e-3) and T >= 2.0:
         k = int(np.argmin(d))
         out += [_band("undershoot min δ", d[k], 0.7225, 0.003, "rad",
@@ -739,7 +739,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
     d = _deltas(res)
     out = []
     if T >= 1.0 and reference_run(res, t_fault=0.0, clear_after=0.083, fault_bus=7, trip_line="5-7", trip_mode="full",
-                             fault_r=0.0, fault_x=0.0):
+                                  fault_r=0.0, fault_x=0.0):
         note = "docs: models/scenarios#wscc9-classical [verified]; ANDES GENCLS 85.527°, 60.735°"
         out.append(_band("peak δ2 − δ1", np.degrees(d[1] - d[0]).max(), 85.53, 0.05, "deg", f"{note}: 85.53°"))
         if T >= 4.0:  # δ3 − δ1 peaks in a later swing: the 4 s horizon of the reference values

@@ -181,7 +181,7 @@ def _classical_checks(res: SimResult) -> list[Check]:
                          note="D = 0: kinetic + potential energy + transfer-conductance work is constant between "
                               "events (RK4; Simpson's rule on the 1 ms record)"))
     if reference_run(res, t_fault=0.0, clear_after=0.1, fault_bus=16, trip_line="16-17", trip_mode="full", fault_r=0.0,
-                fault_x=0.0, case="ieee39") and T >= 1.0:
+                     fault_x=0.0, case="ieee39") and T >= 1.0:
         peak, when = _first_swing(res, 1.0)
         note = "[ref] of this implementation, the SciPy cross-check agreeing to 1e-10 rad"
         out += [_band("first-swing max separation", peak, 117.555, 0.01, "deg", f"{note}: 117.555°"),
